@@ -1,0 +1,150 @@
+"""Robot profiles as data: component powers, battery, mass, speeds and motion-energy model.
+
+Two profiles ship with sarplan (``wheeled`` and ``quadruped``, every figure from the
+source paper); users add their own YAML files with the same fields.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, model_validator
+
+from sarplan.errors import InputError, format_validation_error
+
+G = 9.80665  # standard gravity, m/s^2
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PowerW(_Strict):
+    """Electrical powers (W) of the robot's activities."""
+
+    reception: Annotated[float, Field(ge=0, description="cellular reception, always paid")]
+    transmission: Annotated[float, Field(ge=0, description="transmission while exploring a cell")]
+    sensing: Annotated[float, Field(ge=0, description="sensors and processing while exploring")]
+    idle: Annotated[float, Field(ge=0, description="idle power, paid every epoch")]
+
+
+class WheeledPhysics(_Strict):
+    """E = (mu m g cos(theta) + m g sin(theta)) * distance (paper's wheeled model)."""
+
+    model: Literal["wheeled_physics"]
+    mu: Annotated[float, Field(ge=0, description="rolling resistance coefficient")]
+    regen_efficiency: Annotated[float, Field(ge=0, le=1)] = 0.0
+
+
+class SlopeRegression(_Strict):
+    """Power is a linear regression of a measured (slope, power) table at one speed."""
+
+    model: Literal["slope_regression"]
+    slope_table_deg_W: list[tuple[float, float]] = Field(min_length=2)
+    table_speed_mps: PositiveFloat
+    speed_table_mps_W: list[tuple[float, float]] | None = None
+
+    @model_validator(mode="after")
+    def _speed_table_covers_table_speed(self) -> "SlopeRegression":
+        if self.speed_table_mps_W is not None and len(self.speed_table_mps_W) < 2:
+            raise ValueError("speed_table_mps_W needs at least two rows")
+        return self
+
+
+class RobotProfile(_Strict):
+    """A robot type: what it weighs, carries, spends and how fast it may go."""
+
+    name: str
+    kind: Literal["wheeled", "quadruped", "other"] = "other"
+    description: str = ""
+    battery_J: PositiveFloat
+    mass_kg: PositiveFloat
+    payload_kg: Annotated[float, Field(ge=0)] = 0.0
+    max_speed_mps: PositiveFloat
+    power_W: PowerW
+    motion: WheeledPhysics | SlopeRegression = Field(discriminator="model")
+    max_climb_deg: Annotated[float, Field(gt=0, le=60)] = 20.0
+    components_W: dict[str, float] = Field(default_factory=dict)
+
+    @property
+    def total_mass_kg(self) -> float:
+        return self.mass_kg + self.payload_kg
+
+    def slope_fit(self) -> tuple[float, float]:
+        """(intercept W, slope W/deg) of the least-squares line through the slope table."""
+        if not isinstance(self.motion, SlopeRegression):
+            raise TypeError(f"profile {self.name!r} has no slope table")
+        table = np.asarray(self.motion.slope_table_deg_W, dtype=float)
+        slope, intercept = np.polyfit(table[:, 0], table[:, 1], 1)
+        return float(intercept), float(slope)
+
+    def motion_energy_J(self, length_m, grade_rad, speed_mps: float) -> np.ndarray:
+        """Motion energy (J) to travel ``length_m`` on a constant ``grade_rad`` at ``speed_mps``.
+
+        Vectorised over ``length_m`` and ``grade_rad``.
+        """
+        length = np.asarray(length_m, dtype=float)
+        theta = np.asarray(grade_rad, dtype=float)
+        m = self.motion
+        if isinstance(m, WheeledPhysics):
+            force = self.total_mass_kg * G * (m.mu * np.cos(theta) + np.sin(theta))
+            work = force * length
+            return np.where(work >= 0, work, m.regen_efficiency * work)
+        intercept, per_deg = self.slope_fit()
+        power = intercept + per_deg * np.degrees(theta)
+        power = np.maximum(power, 0.0) * self._speed_factor(speed_mps)
+        return power * length / speed_mps
+
+    def _speed_factor(self, speed_mps: float) -> float:
+        m = self.motion
+        assert isinstance(m, SlopeRegression)
+        if m.speed_table_mps_W is None:
+            return 1.0
+        table = np.asarray(sorted(m.speed_table_mps_W), dtype=float)
+        at = np.interp(speed_mps, table[:, 0], table[:, 1])
+        ref = np.interp(m.table_speed_mps, table[:, 0], table[:, 1])
+        return float(at / ref)
+
+
+BUNDLED = ("wheeled", "quadruped")
+
+
+def bundled_profile_path(name: str) -> Path:
+    """Path of a bundled profile's YAML file."""
+    return Path(str(resources.files("sarplan.profiles") / "data" / f"{name}.yaml"))
+
+
+def load_profile(name_or_path: str | Path, base_dir: Path | None = None) -> RobotProfile:
+    """Load a bundled profile by name, or a user profile from a YAML file."""
+    if str(name_or_path) in BUNDLED:
+        path = bundled_profile_path(str(name_or_path))
+    else:
+        path = Path(name_or_path)
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        if not path.exists():
+            raise InputError(
+                f"robot profile {str(name_or_path)!r}: not a bundled profile "
+                f"({', '.join(BUNDLED)}) and no such file: {path}"
+            )
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(f"{path}: cannot read robot profile: {exc}") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: a robot profile must be a YAML mapping")
+    return parse_profile(data, source=str(path))
+
+
+def parse_profile(data: dict, source: str = "profile") -> RobotProfile:
+    """Validate a profile mapping; errors name the source and the field."""
+    from pydantic import ValidationError
+
+    try:
+        return RobotProfile.model_validate(data)
+    except ValidationError as exc:
+        raise InputError(format_validation_error(source, exc)) from None

@@ -1,0 +1,44 @@
+# Unitree GO1 EDU quadruped, as profiled in the source paper
+# (Romero et al., "Enhancing Cellular-enabled Collaborative Robots Planning through
+# GNSS data for SAR Scenarios"): tables "Power consumption breakdown of the GO1 robot",
+# "GO1 robot average Power Consumption by slope scenario at 1 m/s" and
+# "Power consumption comparison" (quadruped column).
+name: quadruped
+kind: quadruped
+description: Unitree GO1 EDU quadruped (paper's own energy profiling)
+battery_J: 350000          # paper: 350 kJ
+mass_kg: 12.0              # paper: base weight 12 kg
+payload_kg: 1.0            # paper: 1.0 kg sensor payload
+max_speed_mps: 0.7         # paper: maximum linear speed 0.7 m/s
+power_W:                   # paper, "Power consumption comparison", quadruped column
+  reception: 15.77         # cellular reception, always on
+  transmission: 16.72      # cellular transmission, while exploring (at the reference distance)
+  sensing: 76.09           # camera, LiDAR, processor, while exploring
+  idle: 80.33              # idle up (standing), always paid
+motion:
+  model: slope_regression  # power = linear regression of the slope table, per metre at speed v
+  slope_table_deg_W:       # paper, "GO1 average power by slope at 1 m/s"
+    - [-11.0, 91.01]
+    - [-5.3, 122.87]
+    - [0.0, 142.95]
+    - [5.3, 160.35]
+    - [11.0, 203.38]
+  table_speed_mps: 1.0
+  speed_table_mps_W:       # paper, breakdown table: walking 0.5, 1 and 2 m/s on flat ground
+    - [0.5, 53.26]
+    - [1.0, 142.95]
+    - [2.0, 211.22]
+max_climb_deg: 11.0        # steepest slope the paper measured; steeper arcs are impassable
+components_W:              # paper, "Power consumption breakdown of the GO1 robot" (informative)
+  cellular_peripheral: 15.77
+  cameras_and_nano: 19.25
+  human_recognition: 29.38
+  lidar_3d_and_slam: 56.84
+  idle_down: 21.62
+  flexing_down: 75.79
+  idle_up: 80.33
+  flexing_up: 93.14
+  walking_circles_0.76_rad_s: 73.86
+  walking_0.5_mps: 53.26
+  walking_1_mps: 142.95
+  walking_2_mps: 211.22

@@ -1,0 +1,212 @@
+"""Domain types shared by every stage of sarplan (one home for types).
+
+Units are SI throughout (m, s, J, W, kg, rad). Cells are numbered row-major,
+``cell = row * cols + col``; row 0 is the southern edge of the area, column 0
+the western edge, and cell centres sit at ``((col + .5) * size, (row + .5) * size)``
+in the local metric frame whose origin is the area's south-west corner.
+
+Time is counted in epochs of ``epoch_s`` seconds. A robot's route is a chain of
+legs; each leg is one arc of the movement graph (a wait is the arc from a cell to
+itself) that departs at an epoch and takes a whole number of epochs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+
+class Status(str, Enum):
+    """Outcome of one solve (one fleet size)."""
+
+    OPTIMAL = "optimal"  # mission time proven minimal
+    FEASIBLE = "feasible"  # a valid plan, optimality not proven (see gap)
+    INFEASIBLE = "infeasible"  # proven: no plan meets ERR within the horizon
+    TIME_LIMIT = "time_limit"  # no plan found and nothing proven in the time limit
+    SKIPPED = "skipped"  # not solved: a bound already decides this fleet size
+
+
+BLOCK_FREE, BLOCK_OBSTACLE, BLOCK_OUTSIDE = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class TerrainReport:
+    """What the terrain stage did with the input files (for the user)."""
+
+    dem_path: str = ""
+    osm_path: str = ""
+    dem_crs: str = ""
+    planning_crs: str = ""
+    voids_filled: int = 0  # DEM nodata samples filled by interpolation
+    buildings: int = 0  # building footprints intersecting the area
+    obstacle_cells: int = 0
+    outside_cells: int = 0
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The planning grid: geometry, elevation and what can be explored."""
+
+    rows: int
+    cols: int
+    cell_size_m: float
+    elevation_m: np.ndarray  # (rows, cols) mean elevation of each cell
+    blocked: np.ndarray  # (rows, cols) bool: impassable and not to be explored
+    origin_xy: tuple[float, float] = (0.0, 0.0)  # SW corner in the planning CRS (m)
+    crs: str | None = None  # planning CRS; None for an abstract (unplaced) area
+    # Fine elevation raster for sampling grades along arcs: (rows*s, cols*s).
+    elevation_fine_m: np.ndarray | None = None
+    samples_per_cell: int = 1
+    slope_rad: np.ndarray | None = None  # (rows, cols) slope from the surface normal
+    # (rows, cols) uint8 why a cell is blocked: see BLOCK_* below (0 = free)
+    block_reason: np.ndarray | None = None
+
+    @property
+    def n_cells(self) -> int:
+        return self.rows * self.cols
+
+    @property
+    def explorable(self) -> np.ndarray:
+        """Flat bool mask of cells that count towards ERR."""
+        return ~self.blocked.reshape(-1)
+
+    def cell_of(self, row: int, col: int) -> int:
+        return row * self.cols + col
+
+    def row_col(self, cell: int) -> tuple[int, int]:
+        return divmod(int(cell), self.cols)
+
+    def centres_xy(self) -> np.ndarray:
+        """(n_cells, 2) cell centres in the local frame (m from the SW corner)."""
+        r, c = np.divmod(np.arange(self.n_cells), self.cols)
+        return np.column_stack(((c + 0.5) * self.cell_size_m, (r + 0.5) * self.cell_size_m))
+
+
+@dataclass(frozen=True)
+class ArcCosts:
+    """Movement graph of one robot profile on one grid.
+
+    Arc ``a`` goes from ``src[a]`` to ``dst[a]`` in ``epochs[a]`` epochs and costs
+    ``energy_J[a]`` of motion energy. Wait arcs (``src == dst``, one epoch, no motion
+    energy) are included for every passable cell. Impassable moves are absent.
+    """
+
+    profile: str
+    src: np.ndarray  # int
+    dst: np.ndarray  # int
+    epochs: np.ndarray  # int >= 1
+    energy_J: np.ndarray  # float >= 0, motion energy of the whole arc
+    length_m: np.ndarray  # float
+    base_epoch_J: float  # paid every epoch: (reception + idle) * epoch_s
+    explore_J: np.ndarray  # (n_cells,) sensing + transmission energy to explore a cell
+
+    @property
+    def n_arcs(self) -> int:
+        return int(self.src.size)
+
+    def lookup(self) -> dict[tuple[int, int], int]:
+        """Map (src, dst) -> arc index."""
+        return {(int(s), int(d)): a for a, (s, d) in enumerate(zip(self.src, self.dst))}
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """One robot of the fleet to plan for."""
+
+    robot_id: str
+    profile: str  # key into Problem.costs and Problem.profiles
+    start_cell: int
+    battery_J: float  # charge at epoch 0
+    reserve_J: float  # never go below this
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Everything a solver needs: grid, costs, fleet, goal and horizon."""
+
+    grid: Grid
+    robots: tuple[RobotSpec, ...]
+    costs: dict[str, ArcCosts]
+    epoch_s: float
+    required_cells: int  # explored cells needed to meet ERR
+    horizon_epochs: int  # plans may not be longer than this
+    trt_epochs: int  # target response time in epochs
+    start_explored: bool = False  # do start cells count as explored at epoch 0?
+    return_to_start: bool = False  # must each robot keep the energy to get back?
+    return_J: dict[str, np.ndarray] = field(default_factory=dict)  # per profile, per cell
+
+    @property
+    def n_explorable(self) -> int:
+        return int(self.grid.explorable.sum())
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One arc of a route: depart ``src`` at ``start_epoch``, arrive ``dst`` after ``epochs``."""
+
+    start_epoch: int
+    src: int
+    dst: int
+    epochs: int
+    explores: bool  # the robot senses ``dst`` on arrival (it must still be unexplored)
+
+
+@dataclass(frozen=True)
+class RobotRoute:
+    """A robot's whole route and its battery, recomputed from the route."""
+
+    robot_id: str
+    profile: str
+    legs: tuple[Leg, ...]
+    battery_J: np.ndarray  # (mission_epochs + 1,) state of charge at each epoch
+    energy_J: float  # total energy spent over the mission
+
+    def cell_at(self, epoch: int) -> int:
+        """Cell occupied at ``epoch``; during a multi-epoch leg, the cell it left."""
+        for leg in self.legs:
+            if leg.start_epoch <= epoch < leg.start_epoch + leg.epochs:
+                return leg.src
+        return self.legs[-1].dst if self.legs else -1
+
+
+@dataclass(frozen=True)
+class SolveInfo:
+    """How a plan was obtained and how good it is proven to be."""
+
+    status: Status
+    method: str  # e.g. "bound+constructive", "milp:highs", "rp:highs"
+    lower_bound_epochs: int | None
+    solve_time_s: float
+    reason: str = ""  # why infeasible / skipped / not proven
+    energy_status: str = ""  # e.g. "optimal", "heuristic", "gap 3.1%"
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A fleet's plan: routes, coverage timeline and how it was proven."""
+
+    routes: tuple[RobotRoute, ...]
+    mission_epochs: int  # first epoch at which ERR is met
+    coverage: np.ndarray  # (mission_epochs + 1,) explored cells at each epoch
+    explored_epoch: np.ndarray  # (n_cells,) epoch each cell was explored, -1 if never
+    n_explorable: int
+    info: SolveInfo
+    meets_err: bool = True
+
+    @property
+    def fleet_size(self) -> int:
+        return len(self.routes)
+
+    @property
+    def explored_fraction(self) -> float:
+        return float(self.coverage[-1]) / max(self.n_explorable, 1)
+
+    def gap(self) -> float | None:
+        """Relative gap of mission time to the proven lower bound."""
+        lb = self.info.lower_bound_epochs
+        if lb is None or self.mission_epochs <= 0:
+            return None if lb is None else 0.0
+        return max(0.0, (self.mission_epochs - lb) / self.mission_epochs)
