@@ -13,6 +13,7 @@ itself) that departs at an epoch and takes a whole number of epochs.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from enum import Enum
 
 import numpy as np
@@ -108,8 +109,13 @@ class ArcCosts:
         return int(self.src.size)
 
     def lookup(self) -> dict[tuple[int, int], int]:
+        """Map (src, dst) -> arc index (computed once)."""
+        return self.index
+
+    @cached_property
+    def index(self) -> dict[tuple[int, int], int]:
         """Map (src, dst) -> arc index."""
-        return {(int(s), int(d)): a for a, (s, d) in enumerate(zip(self.src, self.dst))}
+        return {(s, d): a for a, (s, d) in enumerate(zip(self.src.tolist(), self.dst.tolist()))}
 
 
 @dataclass(frozen=True)

@@ -101,7 +101,7 @@ class Solver(_Strict):
     backend: Literal["highs", "cpsat"] = "highs"
     time_limit_s: PositiveFloat = 60.0  # per fleet size
     energy_tiebreak: bool = True  # among time-optimal plans, spend the least energy
-    energy_time_limit_s: PositiveFloat = 5.0
+    energy_time_limit_s: PositiveFloat = 0.3
     seed: int = 0
 
 

@@ -1,0 +1,207 @@
+"""The ``sarplan`` command line: plan, validate, profiles.
+
+Bad input (mission, profile, plan or terrain files) prints one clear message per
+problem, naming the file and the field, and exits with code 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from sarplan.errors import InputError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="Mission planner for multi-robot search and rescue.")
+out = Console(highlight=False)
+err = Console(stderr=True, highlight=False)
+
+
+def _fmt(v, nd=1):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}"
+    return str(v)
+
+
+@app.command()
+def plan(
+    mission_file: Path = typer.Argument(..., help="mission YAML file"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for plan.json, paths.csv, coverage.csv"),
+    as_json: bool = typer.Option(False, "--json", help="print the answer as one JSON object on stdout, nothing else"),
+    time_limit: Optional[float] = typer.Option(None, "--time-limit", help="seconds per fleet size (overrides the mission)"),
+) -> None:
+    """Find the minimum fleet meeting ERR within TRT, and its plan."""
+    from dataclasses import replace
+
+    from sarplan.fleet import options_of, plan_mission
+    from sarplan.mission import load_mission
+    from sarplan.report import summary, write_outputs
+
+    mission = load_mission(mission_file)
+    options = options_of(mission)
+    if time_limit is not None:
+        if time_limit <= 0:
+            raise InputError("--time-limit: must be a positive number of seconds")
+        options = replace(options, time_limit_s=time_limit)
+
+    def progress(k, outcome):
+        if not as_json:
+            err.print(f"  fleet size {k}: {outcome.status.value} ({outcome.solve_time_s:.2f} s)")
+
+    result = plan_mission(mission, options, progress=progress)
+    s = summary(result)
+    written = write_outputs(result, out_dir) if out_dir is not None else []
+    if as_json:
+        sys.stdout.write(json.dumps(s) + "\n")
+        return
+    _print_summary(s, written)
+
+
+def _print_summary(s: dict, written: list[Path]) -> None:
+    epoch = s["epoch_s"]
+    g = s["grid"]
+    out.print(
+        f"[bold]{s['mission']}[/bold]: {g['rows']} x {g['cols']} cells of {g['cell_size_m']:g} m, "
+        f"{g['explorable_cells']} explorable ({g['blocked_cells']} blocked), ERR {100 * s['err_fraction']:g} % "
+        f"= {g['required_cells']} cells, TRT {s['trt_epochs']} epochs ({s['trt_s']:g} s), TFS {s['tfs']}"
+    )
+    t = Table(title="fleet sizes tried")
+    for col in ("robots", "status", "epochs", "time (s)", "explored", "bound", "gap", "energy per robot (kJ)", "solve (s)"):
+        t.add_column(col, justify="right" if col not in ("status",) else "left")
+    for e in s["per_fleet_size"]:
+        energy = ", ".join(f"{x / 1000:.1f}" for x in e["energy_J"]) if e["energy_J"] else "-"
+        t.add_row(
+            str(e["fleet_size"]),
+            e["status"],
+            _fmt(e["mission_epochs"]),
+            _fmt(e["mission_time_s"], 0),
+            "-" if e["explored_fraction"] is None else f"{100 * e['explored_fraction']:.1f} %",
+            _fmt(e["lower_bound_epochs"]),
+            "-" if e["gap"] is None else f"{100 * e['gap']:.1f} %",
+            energy,
+            _fmt(e["solve_time_s"], 2),
+        )
+    out.print(t)
+    if s["feasible"]:
+        out.print(
+            f"[bold green]Answer:[/bold green] {s['fleet_size']} robot(s) explore "
+            f"{100 * s['explored_fraction']:.1f} % (>= {100 * s['err_fraction']:g} %) in {s['mission_epochs']} epochs "
+            f"= {s['mission_time_s']:g} s (<= TRT {s['trt_s']:g} s); status {s['status']}"
+            + ("" if s["minimal_fleet_proven"] else " (a smaller fleet hit the time limit undecided)")
+        )
+    else:
+        out.print(f"[bold red]Not reachable[/bold red] with {s['tfs']} robots: {s['reason']}")
+        be = s.get("best_effort")
+        if be:
+            if be["meets_err"] and be["mission_epochs"] is not None:
+                out.print(
+                    f"Best with {be['fleet_size']} robots: ERR met in {be['mission_epochs']} epochs "
+                    f"({be['mission_time_s']:g} s), {100 * (be['explored_fraction_by_trt'] or 0):.1f} % explored by TRT"
+                )
+            elif be["explored_fraction_by_trt"] is not None:
+                out.print(f"Best with {be['fleet_size']} robots: {100 * be['explored_fraction_by_trt']:.1f} % explored by TRT")
+    for p in written:
+        out.print(f"wrote {p}")
+
+
+@app.command()
+def validate(
+    mission_file: Path = typer.Argument(..., help="mission YAML file the plan was made for"),
+    plan_file: Path = typer.Argument(..., help="plan.json written by 'sarplan plan --out'"),
+) -> None:
+    """Re-check a plan with the independent validator; exit 0 only if it is valid."""
+    from dataclasses import replace
+
+    from sarplan.grid import build_grid
+    from sarplan.mission import load_mission
+    from sarplan.problem import build_problem, fleet_costs
+    from sarplan.report import plan_from_document
+    from sarplan.validate import validate_plan
+
+    mission = load_mission(mission_file)
+    try:
+        doc = json.loads(plan_file.read_text())
+    except OSError as exc:
+        raise InputError(f"{plan_file}: cannot read plan file: {exc.strerror or exc}") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{plan_file}: not valid JSON: {exc}") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{plan_file}: not a sarplan plan file")
+    plan, _required = plan_from_document(doc, str(plan_file))
+    if not 1 <= plan.fleet_size <= mission.spec.tfs:
+        raise InputError(f"{plan_file}: field 'plan.robots': {plan.fleet_size} robots, the mission has TFS {mission.spec.tfs}")
+    grid, _ = build_grid(mission)
+    problem = build_problem(mission, plan.fleet_size, grid, fleet_costs(mission, grid))
+    plan = replace(plan, n_explorable=problem.n_explorable)
+    rep = validate_plan(problem, plan)
+    if rep.ok:
+        out.print(
+            f"[green]valid[/green]: {plan.fleet_size} robots, ERR met at epoch {rep.mission_epochs} "
+            f"({rep.explored_cells} cells), {'within' if rep.meets_trt else 'beyond'} TRT"
+        )
+        return
+    for e in rep.errors:
+        err.print(f"invalid: {e}")
+    raise typer.Exit(1)
+
+
+@app.command()
+def profiles(
+    profile_file: Optional[list[Path]] = typer.Argument(None, help="extra profile YAML files to show"),
+) -> None:
+    """List the bundled robot profiles (and any given files) with their figures."""
+    from sarplan.profiles import BUNDLED, load_profile
+
+    profs = [load_profile(n) for n in BUNDLED] + [load_profile(p) for p in (profile_file or [])]
+    t = Table(title="robot profiles")
+    for col in ("name", "kind", "battery (kJ)", "mass (kg)", "max speed (m/s)", "RX (W)", "TX (W)", "sensing (W)",
+                "idle (W)", "motion model", "J per flat m at 1 m/s", "max climb (deg)"):
+        t.add_column(col)
+    for p in profs:
+        m = p.motion
+        if m.model == "wheeled_physics":
+            model = f"wheeled physics, mu {m.mu:g}" + (f", regen {m.regen_efficiency:g}" if m.regen_efficiency else "")
+        else:
+            a, b = p.slope_fit()
+            model = f"slope regression {a:.1f} + {b:.2f}/deg W"
+        flat = float(p.motion_energy_J(1.0, 0.0, 1.0))
+        t.add_row(p.name, p.kind, f"{p.battery_J / 1000:g}", f"{p.mass_kg:g} + {p.payload_kg:g}", f"{p.max_speed_mps:g}",
+                  f"{p.power_W.reception:g}", f"{p.power_W.transmission:g}", f"{p.power_W.sensing:g}",
+                  f"{p.power_W.idle:g}", model, f"{flat:.2f}", f"{p.max_climb_deg:g}")
+    out.print(t)
+
+
+def main() -> None:
+    """Entry point: run the app, turning input errors into exit code 2 without a traceback."""
+    try:
+        app(standalone_mode=False)
+    except InputError as exc:
+        for line in str(exc).splitlines():
+            err.print(f"error: {line}", markup=False)
+        sys.exit(2)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except Exception as exc:  # click usage errors carry their own exit code
+        import click
+
+        if isinstance(exc, click.exceptions.ClickException):
+            exc.show()
+            sys.exit(exc.exit_code)
+        if isinstance(exc, click.exceptions.Abort):
+            sys.exit(130)
+        if os.environ.get("SARPLAN_DEBUG"):
+            raise
+        err.print(f"internal error: {type(exc).__name__}: {exc} (set SARPLAN_DEBUG=1 for the traceback)", markup=False)
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,125 @@
+"""Costs stage: epochs and joules of every move of one robot type on one grid.
+
+For each 8-neighbour arc between passable cells the straight segment between the two
+cell centres is sampled (``SUBSTEPS_PER_CELL`` sub-segments per cell length) on the
+grid's fine elevation raster; every sub-segment's grade feeds the profile's motion
+energy model and its travel time. A sub-segment steeper than the profile's
+``max_climb_deg`` makes the arc impassable; so does an arc into a blocked cell or a
+diagonal that cuts the corner of a blocked cell.
+
+Move modes:
+- ``paper``: every neighbour move takes one epoch (the paper's RP), whatever its length.
+- ``physical``: a move takes ``ceil(travel time / epoch)`` epochs (a 14.1 m diagonal at
+  1 m/s with 10 s epochs takes two).
+
+Every epoch a robot pays ``(reception + idle) * epoch_s`` (it stays powered for the
+whole mission); moving adds the arc's motion energy; exploring a cell adds
+``(sensing + transmission) * epoch_s``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from sarplan.profiles import RobotProfile
+from sarplan.types import ArcCosts, Grid
+
+SUBSTEPS_PER_CELL = 8
+NEIGHBOURS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
+
+
+def neighbour_arcs(grid: Grid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(src, dst, is_diagonal) of every 8-neighbour move between passable cells."""
+    rows, cols = grid.rows, grid.cols
+    free = ~grid.blocked
+    rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+    srcs, dsts, diags = [], [], []
+    for dr, dc in NEIGHBOURS:
+        r2, c2 = rr + dr, cc + dc
+        ok = (r2 >= 0) & (r2 < rows) & (c2 >= 0) & (c2 < cols)
+        ok &= free
+        r2c, c2c = np.clip(r2, 0, rows - 1), np.clip(c2, 0, cols - 1)
+        ok &= free[r2c, c2c]
+        if dr and dc:  # no corner cutting past a blocked cell
+            ok &= free[np.clip(rr + dr, 0, rows - 1), cc] & free[rr, np.clip(cc + dc, 0, cols - 1)]
+        srcs.append((rr * cols + cc)[ok])
+        dsts.append((r2c * cols + c2c)[ok])
+        diags.append(np.full(int(ok.sum()), bool(dr and dc)))
+    return np.concatenate(srcs), np.concatenate(dsts), np.concatenate(diags)
+
+
+def sample_elevation(grid: Grid, xy: np.ndarray) -> np.ndarray:
+    """Bilinear elevation (m) at local points ``xy[..., 2]`` (m from the SW corner)."""
+    if grid.elevation_fine_m is not None:
+        raster, spacing = grid.elevation_fine_m, grid.cell_size_m / grid.samples_per_cell
+    else:
+        raster, spacing = grid.elevation_m, grid.cell_size_m
+    if not np.any(raster):
+        return np.zeros(xy.shape[:-1])
+    col = xy[..., 0] / spacing - 0.5
+    row = xy[..., 1] / spacing - 0.5
+    flat = ndimage.map_coordinates(raster, [row.ravel(), col.ravel()], order=1, mode="nearest")
+    return flat.reshape(xy.shape[:-1])
+
+
+def arc_costs(
+    grid: Grid,
+    profile: RobotProfile,
+    speed_mps: float,
+    epoch_s: float,
+    moves: str = "physical",
+) -> ArcCosts:
+    """Every arc's epochs and motion energy, and each cell's exploring energy."""
+    src, dst, diag = neighbour_arcs(grid)
+    centres = grid.centres_xy()
+    length = np.where(diag, np.sqrt(2.0), 1.0) * grid.cell_size_m
+    n_sub = int(np.ceil(SUBSTEPS_PER_CELL * np.sqrt(2.0)))
+    frac = np.linspace(0.0, 1.0, n_sub + 1)
+    pts = centres[src][:, None, :] + (centres[dst] - centres[src])[:, None, :] * frac[None, :, None]
+    z = sample_elevation(grid, pts)  # (arcs, n_sub + 1)
+    dh = (length / n_sub)[:, None]
+    dz = np.diff(z, axis=1)
+    theta = np.arctan2(dz, dh)
+    seg = np.hypot(dh, dz)
+    energy = profile.motion_energy_J(seg, theta, speed_mps).sum(axis=1)
+    travel_s = (seg / speed_mps).sum(axis=1)
+    passable = (np.abs(theta) <= np.radians(profile.max_climb_deg) + 1e-12).all(axis=1)
+    if moves == "paper":
+        epochs = np.ones(src.size, dtype=np.int64)
+    else:
+        epochs = np.maximum(1, np.ceil(travel_s / epoch_s - 1e-9)).astype(np.int64)
+
+    waits = np.flatnonzero(~grid.blocked.reshape(-1))
+    p = profile.power_W
+    return ArcCosts(
+        profile=profile.name,
+        src=np.concatenate([waits, src[passable]]).astype(np.int64),
+        dst=np.concatenate([waits, dst[passable]]).astype(np.int64),
+        epochs=np.concatenate([np.ones(waits.size, dtype=np.int64), epochs[passable]]),
+        energy_J=np.concatenate([np.zeros(waits.size), energy[passable]]),
+        length_m=np.concatenate([np.zeros(waits.size), length[passable]]),
+        base_epoch_J=(p.reception + p.idle) * epoch_s,
+        explore_J=np.full(grid.n_cells, (p.sensing + p.transmission) * epoch_s),
+    )
+
+
+def energy_to_reach(costs: ArcCosts, n_cells: int, target: int) -> np.ndarray:
+    """Least energy (J, motion + per-epoch base) from every cell to ``target``; inf if cut off."""
+    moving = costs.src != costs.dst
+    weight = costs.energy_J[moving] + costs.epochs[moving] * costs.base_epoch_J + 1e-9
+    # reversed graph: distances from target in the reversed graph = distances to target
+    graph = csr_matrix((weight, (costs.dst[moving], costs.src[moving])), shape=(n_cells, n_cells))
+    return dijkstra(graph, directed=True, indices=target)
+
+
+def epochs_from(costs: ArcCosts, n_cells: int, source: int) -> np.ndarray:
+    """Fewest epochs from ``source`` to every cell (inf where unreachable)."""
+    moving = costs.src != costs.dst
+    graph = csr_matrix(
+        (costs.epochs[moving].astype(float), (costs.src[moving], costs.dst[moving])),
+        shape=(n_cells, n_cells),
+    )
+    return dijkstra(graph, directed=True, indices=source)

@@ -1,0 +1,233 @@
+"""Report stage: the answer as a summary (dict / JSON), plan.json, CSV timelines and a table.
+
+Files are written atomically (to a temporary file, then renamed), so an interrupted or
+failed run never leaves a half-written output behind.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from sarplan.errors import InputError
+from sarplan.fleet import FleetSizeResult, MissionResult
+from sarplan.types import Leg, Plan, RobotRoute, SolveInfo, Status
+
+SCHEMA_VERSION = "sarplan.plan/1"
+
+
+def _fleet_entry(entry: FleetSizeResult, epoch_s: float) -> dict:
+    out, plan = entry.outcome, entry.outcome.plan
+    return {
+        "fleet_size": entry.fleet_size,
+        "status": out.status.value,
+        "method": out.method,
+        "mission_epochs": plan.mission_epochs if plan else None,
+        "mission_time_s": plan.mission_epochs * epoch_s if plan else None,
+        "explored_fraction": round(plan.explored_fraction, 6) if plan else None,
+        "lower_bound_epochs": out.lower_bound_epochs,
+        "gap": None if plan is None or out.lower_bound_epochs is None else round(plan.gap(), 6),
+        "solve_time_s": round(out.solve_time_s, 4),
+        "energy_J": [round(r.energy_J, 3) for r in plan.routes] if plan else None,
+        "energy_status": plan.info.energy_status if plan else None,
+        "reason": out.reason,
+    }
+
+
+def summary(result: MissionResult) -> dict:
+    """The answer as one JSON-ready dict (what ``sarplan plan --json`` prints)."""
+    m = result.mission
+    epoch_s = m.spec.epoch_s
+    chosen = result.answer or result.best_effort
+    plan = chosen.outcome.plan if chosen else None
+    grid = result.grid
+    problem = chosen.problem if chosen else result.tried[-1].problem
+    out = {
+        "mission": m.spec.name,
+        "feasible": result.feasible,
+        "fleet_size": result.answer.fleet_size if result.answer else None,
+        "mission_epochs": plan.mission_epochs if plan and result.feasible else None,
+        "mission_time_s": plan.mission_epochs * epoch_s if plan and result.feasible else None,
+        "explored_fraction": round(plan.explored_fraction, 6) if plan and result.feasible else None,
+        "lower_bound_epochs": chosen.outcome.lower_bound_epochs if chosen else None,
+        "gap": round(plan.gap(), 6) if plan is not None and chosen.outcome.lower_bound_epochs is not None else None,
+        "status": chosen.outcome.status.value if chosen else "infeasible",
+        "method": chosen.outcome.method if chosen else "",
+        "minimal_fleet_proven": result.minimal_proven,
+        "reason": result.reason,
+        "err_fraction": m.spec.err,
+        "trt_epochs": m.trt_epochs,
+        "trt_s": m.trt_epochs * epoch_s,
+        "tfs": m.spec.tfs,
+        "epoch_s": epoch_s,
+        "grid": {
+            "rows": grid.rows,
+            "cols": grid.cols,
+            "cell_size_m": grid.cell_size_m,
+            "explorable_cells": int(grid.explorable.sum()),
+            "blocked_cells": int(grid.blocked.sum()),
+            "required_cells": problem.required_cells,
+            "crs": grid.crs,
+        },
+        "conventions": {
+            "moves": m.spec.conventions.moves,
+            "start_explored": m.spec.conventions.start_explored,
+            "err_of": "explorable cells (blocked cells excluded)",
+        },
+        "energy_J": [round(r.energy_J, 3) for r in plan.routes] if plan else None,
+        "robots": [r.robot_id for r in plan.routes] if plan else [],
+        "per_fleet_size": [_fleet_entry(e, epoch_s) for e in result.tried],
+        "solve_time_s": round(result.solve_time_s, 4),
+    }
+    if result.best_effort is not None:
+        be = result.best_effort
+        bp = be.outcome.plan
+        trt = m.trt_epochs
+        out["best_effort"] = {
+            **_fleet_entry(be, epoch_s),
+            "explored_fraction_by_trt": (
+                round(float(bp.coverage[min(trt, bp.mission_epochs)]) / bp.n_explorable, 6) if bp else None
+            ),
+            "meets_err": bool(bp.meets_err and bp.coverage[-1] >= result.tried[-1].problem.required_cells) if bp else False,
+        }
+    return out
+
+
+def plan_document(result: MissionResult) -> dict:
+    """The whole plan (plan.json): summary, the chosen plan's routes and timelines."""
+    chosen = result.answer or result.best_effort
+    doc = {"schema_version": SCHEMA_VERSION, "summary": summary(result), "plan": None}
+    if chosen and chosen.outcome.plan:
+        doc["plan"] = plan_to_dict(chosen.outcome.plan, chosen.problem, result.mission.spec.epoch_s)
+    return doc
+
+
+def plan_to_dict(plan: Plan, problem, epoch_s: float) -> dict:
+    """A plan as a JSON-ready dict (legs as [start_epoch, src, dst, epochs, explores])."""
+    return {
+        "fleet_size": plan.fleet_size,
+        "mission_epochs": plan.mission_epochs,
+        "required_cells": problem.required_cells,
+        "status": plan.info.status.value,
+        "method": plan.info.method,
+        "lower_bound_epochs": plan.info.lower_bound_epochs,
+        "energy_status": plan.info.energy_status,
+        "coverage": plan.coverage.tolist(),
+        "explored_epoch": plan.explored_epoch.tolist(),
+        "robots": [
+            {
+                "robot_id": r.robot_id,
+                "profile": r.profile,
+                "start_cell": robot.start_cell,
+                "energy_J": r.energy_J,
+                "legs": [[g.start_epoch, g.src, g.dst, g.epochs, g.explores] for g in r.legs],
+                "battery_J": r.battery_J.tolist(),
+            }
+            for r, robot in zip(plan.routes, problem.robots)
+        ],
+    }
+
+
+def plan_from_document(doc: dict, source: str) -> tuple[Plan, int]:
+    """Read the plan back from a plan.json document; returns (plan, required_cells)."""
+    try:
+        if doc.get("schema_version") != SCHEMA_VERSION:
+            raise InputError(
+                f"{source}: field 'schema_version': expected {SCHEMA_VERSION!r}, found {doc.get('schema_version')!r}"
+            )
+        p = doc["plan"]
+        if p is None:
+            raise InputError(f"{source}: field 'plan': this file holds no plan (the mission had none)")
+        routes = tuple(
+            RobotRoute(
+                robot_id=str(r["robot_id"]),
+                profile=str(r["profile"]),
+                legs=tuple(Leg(int(a), int(b), int(c), int(d), bool(e)) for a, b, c, d, e in r["legs"]),
+                battery_J=np.asarray(r["battery_J"], dtype=float),
+                energy_J=float(r["energy_J"]),
+            )
+            for r in p["robots"]
+        )
+        plan = Plan(
+            routes=routes,
+            mission_epochs=int(p["mission_epochs"]),
+            coverage=np.asarray(p["coverage"], dtype=np.int64),
+            explored_epoch=np.asarray(p["explored_epoch"], dtype=np.int64),
+            n_explorable=0,
+            info=SolveInfo(Status(p["status"]), str(p["method"]), p["lower_bound_epochs"], 0.0),
+        )
+        return plan, int(p["required_cells"])
+    except InputError:
+        raise
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"{source}: not a sarplan plan file: missing or malformed field ({exc})") from None
+
+
+def paths_csv(plan: Plan, grid, epoch_s: float) -> str:
+    """robot, epoch, time_s, x_m, y_m, cell, battery_J, explored_fraction (positions interpolated in moves)."""
+    centres = grid.centres_xy() + np.asarray(grid.origin_xy)
+    explored_at = plan.coverage / max(plan.n_explorable, 1)
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["robot", "epoch", "time_s", "x_m", "y_m", "cell", "battery_J", "explored_fraction"])
+    for r in plan.routes:
+        for leg in r.legs:
+            for k in range(leg.epochs):
+                t = leg.start_epoch + k
+                f = k / leg.epochs
+                xy = centres[leg.src] * (1 - f) + centres[leg.dst] * f
+                cell = leg.src if k == 0 else -1  # -1: between cells
+                w.writerow([r.robot_id, t, f"{t * epoch_s:g}", f"{xy[0]:.3f}", f"{xy[1]:.3f}", cell,
+                            f"{r.battery_J[t]:.3f}", f"{explored_at[t]:.6f}"])
+        t = plan.mission_epochs
+        end = r.legs[-1].dst if r.legs else -1
+        xy = centres[end]
+        w.writerow([r.robot_id, t, f"{t * epoch_s:g}", f"{xy[0]:.3f}", f"{xy[1]:.3f}", end,
+                    f"{r.battery_J[t]:.3f}", f"{explored_at[t]:.6f}"])
+    return buf.getvalue()
+
+
+def coverage_csv(plan: Plan, epoch_s: float) -> str:
+    """epoch, time_s, explored_cells, explored_fraction."""
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["epoch", "time_s", "explored_cells", "explored_fraction"])
+    for t, c in enumerate(plan.coverage.tolist()):
+        w.writerow([t, f"{t * epoch_s:g}", c, f"{c / max(plan.n_explorable, 1):.6f}"])
+    return buf.getvalue()
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file in the same folder and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_outputs(result: MissionResult, out_dir: Path) -> list[Path]:
+    """Write plan.json, paths.csv and coverage.csv (and terrain files when placed) into out_dir."""
+    out_dir = Path(out_dir)
+    epoch_s = result.mission.spec.epoch_s
+    files = {"plan.json": json.dumps(plan_document(result), indent=1)}
+    chosen = result.answer or result.best_effort
+    if chosen and chosen.outcome.plan:
+        plan = chosen.outcome.plan
+        files["paths.csv"] = paths_csv(plan, result.grid, epoch_s)
+        files["coverage.csv"] = coverage_csv(plan, epoch_s)
+    written = []
+    for name, text in files.items():
+        write_atomic(out_dir / name, text)
+        written.append(out_dir / name)
+    return written

@@ -1,0 +1,136 @@
+"""Solvers: take a Problem and limits, return the best Plan found and what is proven about it.
+
+``solve`` is the fast exact method (``auto`` / ``milp``): lower bound, a constructive
+incumbent, stop at once if it meets the bound, else the tightened covering MILP for
+T = bound, bound + 1, ... (each infeasible T raises the proven bound), then least energy
+at the optimal T. ``rp`` solves the paper's RP formulation directly (reference).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+from sarplan.solvers.backend import solve_milp
+from sarplan.solvers.bounds import lower_bound
+from sarplan.solvers.constructive import constructive_plan, legs_of
+from sarplan.solvers.milp import build_cover_model
+from sarplan.solvers.timeline import assemble_plan, battery_ok, plan_energy
+from sarplan.types import Plan, Problem, SolveInfo, Status
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    method: str = "auto"  # auto | milp | rp
+    backend: str = "highs"  # highs | cpsat
+    time_limit_s: float = 60.0
+    energy_tiebreak: bool = True
+    energy_time_limit_s: float = 0.3
+    seed: int = 0
+    threads: int = 2
+
+
+@dataclass(frozen=True)
+class SolveOutcome:
+    """Result of solving one fleet size: a plan (if any) and the proven facts."""
+
+    status: Status
+    plan: Plan | None
+    lower_bound_epochs: int | None
+    solve_time_s: float
+    reason: str = ""
+    method: str = ""
+
+    @property
+    def gap(self) -> float | None:
+        if self.plan is None or self.lower_bound_epochs is None:
+            return None
+        return self.plan.gap()
+
+
+def solve(problem: Problem, options: SolverOptions = SolverOptions(), horizon: int | None = None) -> SolveOutcome:
+    """Plan the fleet of ``problem`` to meet ERR as early as possible within ``horizon`` epochs."""
+    if options.method == "rp":
+        from sarplan.solvers.rp import solve_rp
+
+        return solve_rp(problem, options, horizon)
+    t0 = time.perf_counter()
+    deadline = t0 + options.time_limit_s
+    horizon = problem.horizon_epochs if horizon is None else horizon
+    bound = lower_bound(problem, horizon)
+    if bound.lower_bound_epochs is None:
+        return SolveOutcome(Status.INFEASIBLE, None, None, time.perf_counter() - t0, bound.reason, "bound")
+    lb = bound.lower_bound_epochs
+    budget = min(0.25 + 0.002 * problem.grid.n_cells, 0.2 * options.time_limit_s)
+    best = constructive_plan(problem, horizon, time_budget_s=budget, stop_at=lb, seed=options.seed)
+    method = "bound+constructive"
+    upper = best.mission_epochs if best is not None else horizon + 1
+    proven = lb
+    timed_out = False
+    while proven < upper and proven <= horizon:
+        left = deadline - time.perf_counter()
+        if left <= 0.05:
+            timed_out = True
+            break
+        cm = build_cover_model(problem, proven, minimise_energy=False)
+        res = solve_milp(cm.model, options.backend, left, threads=options.threads)
+        method = f"bound+constructive+milp:{options.backend}"
+        if res.status == "infeasible":
+            proven += 1
+            continue
+        if res.x is None:
+            timed_out = True
+            break
+        plan = assemble_plan(problem, cm.routes(res.x, len(problem.robots)), _info(Status.FEASIBLE, method, proven))
+        if plan.meets_err and battery_ok(problem, plan) and plan.mission_epochs < upper:
+            best, upper = plan, plan.mission_epochs
+        break  # feasible at T = proven: optimal
+    elapsed = time.perf_counter() - t0
+    if best is None:
+        if proven > horizon:
+            reason = f"time: no plan meets ERR within {horizon} epochs (proven by the MILP)"
+            return SolveOutcome(Status.INFEASIBLE, None, proven, elapsed, reason, method)
+        return SolveOutcome(
+            Status.TIME_LIMIT, None, proven, elapsed,
+            f"no plan found in {options.time_limit_s:g} s; mission time is at least {proven} epochs", method,
+        )
+    status = Status.OPTIMAL if best.mission_epochs <= proven else Status.FEASIBLE
+    energy_status = "heuristic"
+    if options.energy_tiebreak and time.perf_counter() < deadline:
+        best, energy_status = _least_energy(problem, best, options, deadline)
+        method += "+energy"
+    elapsed = time.perf_counter() - t0
+    reason = "" if status is Status.OPTIMAL else (
+        f"time limit: mission time proven >= {proven} epochs" if timed_out else ""
+    )
+    info = SolveInfo(status, method, proven, elapsed, reason, energy_status)
+    return SolveOutcome(status, replace(best, info=info), proven, elapsed, reason, method)
+
+
+def _least_energy(problem: Problem, plan: Plan, options: SolverOptions, deadline: float) -> tuple[Plan, str]:
+    """Among plans as fast as ``plan``, the one spending least energy (within the energy time limit)."""
+    T = plan.mission_epochs
+    cm = build_cover_model(problem, T, minimise_energy=True)
+    warm = cm.encode(legs_of(plan), problem)
+    left = min(options.energy_time_limit_s, deadline - time.perf_counter())
+    if left <= 0.05:
+        return plan, "heuristic"
+    res = solve_milp(cm.model, options.backend, left, warm_start=warm, threads=options.threads, rel_gap=1e-4)
+    if res.x is None:
+        return plan, "heuristic"
+    cand = assemble_plan(problem, cm.routes(res.x, len(problem.robots)), plan.info)
+    if cand.meets_err and cand.mission_epochs <= T and battery_ok(problem, cand) and plan_energy(cand) < plan_energy(plan):
+        plan = cand
+    if res.status == "optimal":
+        return plan, "optimal"
+    if res.bound is not None and res.objective:
+        gap = max(0.0, (res.objective - res.bound) / abs(res.objective))
+        return plan, f"gap {100 * gap:.1f}%"
+    return plan, "time limit"
+
+
+def _info(status: Status, method: str, lb: int) -> SolveInfo:
+    return SolveInfo(status, method, lb, 0.0)
+
+
+__all__ = ["solve", "SolverOptions", "SolveOutcome"]

@@ -1,0 +1,192 @@
+"""MILP models as arrays, and the solver backends that solve them (HiGHS, OR-Tools CP-SAT).
+
+Models are built in vectorised blocks of rows (linopy style) and kept separate from
+solving; the backend is a parameter. Every backend honours the wall-clock time limit
+itself: HiGHS gets its own ``time_limit`` and, because it has been seen to overrun it,
+an interrupt callback that stops the search at the deadline.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+
+INF = np.inf
+
+
+@dataclass
+class MilpModel:
+    """min c.x  s.t.  row_lo <= A x <= row_hi,  col_lo <= x <= col_hi,  x_j integer where flagged."""
+
+    n_cols: int = 0
+    c: list = field(default_factory=list)
+    col_lo: list = field(default_factory=list)
+    col_hi: list = field(default_factory=list)
+    integer: list = field(default_factory=list)
+    _r: list = field(default_factory=list)
+    _c: list = field(default_factory=list)
+    _v: list = field(default_factory=list)
+    row_lo: list = field(default_factory=list)
+    row_hi: list = field(default_factory=list)
+    n_rows: int = 0
+
+    def add_vars(self, n: int, lo=0.0, hi=1.0, cost=0.0, integer=True) -> np.ndarray:
+        """Add ``n`` variables; returns their indices."""
+        idx = np.arange(self.n_cols, self.n_cols + n)
+        self.n_cols += n
+        self.c.append(np.broadcast_to(np.asarray(cost, float), (n,)).copy())
+        self.col_lo.append(np.broadcast_to(np.asarray(lo, float), (n,)).copy())
+        self.col_hi.append(np.broadcast_to(np.asarray(hi, float), (n,)).copy())
+        self.integer.append(np.full(n, bool(integer)))
+        return idx
+
+    def add_rows(self, row: np.ndarray, col: np.ndarray, val: np.ndarray, lo, hi, n_rows: int) -> np.ndarray:
+        """Add ``n_rows`` rows given as triplets with local row numbers 0..n_rows-1."""
+        base = self.n_rows
+        self._r.append(np.asarray(row, np.int64) + base)
+        self._c.append(np.asarray(col, np.int64))
+        self._v.append(np.asarray(val, float))
+        self.row_lo.append(np.broadcast_to(np.asarray(lo, float), (n_rows,)).copy())
+        self.row_hi.append(np.broadcast_to(np.asarray(hi, float), (n_rows,)).copy())
+        self.n_rows += n_rows
+        return np.arange(base, base + n_rows)
+
+    def arrays(self):
+        """(c, col_lo, col_hi, integer, A (csr), row_lo, row_hi) as NumPy / SciPy arrays."""
+        cat = lambda parts, dt=float: np.concatenate(parts).astype(dt) if parts else np.zeros(0, dt)  # noqa: E731
+        A = coo_matrix(
+            (cat(self._v), (cat(self._r, np.int64), cat(self._c, np.int64))),
+            shape=(self.n_rows, self.n_cols),
+        ).tocsr()
+        A.sum_duplicates()
+        return (cat(self.c), cat(self.col_lo), cat(self.col_hi), cat(self.integer, bool), A, cat(self.row_lo), cat(self.row_hi))
+
+
+@dataclass
+class MilpResult:
+    status: str  # optimal | feasible | infeasible | time_limit
+    x: np.ndarray | None
+    objective: float | None
+    bound: float | None
+    time_s: float
+
+
+def solve_milp(
+    model: MilpModel,
+    backend: str = "highs",
+    time_limit_s: float = 60.0,
+    warm_start: np.ndarray | None = None,
+    threads: int = 2,
+    rel_gap: float = 1e-6,
+) -> MilpResult:
+    """Solve a model with the named backend within ``time_limit_s`` seconds of wall clock."""
+    if backend == "highs":
+        return _solve_highs(model, time_limit_s, warm_start, threads, rel_gap)
+    if backend == "cpsat":
+        return _solve_cpsat(model, time_limit_s, warm_start, threads, rel_gap)
+    raise ValueError(f"unknown MILP backend {backend!r} (highs, cpsat)")
+
+
+def _solve_highs(model, time_limit_s, warm_start, threads, rel_gap) -> MilpResult:
+    import highspy
+
+    c, lo, hi, integer, A, rlo, rhi = model.arrays()
+    t0 = time.perf_counter()
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("time_limit", float(max(time_limit_s, 0.01)))
+    h.setOptionValue("mip_rel_gap", rel_gap)
+    h.setOptionValue("threads", int(threads))
+    lp = highspy.HighsLp()
+    lp.num_col_ = int(c.size)
+    lp.num_row_ = int(rlo.size)
+    lp.col_cost_ = c
+    lp.col_lower_ = lo
+    lp.col_upper_ = hi
+    lp.row_lower_ = np.where(np.isinf(rlo), -highspy.kHighsInf, rlo)
+    lp.row_upper_ = np.where(np.isinf(rhi), highspy.kHighsInf, rhi)
+    csc = A.tocsc()
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = csc.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = csc.indices.astype(np.int32)
+    lp.a_matrix_.value_ = csc.data
+    lp.a_matrix_.num_col_ = int(c.size)
+    lp.a_matrix_.num_row_ = int(rlo.size)
+    lp.integrality_ = [highspy.HighsVarType.kInteger if f else highspy.HighsVarType.kContinuous for f in integer]
+    h.passModel(lp)
+    deadline = t0 + time_limit_s
+
+    def interrupt(callback_type, message, data_out, data_in, user_data):
+        if time.perf_counter() > deadline:
+            data_in.user_interrupt = True
+
+    h.setCallback(interrupt, None)
+    h.startCallback(highspy.cb.HighsCallbackType.kCallbackMipInterrupt)
+    if warm_start is not None:
+        sol = highspy.HighsSolution()
+        sol.col_value = list(map(float, warm_start))
+        sol.value_valid = True
+        h.setSolution(sol)
+    h.run()
+    elapsed = time.perf_counter() - t0
+    ms = h.getModelStatus()
+    info = h.getInfo()
+    has_sol = info.primal_solution_status == 2  # kSolutionStatusFeasible
+    x = np.asarray(h.getSolution().col_value) if has_sol else None
+    obj = float(info.objective_function_value) if has_sol else None
+    bound = float(info.mip_dual_bound) if np.isfinite(info.mip_dual_bound) else None
+    S = highspy.HighsModelStatus
+    if ms == S.kOptimal:
+        status = "optimal"
+    elif ms in (S.kInfeasible,):
+        status = "infeasible"
+    else:
+        status = "feasible" if has_sol else "time_limit"
+    return MilpResult(status, x, obj, bound, elapsed)
+
+
+def _solve_cpsat(model, time_limit_s, warm_start, threads, rel_gap) -> MilpResult:
+    """CP-SAT needs integer data: every variable must be integer, costs are rounded to 0.01."""
+    from ortools.sat.python import cp_model
+
+    c, lo, hi, integer, A, rlo, rhi = model.arrays()
+    if not integer.all():
+        raise ValueError("the cpsat backend needs an all-integer model")
+    scale = 100.0
+    t0 = time.perf_counter()
+    m = cp_model.CpModel()
+    xs = [m.new_int_var(int(np.ceil(l)), int(np.floor(u)), "") for l, u in zip(lo, hi)]
+    A = A.tocsr()
+    for i in range(A.shape[0]):
+        s, e = A.indptr[i], A.indptr[i + 1]
+        cols, vals = A.indices[s:e], A.data[s:e]
+        # integer data: limits are scaled; fractional coefficients are rounded so that
+        # the integer row implies the real one (up in <= rows, down in >= rows)
+        if np.isfinite(rlo[i]):
+            coef = np.floor(vals * scale + 1e-9).astype(np.int64)
+            m.add(sum(int(v) * xs[j] for j, v in zip(cols, coef)) >= int(np.ceil(rlo[i] * scale - 1e-6)))
+        if np.isfinite(rhi[i]):
+            coef = np.ceil(vals * scale - 1e-9).astype(np.int64)
+            m.add(sum(int(v) * xs[j] for j, v in zip(cols, coef)) <= int(np.floor(rhi[i] * scale + 1e-6)))
+    if np.any(c):
+        m.minimize(sum(int(round(v * scale)) * xs[j] for j, v in enumerate(c) if v))
+    if warm_start is not None:
+        for var, v in zip(xs, warm_start):
+            m.add_hint(var, int(round(v)))
+    solver = cp_model.CpSolver()
+    solver.parameters.max_time_in_seconds = float(max(time_limit_s - (time.perf_counter() - t0), 0.01))
+    solver.parameters.num_workers = int(max(threads, 1))
+    solver.parameters.relative_gap_limit = rel_gap
+    st = solver.solve(m)
+    elapsed = time.perf_counter() - t0
+    if st in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        x = np.array([solver.value(v) for v in xs], dtype=float)
+        obj = float(c @ x)
+        bound = solver.best_objective_bound / scale if np.any(c) else obj
+        return MilpResult("optimal" if st == cp_model.OPTIMAL else "feasible", x, obj, bound, elapsed)
+    if st == cp_model.INFEASIBLE:
+        return MilpResult("infeasible", None, None, None, elapsed)
+    return MilpResult("time_limit", None, None, None, elapsed)

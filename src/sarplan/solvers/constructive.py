@@ -1,0 +1,194 @@
+"""A fast constructive planner: multi-start greedy covering walks.
+
+Each robot, whenever it is free, steps to an unexplored neighbour if it has one, picking
+the quickest move and, among those, the cell with the fewest unexplored neighbours left
+(Warnsdorff's rule, which keeps walks from leaving holes behind); otherwise it heads
+along the quickest path to the nearest unexplored cell nobody has claimed. A move is
+only taken if the battery can pay it, its base energy and an estimate of the base energy
+of the rest of the mission while staying above the reserve (and the return energy, when
+the mission asks). Randomised tie-breaking and robot orders give many different walks;
+the best (earliest ERR, then least energy) is kept. Its plans are incumbents and warm
+starts for the exact solvers.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import random
+import time
+
+
+from sarplan.problem import return_energy
+from sarplan.solvers.timeline import RawLeg, assemble_plan, battery_ok, plan_energy
+from sarplan.types import Plan, Problem, SolveInfo, Status
+
+
+class _Graph:
+    """Adjacency lists of one cost table, for fast pure-Python walks."""
+
+    def __init__(self, costs, n_cells: int):
+        self.out: list[list[tuple[int, int, float]]] = [[] for _ in range(n_cells)]
+        for s, d, e, en in zip(costs.src.tolist(), costs.dst.tolist(), costs.epochs.tolist(), costs.energy_J.tolist()):
+            self.out[s].append((d, e, en))
+        self.nbrs = [[d for d, _, _ in arcs if d != s] for s, arcs in enumerate(self.out)]
+        self.base = costs.base_epoch_J
+        self.explore = costs.explore_J.tolist()
+
+
+def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: float = 1.0) -> list[list[RawLeg]]:
+    """One randomised greedy run; returns each robot's raw legs."""
+    grid = problem.grid
+    explorable = grid.explorable.tolist()
+    graphs = {key: _Graph(c, grid.n_cells) for key, c in problem.costs.items()}
+    explored = [False] * grid.n_cells
+    n_explored = 0
+    if problem.start_explored:
+        for r in problem.robots:
+            if explorable[r.start_cell] and not explored[r.start_cell]:
+                explored[r.start_cell] = True
+                n_explored += 1
+    claimed: set[int] = set()
+    k = len(problem.robots)
+    cell = [r.start_cell for r in problem.robots]
+    free_at = [0] * k
+    battery = [r.battery_J for r in problem.robots]
+    legs: list[list[RawLeg]] = [[] for _ in range(k)]
+    pending: list[int | None] = [None] * k  # cell being explored on arrival
+    paths: list[list[int]] = [[] for _ in range(k)]
+    backs = [return_energy(problem, r) for r in problem.robots]
+    need = problem.required_cells
+    order = list(range(k))
+    t = 0
+    while t < horizon and n_explored < need:
+        for i in range(k):  # arrivals
+            if free_at[i] == t and pending[i] is not None:
+                c = pending[i]
+                claimed.discard(c)
+                if not explored[c]:
+                    explored[c] = True
+                    n_explored += 1
+                pending[i] = None
+        if n_explored >= need:
+            break
+        rng.shuffle(order)
+        remaining_est = math.ceil((need - n_explored) / k)
+        for i in order:
+            if free_at[i] != t:
+                continue
+            g = graphs[problem.robots[i].profile]
+            here = cell[i]
+            reserve = problem.robots[i].reserve_J + g.base * remaining_est
+
+            def affordable(dst, ep, en, new):
+                cost = en + ep * g.base + (g.explore[dst] if new else 0.0)
+                keep = reserve + (backs[i][dst] if backs[i] is not None else 0.0)
+                return battery[i] - cost >= keep
+
+            def fresh(c):
+                return explorable[c] and not explored[c] and c not in claimed
+
+            best = None
+            for dst, ep, en in g.out[here]:
+                if fresh(dst) and affordable(dst, ep, en, True):
+                    deg = sum(1 for n in g.nbrs[dst] if fresh(n))
+                    key = (ep, deg + noise * rng.random(), en)
+                    if best is None or key < best[0]:
+                        best = (key, dst, ep, en)
+            if best is None:
+                dst = _next_step(g, here, paths[i], fresh, rng, noise)
+                if dst is not None:
+                    ep, en = next((e, x) for d, e, x in g.out[here] if d == dst)
+                    if not affordable(dst, ep, en, fresh(dst)):
+                        dst = None
+                if dst is None:
+                    dst, ep, en = here, 1, 0.0
+                move = (dst, ep, en)
+            else:
+                _, d, ep, en = best
+                move = (d, ep, en)
+                paths[i] = []
+            dst, ep, en = move
+            new = fresh(dst)
+            battery[i] -= en + ep * g.base + (g.explore[dst] if new else 0.0)
+            if new:
+                claimed.add(dst)
+                pending[i] = dst
+            legs[i].append((here, dst, ep))
+            cell[i] = dst
+            free_at[i] = t + ep
+        t += 1
+    return legs
+
+
+def _next_step(g: _Graph, here: int, path: list[int], fresh, rng: random.Random, noise: float) -> int | None:
+    """First cell on the quickest path towards the nearest fresh cell (path is cached)."""
+    if path and fresh(path[-1]):
+        return path.pop(0)
+    path.clear()
+    dist = {here: 0}
+    prev = {}
+    heap = [(0, 0.0, here)]
+    target = None
+    while heap:
+        d, _, u = heapq.heappop(heap)
+        if d > dist.get(u, math.inf):
+            continue
+        if u != here and fresh(u):
+            target = u
+            break
+        for v, ep, _ in g.out[u]:
+            nd = d + ep
+            if nd < dist.get(v, math.inf):
+                dist[v] = nd
+                prev[v] = u
+                heapq.heappush(heap, (nd, noise * rng.random(), v))
+    if target is None:
+        return None
+    node = target
+    while node != here:
+        path.append(node)
+        node = prev[node]
+    path.reverse()
+    return path.pop(0)
+
+
+def constructive_plan(
+    problem: Problem,
+    horizon: int,
+    time_budget_s: float = 0.2,
+    max_runs: int = 200,
+    stop_at: int | None = None,
+    seed: int = 0,
+) -> Plan | None:
+    """Best plan of many randomised greedy runs (earliest ERR, then least energy); None if none is valid."""
+    rng = random.Random(seed)
+    best: Plan | None = None
+    best_key = None
+    t0 = time.perf_counter()
+    runs = 0
+    hits = 0
+    while runs < max_runs and (runs < 4 or time.perf_counter() - t0 < time_budget_s):
+        noise = 0.0 if runs == 0 else 1.0
+        raw = greedy_walks(problem, horizon, rng, noise)
+        runs += 1
+        info = SolveInfo(Status.FEASIBLE, "constructive", None, 0.0)
+        plan = assemble_plan(problem, raw, info)
+        if not plan.meets_err or not battery_ok(problem, plan):
+            continue
+        key = (plan.mission_epochs, plan_energy(plan))
+        if best_key is None or key < best_key:
+            best, best_key = plan, key
+        if stop_at is not None and plan.mission_epochs <= stop_at:
+            hits += 1
+            if hits >= 8:  # enough runs at the bound to pick a low-energy one
+                break
+    return best
+
+
+def legs_of(plan: Plan) -> list[list[RawLeg]]:
+    """The raw legs of a plan's routes (for warm starts and re-assembly)."""
+    return [[(leg.src, leg.dst, leg.epochs) for leg in r.legs] for r in plan.routes]
+
+
+__all__ = ["constructive_plan", "greedy_walks", "legs_of"]

@@ -1,0 +1,259 @@
+"""The tightened RP: a time-expanded covering MILP for a fixed mission length T.
+
+Robots move on a time-expanded graph: variable x[u, a, t] is how many robots of unit u
+take arc a departing at epoch t (arriving at t + epochs[a] <= T). A unit is a single
+robot, or, where no battery can bind, every robot of one profile and start cell (one
+integer flow: this removes the robot symmetry that makes the paper's RP slow). Arc-time
+variables exist only where the robot can already be (earliest-arrival pruning).
+
+z[c] (binary) says cell c is explored by T; the coverage row asks sum z >= required.
+With energy in play, a visit forces z (the paper's rule: a robot senses every cell it
+enters first) and, per robot, v[u, c] books the exploring energy of every cell the robot
+enters; the battery row then holds every robot's whole energy: motion of its arcs,
+T epochs of base energy, exploring, and the return energy of its final cell. Booking
+v per robot counts a cell twice when two robots enter it, an upper bound on the real
+energy; the reported battery is always recomputed from the route.
+
+Minimum mission time comes from solving this for T = lower bound, +1, ... (each T
+infeasible raises the proven bound); least energy at that T is the second objective.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sarplan.costs import epochs_from
+from sarplan.problem import return_energy
+from sarplan.solvers.backend import MilpModel
+from sarplan.solvers.timeline import RawLeg
+from sarplan.types import ArcCosts, Problem
+
+
+@dataclass
+class _Unit:
+    robots: list[int]  # indices into problem.robots
+    costs: ArcCosts
+    start: int
+    arc: np.ndarray  # per variable: arc index
+    t: np.ndarray  # per variable: departure epoch
+    var: np.ndarray  # variable indices
+    first_var: np.ndarray  # per arc: index into unit vars of departure at earliest[src]
+    count: np.ndarray  # per arc: number of departure epochs
+    earliest: np.ndarray  # per cell: earliest epoch the unit can be there
+    v: np.ndarray | None = None  # per cell: v variable or -1
+
+
+@dataclass
+class CoverModel:
+    """A built model and what is needed to read routes back from a solution."""
+
+    model: MilpModel
+    units: list[_Unit]
+    z: np.ndarray  # per cell: z variable or -1
+    T: int
+    aggregated: bool
+
+    def routes(self, x: np.ndarray, n_robots: int) -> list[list[RawLeg]]:
+        """Robot routes from a solution vector (integer flows decomposed into paths)."""
+        out: list[list[RawLeg]] = [[] for _ in range(n_robots)]
+        for u in self.units:
+            flow = np.rint(x[u.var]).astype(np.int64)
+            by_node: dict[tuple[int, int], list[int]] = {}
+            for j in np.flatnonzero(flow > 0):
+                by_node.setdefault((int(u.costs.src[u.arc[j]]), int(u.t[j])), []).append(int(j))
+            for r in u.robots:
+                cell, t = u.start, 0
+                while t < self.T:
+                    options = by_node.get((cell, t), [])
+                    j = next((j for j in options if flow[j] > 0), None)
+                    if j is None:  # cannot happen for a flow-conserving solution
+                        raise RuntimeError(f"broken flow at cell {cell}, epoch {t}")
+                    flow[j] -= 1
+                    a = u.arc[j]
+                    dst, ep = int(u.costs.dst[a]), int(u.costs.epochs[a])
+                    out[r].append((cell, dst, ep))
+                    cell, t = dst, t + ep
+        return out
+
+    def encode(self, raw_routes: list[list[RawLeg]], problem: Problem) -> np.ndarray | None:
+        """Solution vector of given routes (padded with waits to T), or None if they do not fit."""
+        x = np.zeros(self.model.n_cols)
+        visited = np.zeros(problem.grid.n_cells, dtype=bool)
+        for u in self.units:
+            index = u.costs.lookup()
+            for r in u.robots:
+                t, cell = 0, problem.robots[r].start_cell
+                legs = list(raw_routes[r])
+                pad = [(None, None, 1)] * max(0, self.T - sum(leg[2] for leg in legs))
+                for src, dst, ep in legs + pad:
+                    src = cell if src is None else src
+                    dst = cell if dst is None else dst
+                    a = index.get((src, dst))
+                    off = t - u.earliest[src]
+                    if a is None or t + ep > self.T or not (0 <= off < u.count[a]):
+                        return None
+                    x[u.var[u.first_var[a] + off]] += 1
+                    if u.v is not None and u.v[dst] >= 0:
+                        x[u.v[dst]] = 1
+                    visited[dst] = True
+                    t, cell = t + ep, dst
+        has_z = self.z >= 0
+        x[self.z[has_z]] = visited[has_z]
+        return x
+
+
+def battery_can_bind(problem: Problem, T: int) -> bool:
+    """False when no robot could drain its battery below reserve within T epochs whatever it does."""
+    for r in problem.robots:
+        c = problem.costs[r.profile]
+        per_epoch = c.base_epoch_J + float((c.energy_J / c.epochs).max(initial=0.0)) + float(c.explore_J.max())
+        back = return_energy(problem, r)
+        ret = float(np.nanmax(np.where(np.isfinite(back), back, np.nan))) if back is not None else 0.0
+        if r.battery_J - r.reserve_J - ret < per_epoch * T:
+            return True
+    return False
+
+
+def build_cover_model(problem: Problem, T: int, minimise_energy: bool) -> CoverModel:
+    """The covering MILP for mission length T (feasibility, or least energy when asked)."""
+    grid = problem.grid
+    n = grid.n_cells
+    m = MilpModel()
+    binds = battery_can_bind(problem, T)
+    explore_tables = {tuple(problem.costs[r.profile].explore_J) for r in problem.robots}
+    aggregated = not binds and len(explore_tables) == 1
+    exact_visits = minimise_energy or binds
+
+    groups: dict[tuple[str, int], list[int]] = {}
+    for i, r in enumerate(problem.robots):
+        key = (r.profile, r.start_cell) if aggregated else (r.profile, i)
+        groups.setdefault(key, []).append(i)
+
+    cover = grid.explorable.copy()
+    if problem.start_explored:
+        for r in problem.robots:
+            cover[r.start_cell] = False
+    at0 = int((grid.explorable & ~cover).sum()) if problem.start_explored else 0
+
+    units: list[_Unit] = []
+    arr_blocks = []  # (unit, var idx, arrival cell, arrival epoch)
+    for (_key, _), members in groups.items():
+        robot = problem.robots[members[0]]
+        costs = problem.costs[robot.profile]
+        earliest = epochs_from(costs, n, robot.start_cell)
+        earliest[robot.start_cell] = 0
+        e_src = earliest[costs.src]
+        count = np.where(np.isfinite(e_src), T - costs.epochs - e_src + 1, 0)
+        count = np.maximum(count, 0).astype(np.int64)
+        arc = np.repeat(np.arange(costs.n_arcs), count)
+        starts = np.cumsum(count) - count
+        offs = np.arange(arc.size) - np.repeat(starts, count)
+        t = (np.repeat(np.nan_to_num(e_src, posinf=0).astype(np.int64), count) + offs).astype(np.int64)
+        cost = costs.energy_J[arc] if minimise_energy else 0.0
+        var = m.add_vars(arc.size, 0, len(members), cost, True)
+        first_var = np.where(count > 0, starts, -1)
+        u = _Unit(
+            members, costs, robot.start_cell, arc, t, var, first_var, count,
+            np.nan_to_num(earliest, posinf=10**9).astype(np.int64),
+        )
+        units.append(u)
+        # flow conservation at nodes (cell, epoch) with epoch < T
+        arr_t = t + costs.epochs[arc]
+        out_node = costs.src[arc] * (T + 1) + t
+        in_node = costs.dst[arc] * (T + 1) + arr_t
+        keep_in = arr_t < T
+        nodes = np.concatenate([out_node, in_node[keep_in]])
+        vals = np.concatenate([-np.ones(arc.size), np.ones(int(keep_in.sum()))])
+        cols = np.concatenate([var, var[keep_in]])
+        uniq, row = np.unique(nodes, return_inverse=True)
+        rhs = np.where(uniq == robot.start_cell * (T + 1), -float(len(members)), 0.0)
+        m.add_rows(row, cols, vals, rhs, rhs, uniq.size)
+        arr_blocks.append((u, var, costs.dst[arc], arr_t))
+
+    # z: explored by T
+    reach = np.zeros(n, dtype=bool)
+    for u, var, dst, _ in arr_blocks:
+        reach[dst] = True
+    zc = np.flatnonzero(cover & reach)
+    z = np.full(n, -1, dtype=np.int64)
+    zcost = problem.costs[problem.robots[0].profile].explore_J[zc] if (minimise_energy and aggregated) else 0.0
+    z[zc] = m.add_vars(zc.size, 0, 1, zcost, True)
+    need = problem.required_cells - at0
+    m.add_rows(np.zeros(zc.size), z[zc], np.ones(zc.size), need, np.inf, 1)
+
+    if aggregated:
+        # z_c <= total arrivals at c
+        rows, cols, vals = [np.arange(zc.size)], [z[zc]], [np.ones(zc.size)]
+        pos = np.full(n, -1)
+        pos[zc] = np.arange(zc.size)
+        for u, var, dst, _ in arr_blocks:
+            ok = pos[dst] >= 0
+            rows.append(pos[dst][ok])
+            cols.append(var[ok])
+            vals.append(-np.ones(int(ok.sum())))
+        m.add_rows(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), -np.inf, 0.0, zc.size)
+        if exact_visits:  # arrivals at (c, t) <= robots * z_c
+            for u, var, dst, arr_t in arr_blocks:
+                ok = pos[dst] >= 0
+                node = dst[ok] * (T + 1) + arr_t[ok]
+                uniq, row = np.unique(node, return_inverse=True)
+                cells = uniq // (T + 1)
+                k = len(u.robots)
+                m.add_rows(
+                    np.concatenate([row, np.arange(uniq.size)]),
+                    np.concatenate([var[ok], z[cells]]),
+                    np.concatenate([np.ones(int(ok.sum())), -k * np.ones(uniq.size)]),
+                    -np.inf, 0.0, uniq.size,
+                )
+    else:
+        # per robot: v[u, c] = robot enters c (books its exploring energy); z_c <= sum_u v[u, c]
+        zrows, zcols, zvals = [np.arange(zc.size)], [z[zc]], [np.ones(zc.size)]
+        pos = np.full(n, -1)
+        pos[zc] = np.arange(zc.size)
+        for u, var, dst, arr_t in arr_blocks:
+            cells = np.unique(dst[grid.explorable[dst]])
+            ecost = u.costs.explore_J[cells] if minimise_energy else 0.0
+            u.v = np.full(n, -1, dtype=np.int64)
+            u.v[cells] = m.add_vars(cells.size, 0, 1, ecost, True)
+            ok = grid.explorable[dst]
+            # v <= arrivals (no credit without a visit)
+            vpos = np.full(n, -1)
+            vpos[cells] = np.arange(cells.size)
+            m.add_rows(
+                np.concatenate([np.arange(cells.size), vpos[dst[ok]]]),
+                np.concatenate([u.v[cells], var[ok]]),
+                np.concatenate([np.ones(cells.size), -np.ones(int(ok.sum()))]),
+                -np.inf, 0.0, cells.size,
+            )
+            if exact_visits:  # arrival at (c, t) => v
+                node = dst[ok] * (T + 1) + arr_t[ok]
+                uniq, row = np.unique(node, return_inverse=True)
+                m.add_rows(
+                    np.concatenate([row, np.arange(uniq.size)]),
+                    np.concatenate([var[ok], u.v[uniq // (T + 1)]]),
+                    np.concatenate([np.ones(int(ok.sum())), -np.ones(uniq.size)]),
+                    -np.inf, 0.0, uniq.size,
+                )
+            inz = pos[cells] >= 0
+            zrows.append(pos[cells][inz])
+            zcols.append(u.v[cells][inz])
+            zvals.append(-np.ones(int(inz.sum())))
+            if binds:
+                robot = problem.robots[u.robots[0]]
+                back = return_energy(problem, robot)
+                final = arr_t == T
+                coef = np.maximum(u.costs.energy_J[u.arc], 0.0)  # no credit for regeneration
+                if back is not None:
+                    ret = np.where(np.isfinite(back[dst]), back[dst], 1e12)
+                    coef = coef + np.where(final, ret, 0.0)
+                cap = robot.battery_J - robot.reserve_J - T * u.costs.base_epoch_J
+                m.add_rows(
+                    np.zeros(var.size + cells.size),
+                    np.concatenate([var, u.v[cells]]),
+                    np.concatenate([coef, u.costs.explore_J[cells]]),
+                    -np.inf, cap, 1,
+                )
+        m.add_rows(np.concatenate(zrows), np.concatenate(zcols), np.concatenate(zvals), -np.inf, 0.0, zc.size)
+    return CoverModel(m, units, z, T, aggregated)
