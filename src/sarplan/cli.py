@@ -19,7 +19,7 @@ from rich.table import Table
 from sarplan.errors import InputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Mission planner for multi-robot search and rescue.")
-out = Console(highlight=False)
+out = Console(highlight=False, width=None if sys.stdout.isatty() else 150)
 err = Console(stderr=True, highlight=False)
 
 
@@ -182,7 +182,8 @@ def profiles(
 def main() -> None:
     """Entry point: run the app, turning input errors into exit code 2 without a traceback."""
     try:
-        app(standalone_mode=False)
+        rc = app(standalone_mode=False)
+        sys.exit(rc if isinstance(rc, int) else 0)
     except InputError as exc:
         for line in str(exc).splitlines():
             err.print(f"error: {line}", markup=False)

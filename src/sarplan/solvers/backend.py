@@ -8,6 +8,9 @@ an interrupt callback that stops the search at the deadline.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -90,12 +93,28 @@ def solve_milp(
     raise ValueError(f"unknown MILP backend {backend!r} (highs, cpsat)")
 
 
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence C-level writes to stdout (fd 1) for the duration of the block."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
 def _solve_highs(model, time_limit_s, warm_start, threads, rel_gap) -> MilpResult:
     import highspy
 
     c, lo, hi, integer, A, rlo, rhi = model.arrays()
     t0 = time.perf_counter()
-    h = highspy.Highs()
+    with _quiet_stdout():  # HiGHS prints a banner on construction, before options apply
+        h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     h.setOptionValue("time_limit", float(max(time_limit_s, 0.01)))
     h.setOptionValue("mip_rel_gap", rel_gap)

@@ -101,6 +101,7 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
                     ep, en = next((e, x) for d, e, x in g.out[here] if d == dst)
                     if not affordable(dst, ep, en, fresh(dst)):
                         dst = None
+                        paths[i].clear()
                 if dst is None:
                     dst, ep, en = here, 1, 0.0
                 move = (dst, ep, en)
@@ -123,7 +124,7 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
 
 def _next_step(g: _Graph, here: int, path: list[int], fresh, rng: random.Random, noise: float) -> int | None:
     """First cell on the quickest path towards the nearest fresh cell (path is cached)."""
-    if path and fresh(path[-1]):
+    if path and fresh(path[-1]) and any(d == path[0] for d, _, _ in g.out[here]):
         return path.pop(0)
     path.clear()
     dist = {here: 0}

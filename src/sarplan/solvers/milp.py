@@ -116,6 +116,44 @@ def battery_can_bind(problem: Problem, T: int) -> bool:
     return False
 
 
+def add_flow_unit(m: MilpModel, problem: Problem, members: list[int], T: int, energy_cost: bool):
+    """Arc-time flow variables and conservation rows for robots ``members`` (same profile and start).
+
+    Returns the unit and, per variable, its arrival cell and arrival epoch.
+    """
+    n = problem.grid.n_cells
+    robot = problem.robots[members[0]]
+    costs = problem.costs[robot.profile]
+    earliest = epochs_from(costs, n, robot.start_cell)
+    earliest[robot.start_cell] = 0
+    e_src = earliest[costs.src]
+    count = np.where(np.isfinite(e_src), T - costs.epochs - e_src + 1, 0)
+    count = np.maximum(count, 0).astype(np.int64)
+    arc = np.repeat(np.arange(costs.n_arcs), count)
+    starts = np.cumsum(count) - count
+    offs = np.arange(arc.size) - np.repeat(starts, count)
+    t = (np.repeat(np.nan_to_num(e_src, posinf=0).astype(np.int64), count) + offs).astype(np.int64)
+    cost = costs.energy_J[arc] if energy_cost else 0.0
+    var = m.add_vars(arc.size, 0, len(members), cost, True)
+    first_var = np.where(count > 0, starts, -1)
+    u = _Unit(
+        members, costs, robot.start_cell, arc, t, var, first_var, count,
+        np.nan_to_num(earliest, posinf=10**9).astype(np.int64),
+    )
+    # flow conservation at nodes (cell, epoch) with epoch < T
+    arr_t = t + costs.epochs[arc]
+    out_node = costs.src[arc] * (T + 1) + t
+    in_node = costs.dst[arc] * (T + 1) + arr_t
+    keep_in = arr_t < T
+    nodes = np.concatenate([out_node, in_node[keep_in]])
+    vals = np.concatenate([-np.ones(arc.size), np.ones(int(keep_in.sum()))])
+    cols = np.concatenate([var, var[keep_in]])
+    uniq, row = np.unique(nodes, return_inverse=True)
+    rhs = np.where(uniq == robot.start_cell * (T + 1), -float(len(members)), 0.0)
+    m.add_rows(row, cols, vals, rhs, rhs, uniq.size)
+    return u, costs.dst[arc], arr_t
+
+
 def build_cover_model(problem: Problem, T: int, minimise_energy: bool) -> CoverModel:
     """The covering MILP for mission length T (feasibility, or least energy when asked)."""
     grid = problem.grid
@@ -139,38 +177,10 @@ def build_cover_model(problem: Problem, T: int, minimise_energy: bool) -> CoverM
 
     units: list[_Unit] = []
     arr_blocks = []  # (unit, var idx, arrival cell, arrival epoch)
-    for (_key, _), members in groups.items():
-        robot = problem.robots[members[0]]
-        costs = problem.costs[robot.profile]
-        earliest = epochs_from(costs, n, robot.start_cell)
-        earliest[robot.start_cell] = 0
-        e_src = earliest[costs.src]
-        count = np.where(np.isfinite(e_src), T - costs.epochs - e_src + 1, 0)
-        count = np.maximum(count, 0).astype(np.int64)
-        arc = np.repeat(np.arange(costs.n_arcs), count)
-        starts = np.cumsum(count) - count
-        offs = np.arange(arc.size) - np.repeat(starts, count)
-        t = (np.repeat(np.nan_to_num(e_src, posinf=0).astype(np.int64), count) + offs).astype(np.int64)
-        cost = costs.energy_J[arc] if minimise_energy else 0.0
-        var = m.add_vars(arc.size, 0, len(members), cost, True)
-        first_var = np.where(count > 0, starts, -1)
-        u = _Unit(
-            members, costs, robot.start_cell, arc, t, var, first_var, count,
-            np.nan_to_num(earliest, posinf=10**9).astype(np.int64),
-        )
+    for members in groups.values():
+        u, arr_cell, arr_t = add_flow_unit(m, problem, members, T, minimise_energy)
         units.append(u)
-        # flow conservation at nodes (cell, epoch) with epoch < T
-        arr_t = t + costs.epochs[arc]
-        out_node = costs.src[arc] * (T + 1) + t
-        in_node = costs.dst[arc] * (T + 1) + arr_t
-        keep_in = arr_t < T
-        nodes = np.concatenate([out_node, in_node[keep_in]])
-        vals = np.concatenate([-np.ones(arc.size), np.ones(int(keep_in.sum()))])
-        cols = np.concatenate([var, var[keep_in]])
-        uniq, row = np.unique(nodes, return_inverse=True)
-        rhs = np.where(uniq == robot.start_cell * (T + 1), -float(len(members)), 0.0)
-        m.add_rows(row, cols, vals, rhs, rhs, uniq.size)
-        arr_blocks.append((u, var, costs.dst[arc], arr_t))
+        arr_blocks.append((u, u.var, arr_cell, arr_t))
 
     # z: explored by T
     reach = np.zeros(n, dtype=bool)

@@ -1,0 +1,74 @@
+"""Compact movement graphs and vectorised distance fields for the large-area planner.
+
+The walker needs, per robot profile, adjacency lists it can scan quickly in Python
+(out-arcs of a cell as ``(dst, epochs, energy)``), and a few whole-grid distance fields
+(epochs and energy from each start, epochs to a set of cells) that scipy's compiled
+Dijkstra computes in milliseconds on 10,000 cells.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from sarplan.types import ArcCosts, Problem
+
+
+@dataclass
+class Adjacency:
+    """Out-arcs of every cell for one cost table (Python lists, for the walker)."""
+
+    out: list[list[tuple[int, int, float]]]  # cell -> [(dst, epochs, motion J)], wait arc included
+    base: float  # base energy per epoch (J)
+    explore: list[float]  # exploring energy per cell (J)
+    move_min: float  # cheapest moving arc (J)
+
+    @classmethod
+    def of(cls, costs: ArcCosts, n_cells: int) -> "Adjacency":
+        out: list[list[tuple[int, int, float]]] = [[] for _ in range(n_cells)]
+        order = np.lexsort((costs.energy_J, costs.epochs, costs.src))  # quickest, cheapest first
+        for s, d, e, en in zip(
+            costs.src[order].tolist(), costs.dst[order].tolist(), costs.epochs[order].tolist(), costs.energy_J[order].tolist()
+        ):
+            out[s].append((d, e, en))
+        moving = costs.src != costs.dst
+        move_min = float(costs.energy_J[moving].min()) if moving.any() else 0.0
+        return cls(out, float(costs.base_epoch_J), costs.explore_J.tolist(), move_min)
+
+
+def _matrix(costs: ArcCosts, n_cells: int, weight: np.ndarray, reverse: bool = False) -> csr_matrix:
+    moving = costs.src != costs.dst
+    s, d = costs.src[moving], costs.dst[moving]
+    if reverse:
+        s, d = d, s
+    return csr_matrix((weight[moving] + 1e-12, (s, d)), shape=(n_cells, n_cells))
+
+
+def epochs_field(costs: ArcCosts, n_cells: int, sources, reverse: bool = False) -> np.ndarray:
+    """Fewest epochs from (or, with ``reverse``, to) the nearest of ``sources``; inf if cut off."""
+    g = _matrix(costs, n_cells, costs.epochs.astype(float), reverse)
+    sources = np.atleast_1d(np.asarray(sources, dtype=np.int64))
+    if sources.size == 0:
+        return np.full(n_cells, np.inf)
+    return np.round(dijkstra(g, directed=True, indices=sources, min_only=True), 9)
+
+
+def energy_field(costs: ArcCosts, n_cells: int, source: int) -> np.ndarray:
+    """Least energy (motion + base per epoch) from ``source`` to every cell."""
+    w = costs.energy_J + costs.epochs * costs.base_epoch_J
+    return dijkstra(_matrix(costs, n_cells, w), directed=True, indices=int(source))
+
+
+def entry_energy(costs: ArcCosts, n_cells: int) -> np.ndarray:
+    """Cheapest motion energy of a move into each cell (inf if no move enters it)."""
+    moving = costs.src != costs.dst
+    out = np.full(n_cells, np.inf)
+    np.minimum.at(out, costs.dst[moving], costs.energy_J[moving])
+    return out
+
+
+def adjacency_cache(problem: Problem) -> dict[str, Adjacency]:
+    return {key: Adjacency.of(c, problem.grid.n_cells) for key, c in problem.costs.items()}

@@ -1,0 +1,244 @@
+"""Region-guided, battery-budgeted covering walks, simulated epoch by epoch for the whole fleet.
+
+Every robot owns a region (see ``partition``). Whenever it is free it
+
+1. steps to a fresh (unexplored, unclaimed) cell of its own region next to it, quickest
+   move first, then Warnsdorff's rule (fewest fresh own neighbours left, so the walk
+   sweeps its region without leaving holes), then least energy;
+2. outside its region, follows the static epochs-to-region field, preferring fresh cells
+   on equally short routes (it explores on the way in);
+3. inside its region with no fresh own neighbour (a hole was left), takes the quickest
+   route to the nearest fresh own cell (Dijkstra, ties broken by fewest explored cells
+   crossed, then energy);
+4. once its region is done, helps: any fresh neighbour, else the nearest fresh target cell.
+
+Battery is a hard budget: at planning length ``T`` the robot's spare energy is
+``B - reserve - T * base`` (base energy of every epoch is set aside up front), and each
+move spends its motion energy plus, if it enters a fresh cell, the exploring energy; a
+move is taken only if the spare stays >= the return energy of its destination (when
+asked). So every route is battery-feasible for any mission of at most ``T`` epochs.
+Entering a fresh cell always explores it (the rule ``assemble_plan`` and the validator
+apply), so the walker never enters one it cannot pay for; and a robot never arrives in a
+cell another robot has claimed before that robot gets there (it would steal the
+exploring energy the other budgeted).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import random
+import time
+
+import numpy as np
+
+from sarplan.problem import return_energy
+from sarplan.solvers.large.graph import Adjacency, epochs_field
+from sarplan.solvers.timeline import RawLeg
+from sarplan.types import Problem
+
+INF = math.inf
+
+
+def walk(
+    problem: Problem,
+    adj: dict[str, Adjacency],
+    owner: np.ndarray,
+    T_plan: int,
+    horizon: int,
+    rng: random.Random,
+    noise: float = 0.5,
+    deadline: float = INF,
+    robot_order: str = "shuffle",
+) -> list[list[RawLeg]] | None:
+    """Simulate the fleet's walks; each robot's raw legs, or None if the deadline passed."""
+    grid = problem.grid
+    n = grid.n_cells
+    k = len(problem.robots)
+    explorable = grid.explorable.tolist()
+    own = owner.tolist()
+    is_target = (owner >= 0).tolist()
+    explored = [False] * n
+    claim_at = [-1] * n  # arrival epoch of the robot that claimed a fresh cell, -1 if none
+    n_explored = 0
+    if problem.start_explored:
+        for r in problem.robots:
+            if explorable[r.start_cell] and not explored[r.start_cell]:
+                explored[r.start_cell] = True
+                n_explored += 1
+    left = [0] * k  # fresh cells left in each region
+    for c in np.flatnonzero(owner >= 0).tolist():
+        if not explored[c]:
+            left[own[c]] += 1
+    to_region = []
+    for i, r in enumerate(problem.robots):
+        cells = np.flatnonzero(owner == i)
+        f = epochs_field(problem.costs[r.profile], n, cells, reverse=True) if cells.size else np.full(n, INF)
+        to_region.append(f.tolist())
+    graphs = [adj[r.profile] for r in problem.robots]
+    spare = [r.battery_J - r.reserve_J - T_plan * graphs[i].base for i, r in enumerate(problem.robots)]
+    backs = []
+    for r in problem.robots:
+        b = return_energy(problem, r)
+        backs.append(b.tolist() if b is not None else None)
+    cell = [r.start_cell for r in problem.robots]
+    free_at = [0] * k
+    pending = [-1] * k
+    legs: list[list[RawLeg]] = [[] for _ in range(k)]
+    paths: list[list[int]] = [[] for _ in range(k)]
+    entered = [False] * k
+    need = problem.required_cells
+    order = list(range(k))
+    rand = rng.random
+
+    def fresh(c: int) -> bool:
+        return explorable[c] and not explored[c] and claim_at[c] < 0
+
+    t = 0
+    while t < horizon and n_explored < need:
+        if (t & 31) == 0 and time.perf_counter() > deadline:
+            return None
+        for i in range(k):
+            if free_at[i] == t and pending[i] >= 0:
+                c = pending[i]
+                if not explored[c]:
+                    explored[c] = True
+                    n_explored += 1
+                claim_at[c] = -1
+                pending[i] = -1
+        if n_explored >= need:
+            break
+        if robot_order == "shuffle":
+            rng.shuffle(order)
+        for i in order:
+            if free_at[i] != t:
+                continue
+            g = graphs[i]
+            here = cell[i]
+            back = backs[i]
+            sp = spare[i]
+            ex = g.explore
+            out = g.out
+
+            def ok(d: int, ep: int, en: float, new: bool) -> bool:
+                if not new and claim_at[d] >= 0 and claim_at[d] >= t + ep:
+                    return False  # would arrive first in a cell someone else budgeted to explore
+                cost = en + (ex[d] if new else 0.0)
+                return sp - cost >= (back[d] if back is not None else 0.0) - 1e-9
+
+            move = None
+            if to_region[i][here] == 0:
+                entered[i] = True
+            outside = left[i] > 0 and not entered[i]
+            if outside:
+                # 2. head into the region along the static field, exploring on the way when possible
+                best = None
+                tr = to_region[i]
+                for d, ep, en in out[here]:
+                    if d == here:
+                        continue
+                    f = fresh(d)
+                    if not ok(d, ep, en, f):
+                        continue
+                    key = (ep + tr[d], 0 if f else 1, en)
+                    if best is None or key < best[0]:
+                        best = (key, d, ep, en)
+                if best is not None and best[0][0] < tr[here] + 1e-9:
+                    move = best[1:]
+                    paths[i] = []
+            if move is None and not outside:
+                # 1. / 4. fresh neighbour: own region first (or any target cell once the region is done)
+                best = None
+                for d, ep, en in out[here]:
+                    if not fresh(d):
+                        continue
+                    o = own[d]
+                    if left[i] > 0 and o != i:
+                        continue
+                    if not ok(d, ep, en, True):
+                        continue
+                    deg = 0
+                    for d2, _, _ in out[d]:
+                        if d2 != d and d2 != here and (own[d2] == o if o >= 0 else is_target[d2]) and fresh(d2):
+                            deg += 1
+                    key = (ep, 0 if o >= 0 else 1, deg + noise * rand(), en)
+                    if best is None or key < best[0]:
+                        best = (key, d, ep, en)
+                if best is not None:
+                    move = best[1:]
+                    paths[i] = []
+            if move is None:
+                # 3. / 4. quickest route to the nearest fresh own cell (or any fresh target cell)
+                if left[i] > 0:
+                    goal = lambda c, i=i: own[c] == i and fresh(c)  # noqa: E731
+                else:
+                    goal = lambda c: is_target[c] and fresh(c)  # noqa: E731
+                p = paths[i]
+                if not p or not goal(p[-1]):
+                    p = _route(out, here, goal, fresh)
+                    if p is None and left[i] == 0:
+                        p = _route(out, here, fresh, fresh)
+                    paths[i] = p = p or []
+                if p:
+                    d = p[0]
+                    ep, en = next((e, x) for dd, e, x in out[here] if dd == d)
+                    f = fresh(d)
+                    if ok(d, ep, en, f):
+                        p.pop(0)
+                        move = (d, ep, en)
+                    else:
+                        paths[i] = []
+            if move is None:
+                move = (here, 1, 0.0)
+                if fresh(here) and not ok(here, 1, 0.0, True):
+                    # cannot even pay to explore where it stands: any affordable explored neighbour
+                    for d, ep, en in out[here]:
+                        if d != here and not fresh(d) and ok(d, ep, en, False):
+                            move = (d, ep, en)
+                            break
+            d, ep, en = move
+            new = fresh(d)
+            spare[i] = sp - en - (ex[d] if new else 0.0)
+            if new:
+                claim_at[d] = t + ep
+                pending[i] = d
+                o = own[d]
+                if o >= 0:
+                    left[o] -= 1
+            legs[i].append((here, d, ep))
+            cell[i] = d
+            free_at[i] = t + ep
+        t += 1
+    return legs
+
+
+def _route(out, here: int, goal, fresh) -> list[int] | None:
+    """Cells of the quickest route from ``here`` to the nearest goal cell (excluding ``here``)."""
+    dist = {here: (0, 0, 0.0)}
+    prev: dict[int, int] = {}
+    heap = [(0, 0, 0.0, here)]
+    target = None
+    while heap:
+        d, w, e, u = heapq.heappop(heap)
+        if (d, w, e) > dist.get(u, (INF,)):
+            continue
+        if u != here and goal(u):
+            target = u
+            break
+        for v, ep, en in out[u]:
+            if v == u:
+                continue
+            key = (d + ep, w + (0 if fresh(v) else 1), e + en)
+            if key < dist.get(v, (INF,)):
+                dist[v] = key
+                prev[v] = u
+                heapq.heappush(heap, (*key, v))
+    if target is None:
+        return None
+    path = []
+    node = target
+    while node != here:
+        path.append(node)
+        node = prev[node]
+    path.reverse()
+    return path

@@ -1,0 +1,134 @@
+"""The paper's RP, built as the paper states it (the reference and the fallback).
+
+Over a horizon H (the TRT, or longer for a best effort), per robot r:
+- l[r, t, c]: robot r in cell c at epoch t. The paper's product l[r,t,a,b] * l[r,t+1,a',b']
+  is linearised exactly with arc variables x[r, a, t] (one per move and departure epoch,
+  with flow conservation), so l is the sum of arcs arriving in (c, t);
+- e[t, c]: cell c explored by epoch t, with the paper's (eq:const3) e_t <= e_{t-1} + sum_r l,
+  (eq:const4) e_t >= e_{t-1} and (eq:const5) |R| e_t >= sum_r l;
+- d[t]: ERR not yet met at t, with (eq:act_d) sum_c e[t, c] >= required (1 - d_t), the
+  final coverage (eq:exp_final) and the objective min sum_t d_t (= mission epochs);
+- b[r, t]: battery, (eq:const9a) with its products linearised: w[r, t, c] >= l[r, t, c] -
+  e[t-1, c] books the exploring energy when r enters an unexplored cell.
+Fixes over the paper, as the design asks: base (reception + idle) energy is paid every
+epoch; a move may span several epochs (its motion energy is booked at departure); the
+reserve is b >= reserve. The solver's b is not the reported battery: every plan is
+re-assembled from its routes and its battery recomputed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from sarplan.solvers.backend import MilpModel, solve_milp
+from sarplan.solvers.milp import CoverModel, add_flow_unit
+from sarplan.solvers.timeline import assemble_plan, battery_ok
+from sarplan.types import Problem, SolveInfo, Status
+
+
+def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarray]:
+    """The paper's RP over horizon H; returns the model, a route reader and the d variables."""
+    grid = problem.grid
+    n = grid.n_cells
+    m = MilpModel()
+    R = len(problem.robots)
+    cells = np.flatnonzero(grid.explorable)
+    pos = np.full(n, -1)
+    pos[cells] = np.arange(cells.size)
+    nc = cells.size
+    units, arrivals = [], []
+    for i in range(R):
+        u, arr_cell, arr_t = add_flow_unit(m, problem, [i], H, energy_cost=False)
+        units.append(u)
+        arrivals.append((arr_cell, arr_t))
+    # e[t, c] for t = 0..H over explorable cells, laid out t-major
+    e = m.add_vars((H + 1) * nc, 0, 1, 0.0, True).reshape(H + 1, nc)
+    at0 = np.zeros(nc)
+    if problem.start_explored:
+        for r in problem.robots:
+            if pos[r.start_cell] >= 0:
+                at0[pos[r.start_cell]] = 1
+    m.add_rows(np.arange(nc), e[0], np.ones(nc), at0, at0, nc)
+    # visits: sum_r l[r, t, c] as triplets (row = (t-1)*nc + pos[c])
+    vis_rows, vis_cols = [], []
+    for u, (arr_cell, arr_t) in zip(units, arrivals):
+        ok = pos[arr_cell] >= 0
+        vis_rows.append((arr_t[ok] - 1) * nc + pos[arr_cell][ok])
+        vis_cols.append(u.var[ok])
+    vis_rows = np.concatenate(vis_rows)
+    vis_cols = np.concatenate(vis_cols)
+    nrow = H * nc
+    tt = np.arange(1, H + 1)
+    cur = e[tt].ravel()
+    prev = e[tt - 1].ravel()
+    ones = np.ones(nrow)
+    # (3) e_t - e_{t-1} - sum_r l <= 0
+    m.add_rows(np.concatenate([np.arange(nrow), np.arange(nrow), vis_rows]),
+               np.concatenate([cur, prev, vis_cols]),
+               np.concatenate([ones, -ones, -np.ones(vis_rows.size)]), -np.inf, 0.0, nrow)
+    # (4) e_t - e_{t-1} >= 0
+    m.add_rows(np.concatenate([np.arange(nrow), np.arange(nrow)]), np.concatenate([cur, prev]),
+               np.concatenate([ones, -ones]), 0.0, np.inf, nrow)
+    # (5) |R| e_t - sum_r l >= 0
+    m.add_rows(np.concatenate([np.arange(nrow), vis_rows]), np.concatenate([cur, vis_cols]),
+               np.concatenate([R * ones, -np.ones(vis_rows.size)]), 0.0, np.inf, nrow)
+    # d_t and (act_d): sum_c e[t, c] + required d_t >= required; objective sum d_t
+    need = float(problem.required_cells)
+    d = m.add_vars(H + 1, 0, 1, 1.0, True)
+    rows = np.concatenate([np.repeat(np.arange(H + 1), nc), np.arange(H + 1)])
+    m.add_rows(rows, np.concatenate([e.ravel(), d]), np.concatenate([np.ones(e.size), np.full(H + 1, need)]),
+               need, np.inf, H + 1)
+    # (exp_final)
+    m.add_rows(np.zeros(nc), e[H], np.ones(nc), need, np.inf, 1)
+    # battery (9a): b[r, t+1] = b[r, t] - base - motion(departures at t) - sum_c w[r, t+1, c] explore_c
+    for u, (arr_cell, arr_t), robot in zip(units, arrivals, problem.robots):
+        costs = u.costs
+        b = m.add_vars(H + 1, robot.reserve_J, robot.battery_J, 0.0, False)
+        ok = pos[arr_cell] >= 0
+        w = m.add_vars(int(ok.sum()), 0.0, 1.0, 0.0, False)
+        # w >= l - e_{t-1}: w - x + e[t-1, c] >= 0 (one w per arrival arc-time variable)
+        k = w.size
+        m.add_rows(np.concatenate([np.arange(k)] * 3),
+                   np.concatenate([w, u.var[ok], e[arr_t[ok] - 1, pos[arr_cell][ok]]]),
+                   np.concatenate([np.ones(k), -np.ones(k), np.ones(k)]), 0.0, np.inf, k)
+        m.add_rows(np.zeros(1), b[:1], np.ones(1), robot.battery_J, robot.battery_J, 1)
+        # row t (0..H-1): b[t+1] - b[t] + sum motion x(dep t) + sum explore w(arr t+1) = -base
+        motion = np.maximum(costs.energy_J[u.arc], 0.0)
+        m.add_rows(
+            np.concatenate([np.arange(H), np.arange(H), u.t, arr_t[ok] - 1]),
+            np.concatenate([b[1:], b[:-1], u.var, w]),
+            np.concatenate([np.ones(H), -np.ones(H), motion, costs.explore_J[arr_cell[ok]]]),
+            -costs.base_epoch_J, -costs.base_epoch_J, H,
+        )
+    cover = CoverModel(m, units, np.full(n, -1), H, aggregated=False)
+    return m, cover, d
+
+
+def solve_rp(problem: Problem, options, horizon: int | None = None):
+    """Solve the paper's RP with HiGHS; mission epochs = sum of d_t."""
+    from sarplan.solvers import SolveOutcome
+
+    if options.backend != "highs":
+        raise ValueError("the rp reference formulation has continuous battery variables: use backend highs")
+    t0 = time.perf_counter()
+    H = problem.horizon_epochs if horizon is None else horizon
+    m, cover, d = build_rp(problem, H)
+    res = solve_milp(m, "highs", options.time_limit_s, threads=options.threads)
+    elapsed = time.perf_counter() - t0
+    if res.status == "infeasible":
+        reason = f"RP infeasible: no plan meets ERR within {H} epochs with the batteries given"
+        return SolveOutcome(Status.INFEASIBLE, None, None, elapsed, reason, "rp:highs")
+    bound = None if res.bound is None else int(math.ceil(res.bound - 1e-6))
+    if res.x is None:
+        return SolveOutcome(Status.TIME_LIMIT, None, bound, elapsed, "RP: no plan within the time limit", "rp:highs")
+    status = Status.OPTIMAL if res.status == "optimal" else Status.FEASIBLE
+    if status is Status.OPTIMAL:
+        bound = int(round(res.objective))
+    info = SolveInfo(status, "rp:highs", bound, elapsed, "", "not optimised (paper objective)")
+    plan = assemble_plan(problem, cover.routes(res.x, len(problem.robots)), info, trim=False)
+    if not plan.meets_err or not battery_ok(problem, plan):
+        return SolveOutcome(Status.TIME_LIMIT, None, bound, elapsed, "RP solution failed the route re-check", "rp:highs")
+    return SolveOutcome(status, plan, bound, elapsed, "", "rp:highs")

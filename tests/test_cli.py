@@ -1,0 +1,100 @@
+"""The command line: plan, validate, profiles; JSON output; files; exit codes."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import EXAMPLES
+
+EX = str(EXAMPLES / "paper-50m-wheeled.yaml")
+
+
+def run(*args, input=None):
+    return subprocess.run([sys.executable, "-m", "sarplan.cli", *args], capture_output=True, text=True, input=input)
+
+
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory):
+    out = tmp_path_factory.mktemp("out")
+    r = run("plan", EX, "--out", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout), out
+
+
+def test_plan_json_has_the_answer_and_nothing_else_on_stdout(planned):
+    s, _ = planned
+    assert s["fleet_size"] == 3 and s["feasible"] is True
+    assert s["mission_epochs"] <= 9 and s["mission_time_s"] == s["mission_epochs"] * 10
+    assert s["explored_fraction"] >= 0.75
+    for e in s["per_fleet_size"]:
+        assert {"fleet_size", "status", "mission_epochs", "lower_bound_epochs", "gap", "solve_time_s", "energy_J"} <= set(e)
+    assert [e["status"] for e in s["per_fleet_size"]] == ["skipped", "skipped", "optimal"]
+
+
+def test_output_files(planned):
+    s, out = planned
+    doc = json.loads((out / "plan.json").read_text())
+    assert doc["schema_version"] == "sarplan.plan/1" and len(doc["plan"]["robots"]) == 3
+    rows = list(csv.DictReader((out / "paths.csv").open()))
+    assert set(rows[0]) == {"robot", "epoch", "time_s", "x_m", "y_m", "cell", "battery_J", "explored_fraction"}
+    assert {r["robot"] for r in rows} == {"wheeled-1", "wheeled-2", "wheeled-3"}
+    cov = list(csv.DictReader((out / "coverage.csv").open()))
+    assert int(cov[-1]["explored_cells"]) >= 19 and int(cov[-1]["epoch"]) == s["mission_epochs"]
+
+
+def test_validate_accepts_the_plan_and_rejects_a_tampered_one(planned, tmp_path):
+    _, out = planned
+    ok = run("validate", EX, str(out / "plan.json"))
+    assert ok.returncode == 0, ok.stderr
+    doc = json.loads((out / "plan.json").read_text())
+    doc["plan"]["robots"][0]["legs"][0][2] = 24  # teleport to the far corner
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    r = run("validate", EX, str(bad))
+    assert r.returncode == 1 and "invalid" in r.stderr
+
+
+def test_table_output_and_profiles():
+    r = run("plan", EX)
+    assert r.returncode == 0 and "Answer" in r.stdout and "3 robot" in r.stdout
+    p = run("profiles")
+    assert p.returncode == 0 and "wheeled" in p.stdout and "quadruped" in p.stdout
+
+
+@pytest.mark.parametrize(
+    "content, needle",
+    [
+        ("area: {width_m: 50, height_m: 50}\nerr_percent: 75\ntrt_s: 90\ntfs: 0\nfleet: [{profile: wheeled}]\n", "tfs"),
+        ("area: {width_m: 50}\n", "area"),
+        ("just a string\n", "mapping"),
+    ],
+)
+def test_bad_mission_exits_2_without_traceback(tmp_path, content, needle):
+    f = tmp_path / "m.yaml"
+    f.write_text(content)
+    r = run("plan", str(f))
+    assert r.returncode == 2
+    assert needle in r.stderr and "m.yaml" in r.stderr
+    assert "Traceback" not in r.stderr + r.stdout
+
+
+def test_missing_files_and_bad_plan_exit_2(tmp_path):
+    r = run("plan", str(tmp_path / "none.yaml"))
+    assert r.returncode == 2 and "none.yaml" in r.stderr and "Traceback" not in r.stderr
+    junk = tmp_path / "plan.json"
+    junk.write_text("{not json")
+    r = run("validate", EX, str(junk))
+    assert r.returncode == 2 and "not valid JSON" in r.stderr
+
+
+def test_failed_run_leaves_earlier_outputs_intact(planned, tmp_path):
+    _, out = planned
+    before = (out / "plan.json").read_text()
+    f = tmp_path / "m.yaml"
+    f.write_text("area: {width_m: -1, height_m: 5}\n")
+    r = run("plan", str(f), "--out", str(out))
+    assert r.returncode == 2
+    assert (out / "plan.json").read_text() == before

@@ -1,0 +1,155 @@
+"""The Mission Planner end to end: the paper's answers, conventions, battery, infeasibility."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from conftest import make_problem, mission_dict
+from sarplan.fleet import plan_mission
+from sarplan.mission import load_mission, parse_mission
+from sarplan.solvers import SolverOptions, solve
+from sarplan.solvers import constructive as constructive_mod
+from sarplan.solvers import milp as milp_mod
+from sarplan.solvers.bounds import lower_bound
+from sarplan.types import Status
+from sarplan.validate import validate_plan
+
+
+def _valid(problem, plan):
+    rep = validate_plan(problem, plan)
+    assert rep.ok, rep.errors
+    return rep
+
+
+@pytest.mark.parametrize("name", ["paper-50m-wheeled.yaml", "paper-50m-quadruped.yaml"])
+def test_paper_examples_need_three_robots(examples_dir, name):
+    r = plan_mission(load_mission(examples_dir / name))
+    assert r.feasible and r.answer.fleet_size == 3
+    plan = r.answer.outcome.plan
+    assert plan.mission_epochs <= 9 and plan.explored_fraction >= 0.75
+    assert r.answer.outcome.status is Status.OPTIMAL and r.answer.outcome.lower_bound_epochs == plan.mission_epochs
+    assert [e.outcome.status for e in r.tried[:2]] == [Status.SKIPPED, Status.SKIPPED]
+    for e in r.tried:
+        if e.outcome.plan:
+            _valid(e.problem, e.outcome.plan)
+
+
+def test_start_cell_convention_decides_the_headline():
+    d = mission_dict(conventions={"moves": "paper", "start_explored": True})
+    r = plan_mission(parse_mission(d))
+    assert r.answer.fleet_size == 2
+    assert r.answer.outcome.plan.mission_epochs == 9  # 2 start cells + 2 x 9 = 20 >= 19
+    _valid(r.answer.problem, r.answer.outcome.plan)
+
+
+def test_physical_moves_make_diagonals_two_epochs():
+    _, p = make_problem(2, horizon=30, conventions={"moves": "physical"})
+    out = solve(p, SolverOptions(time_limit_s=20))
+    _valid(p, out.plan)
+    legs = [leg for r in out.plan.routes for leg in r.legs]
+    assert all(leg.epochs == 2 for leg in legs if abs(leg.dst - leg.src) in (4, 6))
+    assert all(leg.epochs == 1 for leg in legs if abs(leg.dst - leg.src) in (0, 1, 5))
+
+
+def test_battery_that_binds_changes_the_answer():
+    fleet = [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0, "battery_J": 1500}}]
+    r = plan_mission(parse_mission(mission_dict(fleet=fleet)))
+    free = plan_mission(parse_mission(mission_dict()))
+    assert free.answer.fleet_size == 3
+    assert r.feasible and r.answer.fleet_size > 3
+    plan = r.answer.outcome.plan
+    _valid(r.answer.problem, plan)
+    assert min(route.battery_J.min() for route in plan.routes) >= 0
+    # the bound alone shows three robots cannot do it with these batteries
+    assert r.tried[2].outcome.status is Status.SKIPPED and "battery" in r.tried[2].outcome.reason
+
+
+def test_infeasible_mission_says_why_and_gives_best_effort():
+    r = plan_mission(parse_mission(mission_dict(tfs=2)))
+    assert not r.feasible and r.reason.startswith("time")
+    be = r.best_effort.outcome.plan
+    assert be is not None and be.meets_err and be.mission_epochs == 10  # 2 robots: 19 cells in 10 epochs
+    _valid(r.best_effort.problem, be)
+
+
+def test_battery_infeasible_reason():
+    fleet = [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0, "battery_J": 600}}]
+    r = plan_mission(parse_mission(mission_dict(tfs=3, fleet=fleet)))
+    assert not r.feasible and "battery" in r.reason
+
+
+def test_blocked_area_reason():
+    _, p = make_problem(1, horizon=50)
+    blocked = np.zeros((5, 5), bool)
+    blocked[:, 1] = True  # a wall cuts the start column off
+    grid = replace(p.grid, blocked=blocked)
+    from sarplan.costs import arc_costs
+    from sarplan.profiles import load_profile
+
+    prof = load_profile("wheeled").model_copy(update={"max_speed_mps": 1.0})
+    costs = {k: arc_costs(grid, prof, 1.0, 10, "paper") for k in p.costs}
+    p = replace(p, grid=grid, costs=costs, required_cells=int(np.ceil(0.75 * 20)))
+    b = lower_bound(p)
+    assert b.lower_bound_epochs is None and b.reason.startswith("blocked area")
+
+
+def test_milp_finds_the_optimum_when_the_heuristic_fails(monkeypatch):
+    _, p = make_problem(2, horizon=20)
+    monkeypatch.setattr("sarplan.solvers.constructive_plan", lambda *a, **k: None)
+    out = solve(p, SolverOptions(energy_tiebreak=False))
+    assert out.status is Status.OPTIMAL and out.plan.mission_epochs == 10 and "milp" in out.method
+    _valid(p, out.plan)
+
+
+def test_cpsat_backend_agrees_with_highs(monkeypatch):
+    _, p = make_problem(3, horizon=12, conventions={"moves": "physical"})
+    monkeypatch.setattr("sarplan.solvers.constructive_plan", lambda *a, **k: None)
+    a = solve(p, SolverOptions(backend="highs", energy_tiebreak=False))
+    b = solve(p, SolverOptions(backend="cpsat", energy_tiebreak=False))
+    assert a.plan.mission_epochs == b.plan.mission_epochs == 7
+    _valid(p, b.plan)
+
+
+def test_bound_is_below_the_reference_rp_optimum():
+    _, p = make_problem(2, horizon=8, area={"width_m": 30, "height_m": 40})
+    rp = solve(p, SolverOptions(method="rp", time_limit_s=60))
+    assert rp.status is Status.OPTIMAL
+    _valid(p, rp.plan)
+    assert lower_bound(p).lower_bound_epochs <= rp.plan.mission_epochs
+    fast = solve(p, SolverOptions())
+    assert fast.plan.mission_epochs == rp.plan.mission_epochs
+
+
+def test_mixed_fleet_and_return_to_start():
+    d = mission_dict(
+        tfs=2,
+        trt_s=400,
+        fleet=[
+            {"profile": "quadruped", "count": 1, "speed_mps": 0.7},
+            {"profile": "wheeled", "count": 1, "speed_mps": 0.4, "start": {"cell": [4, 4]}},
+        ],
+        area={"width_m": 30, "height_m": 30, "cell_size_m": 5},
+        conventions={"moves": "physical"},
+        battery={"reserve_percent": 10, "return_to_start": True},
+        solver={"time_limit_s": 10},
+    )
+    r = plan_mission(parse_mission(d))
+    assert r.feasible
+    p, plan = r.answer.problem, r.answer.outcome.plan
+    _valid(p, plan)
+    from sarplan.problem import return_energy
+
+    for robot, route in zip(p.robots, plan.routes):
+        back = return_energy(p, robot)[route.legs[-1].dst]
+        assert route.battery_J[-1] - back >= robot.reserve_J - 1e-6
+
+
+def test_time_limit_is_reported_not_crashed(monkeypatch):
+    _, p = make_problem(4, horizon=40, area={"width_m": 120, "height_m": 120}, conventions={"moves": "physical"})
+    monkeypatch.setattr("sarplan.solvers.constructive_plan", lambda *a, **k: None)
+    out = solve(p, SolverOptions(time_limit_s=0.5, energy_tiebreak=False))
+    assert out.status in (Status.TIME_LIMIT, Status.FEASIBLE, Status.OPTIMAL)
+    if out.plan is not None:
+        _valid(p, out.plan)
+    assert out.lower_bound_epochs is not None

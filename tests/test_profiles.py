@@ -1,0 +1,85 @@
+"""Robot profiles: the paper's figures, the motion-energy models, user profiles and errors."""
+
+import numpy as np
+import pytest
+
+from sarplan.errors import InputError
+from sarplan.profiles import G, load_profile
+
+
+def test_bundled_figures_match_the_paper():
+    q, w = load_profile("quadruped"), load_profile("wheeled")
+    assert (q.battery_J, q.mass_kg, q.payload_kg, q.max_speed_mps) == (350000, 12.0, 1.0, 0.7)
+    assert (w.battery_J, w.mass_kg, w.payload_kg, w.max_speed_mps) == (72000, 6.51, 1.0, 0.4)
+    assert (q.power_W.reception, q.power_W.transmission, q.power_W.sensing, q.power_W.idle) == (15.77, 16.72, 76.09, 80.33)
+    assert (w.power_W.reception, w.power_W.transmission, w.power_W.sensing, w.power_W.idle) == (4.00, 4.95, 12.00, 0.29)
+    assert w.motion.mu == 0.1
+    assert q.components_W["lidar_3d_and_slam"] == 56.84
+
+
+def test_wheeled_flat_metre_is_the_papers_7_4_joules():
+    w = load_profile("wheeled")
+    e = float(w.motion_energy_J(1.0, 0.0, 1.0))
+    assert e == pytest.approx(0.1 * 7.51 * G)
+    assert round(e, 1) == 7.4
+
+
+def test_wheeled_slope_physics_and_no_regeneration():
+    w = load_profile("wheeled")
+    theta = np.radians(10)
+    up = float(w.motion_energy_J(2.0, theta, 0.4))
+    assert up == pytest.approx(7.51 * G * (0.1 * np.cos(theta) + np.sin(theta)) * 2.0)
+    steep_down = float(w.motion_energy_J(2.0, -np.radians(20), 0.4))
+    assert steep_down == 0.0  # gravity beats rolling resistance; nothing recovered
+
+
+def test_regenerating_profile_recovers_energy(tmp_path):
+    w = load_profile("wheeled").model_dump()
+    w["motion"]["regen_efficiency"] = 0.5
+    from sarplan.profiles import parse_profile
+
+    p = parse_profile(w)
+    theta = -np.radians(20)
+    force = 7.51 * G * (0.1 * np.cos(theta) + np.sin(theta))
+    assert float(p.motion_energy_J(1.0, theta, 0.4)) == pytest.approx(0.5 * force)
+
+
+def test_quadruped_regression_is_least_squares_of_the_slope_table():
+    q = load_profile("quadruped")
+    x = np.array([-11.0, -5.3, 0.0, 5.3, 11.0])
+    y = np.array([91.01, 122.87, 142.95, 160.35, 203.38])
+    slope = ((x - x.mean()) * (y - y.mean())).sum() / ((x - x.mean()) ** 2).sum()
+    intercept = y.mean() - slope * x.mean()
+    a, b = q.slope_fit()
+    assert a == pytest.approx(intercept) and b == pytest.approx(slope)
+    # 10 m on a 5 deg slope at 1 m/s: P(5) * 10 s
+    assert float(q.motion_energy_J(10.0, np.radians(5), 1.0)) == pytest.approx((a + 5 * b) * 10)
+
+
+def test_quadruped_speed_scaling_uses_the_speed_table():
+    q = load_profile("quadruped")
+    a, _ = q.slope_fit()
+    # at 0.5 m/s the walking power is 53.26 W instead of 142.95 W
+    assert float(q.motion_energy_J(1.0, 0.0, 0.5)) == pytest.approx(a * 53.26 / 142.95 / 0.5)
+
+
+def test_user_profile_file(tmp_path):
+    f = tmp_path / "rover.yaml"
+    f.write_text(
+        "name: rover\nbattery_J: 1000\nmass_kg: 2\nmax_speed_mps: 1\n"
+        "power_W: {reception: 1, transmission: 1, sensing: 1, idle: 1}\n"
+        "motion: {model: wheeled_physics, mu: 0.2}\n"
+    )
+    p = load_profile(f)
+    assert p.name == "rover" and float(p.motion_energy_J(1.0, 0.0, 1.0)) == pytest.approx(0.2 * 2 * G)
+
+
+def test_bad_profile_names_file_and_field(tmp_path):
+    f = tmp_path / "bad.yaml"
+    f.write_text("name: x\nbattery_J: -5\nmass_kg: 2\nmax_speed_mps: 1\npower_W: {reception: 1, transmission: 1, sensing: 1, idle: 1}\nmotion: {model: wheeled_physics, mu: 0.2}\n")
+    with pytest.raises(InputError) as e:
+        load_profile(f)
+    assert "bad.yaml" in str(e.value) and "battery_J" in str(e.value)
+    with pytest.raises(InputError) as e:
+        load_profile(tmp_path / "missing.yaml")
+    assert "missing.yaml" in str(e.value)
