@@ -74,19 +74,20 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     T_plan = min(horizon, int(math.ceil(lb * 1.02)) + 2)
     weights_adj = np.ones(len(problem.robots))
     runs = stale = 0
-    max_runs, patience = 64, 10
+    max_runs, patience = 200, 12
     configs = _configs()
     last_fail = ""
     while runs < max_runs and stale < patience:
         if time.perf_counter() > deadline - 0.05 or (best is not None and best.mission_epochs <= lb):
             break
-        slack, noise, order = configs[runs % len(configs)] if runs < len(configs) else (
-            rng.choice((0.0, 0.005, 0.01, 0.02, 0.04)), rng.choice((0.3, 0.7, 1.0)), rng.choice(("shuffle", "fixed")))
+        mode, slack, noise, order, diag_w = configs[runs] if runs < len(configs) else (
+            rng.choice(("shared", "shared", "region")), rng.choice((0.0, 0.01, 0.03, 1.0, 1.0, 1.0)),
+            rng.choice((0.3, 0.5, 1.5)), rng.choice(("shuffle", "fixed")), rng.choice((0.0, 0.25, 0.5, 1.0)))
         runs += 1
         caps = capacities(problem, T_plan, fields) * weights_adj
         target = target_cells(problem, fields, slack)
         owner = partition(problem, fields, target, caps)
-        raw = walk(problem, adj, owner, T_plan, horizon, rng, noise, deadline, order)
+        raw = walk(problem, adj, owner, T_plan, horizon, rng, noise, deadline, order, mode == "shared", diag_w)
         if raw is None:
             break
         plan = assemble_plan(problem, raw, SolveInfo(Status.FEASIBLE, METHOD, lb, 0.0))
@@ -117,13 +118,14 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
 
 
 def _configs():
+    """First candidates: (mode, target slack, noise, robot order, diagonal weight in Warnsdorff's degree)."""
     return [
-        (0.01, 0.5, "shuffle"),
-        (0.0, 0.5, "fixed"),
-        (0.03, 0.5, "shuffle"),
-        (0.01, 1.0, "fixed"),
-        (0.005, 0.2, "shuffle"),
-        (0.02, 0.8, "shuffle"),
+        ("shared", 1.0, 0.3, "shuffle", 0.25),
+        ("region", 1.0, 0.3, "shuffle", 0.25),
+        ("shared", 0.02, 0.3, "shuffle", 0.25),
+        ("region", 0.02, 0.3, "fixed", 0.25),
+        ("shared", 1.0, 1.5, "shuffle", 0.0),
+        ("shared", 1.0, 0.5, "fixed", 0.5),
     ]
 
 

@@ -50,6 +50,8 @@ def walk(
     noise: float = 0.5,
     deadline: float = INF,
     robot_order: str = "shuffle",
+    shared: bool = False,
+    diag_w: float = 1.0,
 ) -> list[list[RawLeg]] | None:
     """Simulate the fleet's walks; each robot's raw legs, or None if the deadline passed."""
     grid = problem.grid
@@ -66,13 +68,18 @@ def walk(
             if explorable[r.start_cell] and not explored[r.start_cell]:
                 explored[r.start_cell] = True
                 n_explored += 1
-    left = [0] * k  # fresh cells left in each region
+    if shared:  # one region for the whole fleet: plain battery-budgeted Warnsdorff walks
+        own = [0 if x else -1 for x in is_target]
+        reg = [0] * k
+    else:
+        reg = list(range(k))
+    left_r = [0] * k  # fresh cells left in each region
     for c in np.flatnonzero(owner >= 0).tolist():
         if not explored[c]:
-            left[own[c]] += 1
+            left_r[own[c]] += 1
     to_region = []
     for i, r in enumerate(problem.robots):
-        cells = np.flatnonzero(owner == i)
+        cells = np.flatnonzero(np.asarray(own) == reg[i])
         f = epochs_field(problem.costs[r.profile], n, cells, reverse=True) if cells.size else np.full(n, INF)
         to_region.append(f.tolist())
     graphs = [adj[r.profile] for r in problem.robots]
@@ -114,6 +121,7 @@ def walk(
             if free_at[i] != t:
                 continue
             g = graphs[i]
+            ri = reg[i]
             here = cell[i]
             back = backs[i]
             sp = spare[i]
@@ -129,7 +137,7 @@ def walk(
             move = None
             if to_region[i][here] == 0:
                 entered[i] = True
-            outside = left[i] > 0 and not entered[i]
+            outside = left_r[ri] > 0 and not entered[i]
             if outside:
                 # 2. head into the region along the static field, exploring on the way when possible
                 best = None
@@ -153,14 +161,14 @@ def walk(
                     if not fresh(d):
                         continue
                     o = own[d]
-                    if left[i] > 0 and o != i:
+                    if left_r[ri] > 0 and o != ri:
                         continue
                     if not ok(d, ep, en, True):
                         continue
-                    deg = 0
-                    for d2, _, _ in out[d]:
+                    deg = 0.0
+                    for d2, e2, _ in out[d]:
                         if d2 != d and d2 != here and (own[d2] == o if o >= 0 else is_target[d2]) and fresh(d2):
-                            deg += 1
+                            deg += 1.0 if e2 == 1 else diag_w
                     key = (ep, 0 if o >= 0 else 1, deg + noise * rand(), en)
                     if best is None or key < best[0]:
                         best = (key, d, ep, en)
@@ -169,14 +177,14 @@ def walk(
                     paths[i] = []
             if move is None:
                 # 3. / 4. quickest route to the nearest fresh own cell (or any fresh target cell)
-                if left[i] > 0:
-                    goal = lambda c, i=i: own[c] == i and fresh(c)  # noqa: E731
+                if left_r[ri] > 0:
+                    goal = lambda c, ri=ri: own[c] == ri and fresh(c)  # noqa: E731
                 else:
                     goal = lambda c: is_target[c] and fresh(c)  # noqa: E731
                 p = paths[i]
                 if not p or not goal(p[-1]):
                     p = _route(out, here, goal, fresh)
-                    if p is None and left[i] == 0:
+                    if p is None and left_r[ri] == 0:
                         p = _route(out, here, fresh, fresh)
                     paths[i] = p = p or []
                 if p:
@@ -204,7 +212,7 @@ def walk(
                 pending[i] = d
                 o = own[d]
                 if o >= 0:
-                    left[o] -= 1
+                    left_r[o] -= 1
             legs[i].append((here, d, ep))
             cell[i] = d
             free_at[i] = t + ep
