@@ -154,6 +154,53 @@ def validate(
 
 
 @app.command()
+def terrain(
+    mission_file: Path = typer.Argument(..., help="mission YAML file"),
+    as_json: bool = typer.Option(False, "--json", help="print the summary as JSON"),
+) -> None:
+    """Show what the planning grid looks like (cells, blocked, relief, slopes) without planning."""
+    from sarplan.grid import build_grid
+    from sarplan.mission import load_mission
+    from sarplan.problem import fleet_costs
+    from sarplan.terrain.export import terrain_summary
+    from sarplan.types import TerrainReport
+
+    mission = load_mission(mission_file)
+    grid, report = build_grid(mission)
+    s = terrain_summary(grid, report or TerrainReport())
+    costs = fleet_costs(mission, grid)
+    s["moves"] = {}
+    for key, c in costs.items():
+        moving = c.src != c.dst
+        s["moves"][key] = {
+            "arcs": int(moving.sum()),
+            "epochs_max": int(c.epochs[moving].max(initial=0)),
+            "multi_epoch_arcs": int((c.epochs[moving] > 1).sum()),
+            "motion_J_per_m_mean": round(float((c.energy_J[moving] / c.length_m[moving]).mean()), 3) if moving.any() else None,
+        }
+    if as_json:
+        sys.stdout.write(json.dumps(s) + "\n")
+        return
+    e, sl = s["elevation_m"], s["slope_deg"]
+    out.print(f"[bold]{mission.spec.name}[/bold]: {s['rows']} x {s['cols']} cells of {s['cell_size_m']:g} m "
+              f"in {s['planning_crs'] or 'an unplaced local frame'}")
+    out.print(f"explorable {s['explorable_cells']}, blocked by obstacles {s['blocked']['obstacle']}, "
+              f"outside the area {s['blocked']['outside']}")
+    out.print(f"elevation {_fmt(e['min'])} .. {_fmt(e['max'])} m (relief {_fmt(e['relief'])} m over cell means, "
+              f"{_fmt(e['fine_relief'])} m over the fine samples)")
+    out.print(f"slope mean {_fmt(sl['mean'])} deg, 95 % {_fmt(sl['p95'])} deg, max {_fmt(sl['max'])} deg")
+    for key, mv in s["moves"].items():
+        out.print(f"{key}: {mv['arcs']} passable moves, {mv['multi_epoch_arcs']} take more than one epoch "
+                  f"(up to {mv['epochs_max']}), {_fmt(mv['motion_J_per_m_mean'], 2)} J/m on average")
+    if s["dem"]["path"]:
+        out.print(f"DEM {s['dem']['path']} ({s['dem']['crs']}), {s['dem']['voids_filled']} void samples filled")
+    if s["osm"]["path"]:
+        out.print(f"OSM {s['osm']['path']}: {s['osm']['buildings']} buildings in the area")
+    for note in s["notes"]:
+        out.print(f"note: {note}")
+
+
+@app.command()
 def profiles(
     profile_file: Optional[list[Path]] = typer.Argument(None, help="extra profile YAML files to show"),
 ) -> None:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from sarplan.costs import arc_costs, energy_to_reach
+from sarplan.costs import arc_costs, energy_to_reach, transmit_factor
 from sarplan.errors import InputError
 from sarplan.mission import Mission
 from sarplan.mission.schema import Point
@@ -41,8 +41,32 @@ def resolve_cell(mission: Mission, grid: Grid, point: Point, field: str) -> int:
     return grid.cell_of(row, col)
 
 
+def base_station_xy(mission: Mission, grid: Grid) -> tuple[float, float]:
+    """Base station position in local metres (default: the mission's start)."""
+    spec = mission.spec
+    point = spec.base_station or spec.start
+    field = "base_station" if spec.base_station else "start"
+    if point.xy_m is not None:
+        return tuple(point.xy_m)
+    if point.latlon is not None:
+        from sarplan.terrain.geo import lonlat_to_local
+
+        if grid.crs is None:
+            raise InputError(f"{mission.source}: field '{field}.latlon': the area is not placed on the map")
+        return tuple(lonlat_to_local(grid, point.latlon[1], point.latlon[0]))
+    row, col = point.cell
+    if not (0 <= row < grid.rows and 0 <= col < grid.cols):
+        raise InputError(f"{mission.source}: field '{field}': cell [{row}, {col}] is outside the grid")
+    return ((col + 0.5) * grid.cell_size_m, (row + 0.5) * grid.cell_size_m)
+
+
 def fleet_costs(mission: Mission, grid: Grid) -> dict[str, ArcCosts]:
     """Costs for every distinct (profile, speed) in the fleet, keyed by a cost name."""
+    radio = mission.spec.radio
+    tx = transmit_factor(
+        grid, base_station_xy(mission, grid), radio.reference_distance_m, radio.path_loss_exponent,
+        radio.radiated_share, radio.max_factor,
+    )
     out: dict[str, ArcCosts] = {}
     for member in mission.fleet:
         key = cost_key(member.profile.name, member.speed_mps)
@@ -53,6 +77,7 @@ def fleet_costs(mission: Mission, grid: Grid) -> dict[str, ArcCosts]:
                 member.speed_mps,
                 mission.spec.epoch_s,
                 mission.spec.conventions.moves,
+                tx,
             )
     return out
 

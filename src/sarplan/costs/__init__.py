@@ -65,14 +65,39 @@ def sample_elevation(grid: Grid, xy: np.ndarray) -> np.ndarray:
     return flat.reshape(xy.shape[:-1])
 
 
+def transmit_factor(
+    grid: Grid,
+    base_xy: tuple[float, float],
+    reference_m: float = 100.0,
+    exponent: float = 3.0,
+    radiated_share: float = 0.3,
+    max_factor: float = 4.0,
+) -> np.ndarray:
+    """Per cell, the transmission power relative to the profiled one (log-distance path loss).
+
+    Distance is 3-D from the base station (on the ground at ``base_xy``, local metres) to
+    each cell centre; the factor is 1 up to ``reference_m``.
+    """
+    centres = grid.centres_xy()
+    z = grid.elevation_m.reshape(-1)
+    bz = float(sample_elevation(grid, np.asarray(base_xy, float)[None, :])[0])
+    d = np.sqrt(((centres - np.asarray(base_xy)) ** 2).sum(axis=1) + (z - bz) ** 2)
+    growth = (np.maximum(d, reference_m) / reference_m) ** exponent
+    return np.minimum(max_factor, (1 - radiated_share) + radiated_share * growth)
+
+
 def arc_costs(
     grid: Grid,
     profile: RobotProfile,
     speed_mps: float,
     epoch_s: float,
     moves: str = "physical",
+    tx_factor: np.ndarray | None = None,
 ) -> ArcCosts:
-    """Every arc's epochs and motion energy, and each cell's exploring energy."""
+    """Every arc's epochs and motion energy, and each cell's exploring energy.
+
+    ``tx_factor`` (per cell, see ``transmit_factor``) scales the transmission power.
+    """
     src, dst, diag = neighbour_arcs(grid)
     centres = grid.centres_xy()
     length = np.where(diag, np.sqrt(2.0), 1.0) * grid.cell_size_m
@@ -84,8 +109,9 @@ def arc_costs(
     dz = np.diff(z, axis=1)
     theta = np.arctan2(dz, dh)
     seg = np.hypot(dh, dz)
-    energy = profile.motion_energy_J(seg, theta, speed_mps).sum(axis=1)
-    travel_s = (seg / speed_mps).sum(axis=1)
+    speed = profile.speed_on_grade(theta, speed_mps)
+    energy = profile.motion_energy_J(seg, theta, speed).sum(axis=1)
+    travel_s = (seg / speed).sum(axis=1)
     passable = (np.abs(theta) <= np.radians(profile.max_climb_deg) + 1e-12).all(axis=1)
     if moves == "paper":
         epochs = np.ones(src.size, dtype=np.int64)
@@ -102,7 +128,8 @@ def arc_costs(
         energy_J=np.concatenate([np.zeros(waits.size), energy[passable]]),
         length_m=np.concatenate([np.zeros(waits.size), length[passable]]),
         base_epoch_J=(p.reception + p.idle) * epoch_s,
-        explore_J=np.full(grid.n_cells, (p.sensing + p.transmission) * epoch_s),
+        explore_J=(p.sensing + p.transmission * (1.0 if tx_factor is None else tx_factor)) * epoch_s
+        * np.ones(grid.n_cells),
     )
 
 

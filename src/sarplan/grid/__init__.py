@@ -10,8 +10,8 @@ from sarplan.types import BLOCK_FREE, Grid, TerrainReport
 
 def flat_grid(width_m: float, height_m: float, cell_size_m: float) -> Grid:
     """An unplaced, obstacle-free, flat rectangle of cells."""
-    rows = max(1, int(round(height_m / cell_size_m)))
-    cols = max(1, int(round(width_m / cell_size_m)))
+    rows = max(1, int(np.floor(height_m / cell_size_m + 0.5)))  # halves round up, as on the map
+    cols = max(1, int(np.floor(width_m / cell_size_m + 0.5)))
     return Grid(
         rows=rows,
         cols=cols,
@@ -30,4 +30,4 @@ def build_grid(mission: Mission) -> tuple[Grid, TerrainReport | None]:
         return flat_grid(area.width_m, area.height_m, mission.cell_size_m), None
     from sarplan.terrain import build_terrain
 
-    return build_terrain(area, files, mission.cell_size_m, mission.base_dir)
+    return build_terrain(area, files, mission.cell_size_m, mission.base_dir, source=mission.source)

@@ -96,6 +96,20 @@ class Conventions(_Strict):
     start_explored: bool = False  # paper: the start cell is not counted at epoch 0
 
 
+class Radio(_Strict):
+    """Transmission power against distance to the base station (log-distance path loss).
+
+    P_TX(d) = P_TX * min(max_factor, (1 - radiated_share) + radiated_share * (max(d, d0) / d0) ** n)
+    with d0 = reference_distance_m and n = path_loss_exponent: the profiled transmission
+    power holds up to d0; beyond it, the radiated part grows with the path loss.
+    """
+
+    reference_distance_m: PositiveFloat = 100.0
+    path_loss_exponent: Annotated[float, Field(ge=1, le=6)] = 3.0
+    radiated_share: Annotated[float, Field(ge=0, le=1)] = 0.3
+    max_factor: Annotated[float, Field(ge=1)] = 4.0
+
+
 class Solver(_Strict):
     method: Literal["auto", "milp", "rp"] = "auto"
     backend: Literal["highs", "cpsat"] = "highs"
@@ -121,6 +135,7 @@ class MissionSpec(_Strict):
     fleet: list[FleetGroup] = Field(min_length=1)
     start: Point = Field(default_factory=lambda: Point(cell=(0, 0)))
     base_station: Point | None = None  # default: the start
+    radio: Radio = Field(default_factory=Radio)
     battery: Battery = Field(default_factory=Battery)
     conventions: Conventions = Field(default_factory=Conventions)
     solver: Solver = Field(default_factory=Solver)

@@ -68,6 +68,8 @@ class RobotProfile(_Strict):
     power_W: PowerW
     motion: WheeledPhysics | SlopeRegression = Field(discriminator="model")
     max_climb_deg: Annotated[float, Field(gt=0, le=60)] = 20.0
+    # mechanical/electrical power available for motion: caps the speed uphill (None: no cap)
+    motor_power_W: PositiveFloat | None = None
     components_W: dict[str, float] = Field(default_factory=dict)
 
     @property
@@ -82,32 +84,77 @@ class RobotProfile(_Strict):
         slope, intercept = np.polyfit(table[:, 0], table[:, 1], 1)
         return float(intercept), float(slope)
 
-    def motion_energy_J(self, length_m, grade_rad, speed_mps: float) -> np.ndarray:
+    def motion_energy_J(self, length_m, grade_rad, speed_mps) -> np.ndarray:
         """Motion energy (J) to travel ``length_m`` on a constant ``grade_rad`` at ``speed_mps``.
 
-        Vectorised over ``length_m`` and ``grade_rad``.
+        Wheeled: (mu m g cos + m g sin) * length, recovered downhill only with
+        ``regen_efficiency``. Slope regression: P(theta) * f(v) * length / v.
+        Vectorised over all arguments.
         """
         length = np.asarray(length_m, dtype=float)
+        v = np.asarray(speed_mps, dtype=float)
+        work = self.motion_power_W(grade_rad, v) * length / v
+        if isinstance(self.motion, WheeledPhysics):
+            return np.where(work >= 0, work, self.motion.regen_efficiency * work)
+        return work
+
+    def motion_power_W(self, grade_rad, speed_mps) -> np.ndarray:
+        """Motion power (W) at ``speed_mps`` on ``grade_rad`` (vectorised); negative = recovered."""
         theta = np.asarray(grade_rad, dtype=float)
+        v = np.asarray(speed_mps, dtype=float)
         m = self.motion
         if isinstance(m, WheeledPhysics):
             force = self.total_mass_kg * G * (m.mu * np.cos(theta) + np.sin(theta))
-            work = force * length
-            return np.where(work >= 0, work, m.regen_efficiency * work)
-        intercept, per_deg = self.slope_fit()
-        power = intercept + per_deg * np.degrees(theta)
-        power = np.maximum(power, 0.0) * self._speed_factor(speed_mps)
-        return power * length / speed_mps
+            return force * v
+        return self._slope_power(theta) * self._speed_factor(v)
 
-    def _speed_factor(self, speed_mps: float) -> float:
+    def _slope_power(self, theta: np.ndarray) -> np.ndarray:
+        """Regression power at the table speed. Downhill beyond the steepest measured slope it
+        stays at that slope's value (extrapolating a line down to zero power is not physical);
+        uphill the line is extrapolated, which grows the cost."""
+        intercept, per_deg = self.slope_fit()
+        lowest = min(s for s, _ in self.motion.slope_table_deg_W)
+        deg = np.maximum(np.degrees(theta), lowest)
+        return np.maximum(intercept + per_deg * deg, 0.0)
+
+    def speed_on_grade(self, grade_rad, speed_mps: float) -> np.ndarray:
+        """Speed (m/s) the motors allow on ``grade_rad``: the nominal speed, or less uphill.
+
+        With ``motor_power_W`` set, the speed is the largest v <= ``speed_mps`` whose motion
+        power fits in it (the paper's Gazebo runs show this slow-down on slopes).
+        """
+        theta = np.asarray(grade_rad, dtype=float)
+        v = np.full(theta.shape, float(speed_mps))
+        if self.motor_power_W is None:
+            return v
+        need = self.motion_power_W(theta, v)
+        over = need > self.motor_power_W
+        if not over.any():
+            return v
+        m = self.motion
+        if isinstance(m, WheeledPhysics):  # power = force * v
+            force = need / v
+            return np.where(over, self.motor_power_W / np.maximum(force, 1e-12), v)
+        # power = P(theta) * f(v) with f increasing: invert f on the speed table
+        p_theta = np.maximum(self._slope_power(theta), 1e-12)
+        factor = self.motor_power_W / p_theta
+        table = np.asarray(sorted(m.speed_table_mps_W or [(m.table_speed_mps, 1.0)]), dtype=float)
+        ref = np.interp(m.table_speed_mps, table[:, 0], table[:, 1])
+        speeds = np.concatenate([[0.0], table[:, 0]])
+        factors = np.concatenate([[0.0], table[:, 1] / ref])
+        capped = np.interp(factor, factors, speeds)
+        return np.where(over, np.minimum(capped, v), v)
+
+    def _speed_factor(self, speed_mps) -> np.ndarray | float:
+        """Walking power at ``speed_mps`` relative to the slope table's speed (1 if no table)."""
         m = self.motion
         assert isinstance(m, SlopeRegression)
         if m.speed_table_mps_W is None:
-            return 1.0
+            return np.ones_like(np.asarray(speed_mps, dtype=float))
         table = np.asarray(sorted(m.speed_table_mps_W), dtype=float)
         at = np.interp(speed_mps, table[:, 0], table[:, 1])
         ref = np.interp(m.table_speed_mps, table[:, 0], table[:, 1])
-        return float(at / ref)
+        return at / ref
 
 
 BUNDLED = ("wheeled", "quadruped")

@@ -216,18 +216,58 @@ def write_atomic(path: Path, text: str) -> None:
         raise
 
 
+def paths_geojson(plan: Plan, grid, epoch_s: float) -> dict:
+    """One WGS84 LineString per robot; each vertex's epoch, time and battery in properties."""
+    from sarplan.terrain.geo import local_to_lonlat
+
+    centres = grid.centres_xy()
+    feats = []
+    for r in plan.routes:
+        cells = [r.legs[0].src] + [leg.dst for leg in r.legs] if r.legs else []
+        epochs = [0] + [leg.start_epoch + leg.epochs for leg in r.legs] if r.legs else []
+        lonlat = local_to_lonlat(grid, centres[cells]) if cells else np.zeros((0, 2))
+        coords = [[round(float(x), 8), round(float(y), 8)] for x, y in lonlat]
+        if len(coords) == 1:
+            coords = coords * 2
+        feats.append({
+            "type": "Feature",
+            "geometry": {"type": "LineString", "coordinates": coords},
+            "properties": {
+                "robot": r.robot_id,
+                "profile": r.profile,
+                "epoch": epochs,
+                "time_s": [e * epoch_s for e in epochs],
+                "battery_J": [round(float(r.battery_J[e]), 3) for e in epochs],
+                "energy_J": round(r.energy_J, 3),
+            },
+        })
+    return {"type": "FeatureCollection", "features": feats}
+
+
 def write_outputs(result: MissionResult, out_dir: Path) -> list[Path]:
-    """Write plan.json, paths.csv and coverage.csv (and terrain files when placed) into out_dir."""
+    """Write plan.json, paths.csv and coverage.csv into out_dir; on a placed area also
+    paths.geojson, cells.geojson (WGS84) and elevation.tif / slope.tif (planning CRS)."""
     out_dir = Path(out_dir)
     epoch_s = result.mission.spec.epoch_s
+    grid = result.grid
     files = {"plan.json": json.dumps(plan_document(result), indent=1)}
     chosen = result.answer or result.best_effort
-    if chosen and chosen.outcome.plan:
-        plan = chosen.outcome.plan
-        files["paths.csv"] = paths_csv(plan, result.grid, epoch_s)
+    plan = chosen.outcome.plan if chosen else None
+    if plan is not None:
+        files["paths.csv"] = paths_csv(plan, grid, epoch_s)
         files["coverage.csv"] = coverage_csv(plan, epoch_s)
+    if grid.crs is not None:
+        from sarplan.terrain.export import cells_geojson
+
+        files["cells.geojson"] = json.dumps(cells_geojson(grid, plan.explored_epoch if plan else None))
+        if plan is not None:
+            files["paths.geojson"] = json.dumps(paths_geojson(plan, grid, epoch_s))
     written = []
     for name, text in files.items():
         write_atomic(out_dir / name, text)
         written.append(out_dir / name)
+    if grid.crs is not None:
+        from sarplan.terrain.export import write_terrain_geotiffs
+
+        written += write_terrain_geotiffs(grid, out_dir)
     return written

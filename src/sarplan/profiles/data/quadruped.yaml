@@ -28,7 +28,8 @@ motion:
     - [0.5, 53.26]
     - [1.0, 142.95]
     - [2.0, 211.22]
-max_climb_deg: 11.0        # steepest slope the paper measured; steeper arcs are impassable
+max_climb_deg: 30.0        # assumption (the paper measured up to 11 deg); steeper arcs are impassable
+motor_power_W: 211.22      # highest walking power the paper measured (2 m/s): caps the speed uphill
 components_W:              # paper, "Power consumption breakdown of the GO1 robot" (informative)
   cellular_peripheral: 15.77
   cameras_and_nano: 19.25

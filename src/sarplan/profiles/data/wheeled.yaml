@@ -18,6 +18,8 @@ motion:
   model: wheeled_physics   # E = (mu m g cos(theta) + m g sin(theta)) * distance
   mu: 0.1                  # paper: rolling resistance 0.1 (7.4 J per flat metre)
   regen_efficiency: 0.0    # no energy recovered downhill
-max_climb_deg: 20.0        # assumption (not in the paper): steeper arcs are impassable
+max_climb_deg: 30.0        # assumption (not in the paper): steeper arcs are impassable
+motor_power_W: 8.0         # assumption (not in the paper): traction power, caps the speed uphill
+                           # (flat ground at 0.4 m/s needs 2.9 W; a 17 deg slope allows 0.28 m/s)
 components_W:
   motion_1_mps: 7.40       # paper: motion at 1 m/s (informative; the physics model is used)
