@@ -358,7 +358,7 @@ def main(argv=None) -> int:
         inst.append((f"flat 50x50 k={k}", flat_problem(50, k, battery_J=1e9)))
     for k in (2, 5, 10):
         inst.append((f"flat 50x50 k={k} tight battery", flat_problem(50, k, battery_J=tight_battery(50, k))))
-    inst.append(("flat 50x50 k=10 72 kJ, half at 70 %", flat_problem(50, 10, charges=[1.0] * 5 + [0.7] * 5)))
+    inst.append(("flat 50x50 k=10 115 kJ, half at 50 %", flat_problem(50, 10, battery_J=115e3, charges=[1.0] * 5 + [0.5] * 5)))
     inst.append(("Eixample 500 m k=10 (DEM+OSM)", terrain_problem(10)))
     if not args.quick:
         inst.append(("flat 100x100 k=10", flat_problem(100, 10, battery_J=1e9)))

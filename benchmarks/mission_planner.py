@@ -56,7 +56,7 @@ def table_paper(repeat: int, with_rp: bool) -> None:
     if with_rp:
         head += " paper RP, HiGHS (s) | RP epochs |"
     print(head)
-    print("|" + "---|" * head.count("|")[:-1] if False else "|" + "---|" * (head.count("|") - 1))
+    print("|" + "---|" * (head.count("|") - 1))
     for k in (1, 2, 3, 4):
         horizon = 20 if k == 1 else 12
         p = build_problem(m, k, grid, horizon_epochs=horizon)

@@ -1,7 +1,8 @@
 """Costs stage: epochs and joules of every move of one robot type on one grid.
 
 For each 8-neighbour arc between passable cells the straight segment between the two
-cell centres is sampled (``SUBSTEPS_PER_CELL`` sub-segments per cell length) on the
+cell centres is sampled (at least ``SUBSTEPS_PER_CELL`` sub-segments per cell length, and
+at least one per fine elevation sample) bilinearly on the
 grid's fine elevation raster; every sub-segment's grade feeds the profile's motion
 energy model and its travel time. A sub-segment steeper than the profile's
 ``max_climb_deg`` makes the arc impassable; so does an arc into a blocked cell or a
@@ -31,24 +32,28 @@ SUBSTEPS_PER_CELL = 8
 NEIGHBOURS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
 
 
-def neighbour_arcs(grid: Grid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(src, dst, is_diagonal) of every 8-neighbour move between passable cells."""
+def _edges(grid: Grid, dr: int, dc: int) -> tuple[np.ndarray, np.ndarray]:
+    """(src, dst) of every move by (dr, dc) between passable cells (no corner cutting)."""
     rows, cols = grid.rows, grid.cols
     free = ~grid.blocked
-    rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
-    srcs, dsts, diags = [], [], []
-    for dr, dc in NEIGHBOURS:
-        r2, c2 = rr + dr, cc + dc
-        ok = (r2 >= 0) & (r2 < rows) & (c2 >= 0) & (c2 < cols)
-        ok &= free
-        r2c, c2c = np.clip(r2, 0, rows - 1), np.clip(c2, 0, cols - 1)
-        ok &= free[r2c, c2c]
-        if dr and dc:  # no corner cutting past a blocked cell
-            ok &= free[np.clip(rr + dr, 0, rows - 1), cc] & free[rr, np.clip(cc + dc, 0, cols - 1)]
-        srcs.append((rr * cols + cc)[ok])
-        dsts.append((r2c * cols + c2c)[ok])
-        diags.append(np.full(int(ok.sum()), bool(dr and dc)))
-    return np.concatenate(srcs), np.concatenate(dsts), np.concatenate(diags)
+    r0, r1 = max(0, -dr), rows - max(0, dr)
+    c0, c1 = max(0, -dc), cols - max(0, dc)
+    ok = free[r0:r1, c0:c1] & free[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+    if dr and dc:  # a diagonal must not brush a blocked cell
+        ok &= free[r0 + dr : r1 + dr, c0:c1] & free[r0:r1, c0 + dc : c1 + dc]
+    rr, cc = np.nonzero(ok)
+    src = (rr + r0) * cols + (cc + c0)
+    return src, src + dr * cols + dc
+
+
+def neighbour_arcs(grid: Grid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(src, dst, is_diagonal) of every 8-neighbour move between passable cells."""
+    parts = [(*_edges(grid, dr, dc), bool(dr and dc)) for dr, dc in NEIGHBOURS]
+    return (
+        np.concatenate([p[0] for p in parts]),
+        np.concatenate([p[1] for p in parts]),
+        np.concatenate([np.full(p[0].size, p[2]) for p in parts]),
+    )
 
 
 def sample_elevation(grid: Grid, xy: np.ndarray) -> np.ndarray:
@@ -98,35 +103,45 @@ def arc_costs(
 
     ``tx_factor`` (per cell, see ``transmit_factor``) scales the transmission power.
     """
-    src, dst, diag = neighbour_arcs(grid)
     centres = grid.centres_xy()
-    length = np.where(diag, np.sqrt(2.0), 1.0) * grid.cell_size_m
-    n_sub = int(np.ceil(SUBSTEPS_PER_CELL * np.sqrt(2.0)))
-    frac = np.linspace(0.0, 1.0, n_sub + 1)
-    pts = centres[src][:, None, :] + (centres[dst] - centres[src])[:, None, :] * frac[None, :, None]
-    z = sample_elevation(grid, pts)  # (arcs, n_sub + 1)
-    dh = (length / n_sub)[:, None]
-    dz = np.diff(z, axis=1)
-    theta = np.arctan2(dz, dh)
-    seg = np.hypot(dh, dz)
-    speed = profile.speed_on_grade(theta, speed_mps)
-    energy = profile.motion_energy_J(seg, theta, speed).sum(axis=1)
-    travel_s = (seg / speed).sum(axis=1)
-    passable = (np.abs(theta) <= np.radians(profile.max_climb_deg) + 1e-12).all(axis=1)
-    if moves == "paper":
-        epochs = np.ones(src.size, dtype=np.int64)
-    else:
-        epochs = np.maximum(1, np.ceil(travel_s / epoch_s - 1e-9)).astype(np.int64)
+    sub = max(SUBSTEPS_PER_CELL, grid.samples_per_cell)
+    max_climb = np.radians(profile.max_climb_deg) + 1e-12
+    parts = []  # per direction: src, dst, epochs, energy, length (forward then reverse)
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):  # each undirected edge once
+        a, b = _edges(grid, dr, dc)
+        if a.size == 0:
+            continue
+        diag = bool(dr and dc)
+        length = grid.cell_size_m * (np.sqrt(2.0) if diag else 1.0)
+        n_sub = int(np.ceil(sub * (np.sqrt(2.0) if diag else 1.0)))
+        frac = np.linspace(0.0, 1.0, n_sub + 1)
+        pts = centres[a][:, None, :] + (centres[b] - centres[a])[:, None, :] * frac[None, :, None]
+        dz = np.diff(sample_elevation(grid, pts), axis=1)  # (edges, n_sub)
+        dh = length / n_sub
+        seg = np.hypot(dh, dz)
+        for sign, s_, d_ in ((1.0, a, b), (-1.0, b, a)):  # reverse: the same segments, grades negated
+            theta = sign * np.arctan2(dz, dh)
+            speed = profile.speed_on_grade(theta, speed_mps)
+            energy = profile.motion_energy_J(seg, theta, speed).sum(axis=1)
+            travel_s = (seg / speed).sum(axis=1)
+            ok = (np.abs(theta) <= max_climb).all(axis=1)
+            if moves == "paper":
+                epochs = np.ones(int(ok.sum()), dtype=np.int64)
+            else:
+                epochs = np.maximum(1, np.ceil(travel_s[ok] / epoch_s - 1e-9)).astype(np.int64)
+            parts.append((s_[ok], d_[ok], epochs, energy[ok], np.full(int(ok.sum()), length)))
+    cat = lambda i, dt: np.concatenate([p[i] for p in parts]).astype(dt) if parts else np.zeros(0, dt)  # noqa: E731
+    src, dst, epochs, energy, length = cat(0, np.int64), cat(1, np.int64), cat(2, np.int64), cat(3, float), cat(4, float)
 
     waits = np.flatnonzero(~grid.blocked.reshape(-1))
     p = profile.power_W
     return ArcCosts(
         profile=profile.name,
-        src=np.concatenate([waits, src[passable]]).astype(np.int64),
-        dst=np.concatenate([waits, dst[passable]]).astype(np.int64),
-        epochs=np.concatenate([np.ones(waits.size, dtype=np.int64), epochs[passable]]),
-        energy_J=np.concatenate([np.zeros(waits.size), energy[passable]]),
-        length_m=np.concatenate([np.zeros(waits.size), length[passable]]),
+        src=np.concatenate([waits, src]),
+        dst=np.concatenate([waits, dst]),
+        epochs=np.concatenate([np.ones(waits.size, dtype=np.int64), epochs]),
+        energy_J=np.concatenate([np.zeros(waits.size), energy]),
+        length_m=np.concatenate([np.zeros(waits.size), length]),
         base_epoch_J=(p.reception + p.idle) * epoch_s,
         explore_J=(p.sensing + p.transmission * (1.0 if tx_factor is None else tx_factor)) * epoch_s
         * np.ones(grid.n_cells),

@@ -51,10 +51,58 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
     per_robot = np.zeros(horizon + 1)
     for r in problem.robots:
         per_robot += _robot_capacity(problem, r, T, battery)
-    return at0 + np.minimum(fan, per_robot)
+    ub = np.minimum(fan, per_robot)
+    if battery:
+        ub = np.minimum(ub, _fleet_energy_capacity(problem, T))
+    return at0 + ub
+
+
+def _fleet_energy_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
+    """Most cells the whole fleet's batteries can explore by ``T`` (cells are explored once).
+
+    Every robot spends on motion and exploring at most ``B - reserve - T * base``. The
+    ``N`` cells the fleet explores are distinct, so their exploring energies add up to at
+    least the ``N`` cheapest (per cell, the cheapest over the fleet's cost tables); each
+    is entered by a moving arc (>= the fleet's cheapest move) except at most one wait per
+    distinct start cell (only an unexplored start can be explored by waiting). So ``N``
+    cells cost at least ``sum_{N cheapest} explore + max(N - s, 0) * move_min``, which the
+    summed spare energy must pay. Valid; it binds when exploring costs vary and the
+    per-robot bound lets every robot take the same cheap cells.
+    """
+    explorable = problem.grid.explorable
+    ex = np.full(int(explorable.sum()), np.inf)
+    move_min = np.inf
+    for key in {r.profile for r in problem.robots}:
+        c = problem.costs[key]
+        ex = np.minimum(ex, c.explore_J[explorable])
+        moving = c.src != c.dst
+        move_min = min(move_min, float(c.energy_J[moving].min()) if moving.any() else 0.0)
+    ex = np.sort(ex)
+    s = 0 if problem.start_explored else len({r.start_cell for r in problem.robots})
+    n = np.arange(ex.size + 1)
+    need_J = np.concatenate([[0.0], np.cumsum(ex)]) + np.maximum(n - s, 0) * move_min
+    spare = np.zeros(T.size)
+    for r in problem.robots:
+        c = problem.costs[r.profile]
+        spare += np.maximum(r.battery_J - r.reserve_J - T * c.base_epoch_J, 0.0)
+    return np.searchsorted(need_J, spare + 1e-9, side="right") - 1.0
 
 
 def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool) -> np.ndarray:
+    """Most cells ``robot`` can explore in a mission of ``T`` epochs (per epoch of ``T``).
+
+    Time: at most one new cell per epoch (every arc takes >= 1 epoch). Battery: the robot
+    pays ``T * base`` whatever it does; the cells it explores are distinct, so their
+    exploring energies add up to at least the sum of the ``n`` cheapest ones of its cost
+    table; and each explored cell but (possibly) its start cell is entered by a moving arc
+    costing at least the cheapest move (a wait can only explore the cell the robot stands
+    in, which it already explored on arrival unless it is the unexplored start). Hence
+    ``n`` cells need ``sum_{n cheapest} explore + max(n - 1, 0) * move_min`` (``n *
+    move_min`` when the start counts as explored at epoch 0), and the capacity is the
+    largest ``n`` that ``B - reserve - T * base`` pays. Valid, and tighter than charging
+    every cell the single cheapest exploring energy when exploring costs vary (the
+    transmission power grows with the distance to the base station).
+    """
     costs = problem.costs[robot.profile]
     cap = T.astype(float)
     if not battery:
@@ -62,16 +110,12 @@ def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool) -> np
     moving = costs.src != costs.dst
     move_min = float(costs.energy_J[moving].min()) if moving.any() else 0.0
     explorable = problem.grid.explorable
-    explore_min = float(costs.explore_J[explorable].min())
+    ex = np.sort(costs.explore_J[explorable])
+    n = np.arange(ex.size + 1)
+    moves = n.astype(float) if problem.start_explored else np.maximum(n - 1, 0).astype(float)
+    need_J = np.concatenate([[0.0], np.cumsum(ex)]) + moves * move_min  # energy of n cells, increasing in n
     avail = robot.battery_J - robot.reserve_J - T * costs.base_epoch_J
-    per_cell = explore_min + move_min
-    if per_cell <= 0:
-        by_energy = np.where(avail >= 0, np.inf, -np.inf)
-    else:
-        by_energy = np.floor(avail / per_cell + 1e-9)
-        if not problem.start_explored:  # staying put explores the start with no motion energy
-            stay = 1 + np.floor((avail - costs.explore_J[robot.start_cell]) / per_cell + 1e-9)
-            by_energy = np.maximum(by_energy, np.where(avail >= costs.explore_J[robot.start_cell], stay, -1))
+    by_energy = np.searchsorted(need_J, avail + 1e-9, side="right") - 1.0
     # a robot that cannot even pay its base energy makes the whole mission of length T impossible
     return np.where(avail < 0, -np.inf, np.minimum(cap, np.maximum(by_energy, 0)))
 

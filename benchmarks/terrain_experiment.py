@@ -1,0 +1,75 @@
+"""The paper's "Uneven Terrain Evaluation", reproduced on real terrain.
+
+1. Fleet sizing of 5 wheeled robots (ERR 75 %, TRT 10 epochs of 35 s, 0.4 m/s) on flat
+   ground, the Tibidabo window (uneven terrain A) and the Montserrat window (B), from the
+   bundled examples. The paper reports 3 robots on flat ground and 5 on uneven ground.
+2. One robot exploring 75 % of each window (no TRT cap): motion energy of its plan and
+   its increase over flat ground, wheeled (0.4 m/s) and quadruped (0.7 m/s). The paper
+   reports about +48 % (+1.4 kJ) for the wheeled robot and +100 % (+26.13 kJ) for the
+   quadruped in the worst case.
+
+Run:  .venv/bin/python benchmarks/terrain_experiment.py
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from sarplan.fleet import plan_mission
+from sarplan.mission import parse_mission
+from sarplan.validate import validate_plan
+
+ROOT = Path(__file__).resolve().parents[1]
+SITES = (("flat", "flat"), ("A: Tibidabo", "tibidabo"), ("B: Montserrat", "montserrat"))
+
+
+def load(site: str, **changes):
+    path = ROOT / "examples" / f"paper-terrain-{site}-wheeled.yaml"
+    data = yaml.safe_load(path.read_text())
+    data.update(changes)
+    return parse_mission(data, source=str(path), base_dir=path.parent)
+
+
+def motion_J(problem, plan) -> float:
+    total = 0.0
+    for robot, route in zip(problem.robots, plan.routes):
+        c = problem.costs[robot.profile]
+        total += sum(float(c.energy_J[c.index[(leg.src, leg.dst)]]) for leg in route.legs)
+    return total
+
+
+def main() -> None:
+    print("## Fleet sizing, 5 wheeled robots, ERR 75 %, TRT 10 epochs of 35 s\n")
+    print("| terrain | answer (robots) | mission epochs | proven bound | per fleet size (status, epochs) | paper |")
+    print("|---|---|---|---|---|---|")
+    for label, site in SITES:
+        r = plan_mission(load(site))
+        a = r.answer
+        assert validate_plan(a.problem, a.outcome.plan).ok
+        tried = "; ".join(f"{e.fleet_size}: {e.outcome.status.value}"
+                          + (f" {e.outcome.plan.mission_epochs}" if e.outcome.plan else "") for e in r.tried)
+        paper = "3" if site == "flat" else "5"
+        print(f"| {label} | {a.fleet_size} | {a.outcome.plan.mission_epochs} | {a.outcome.lower_bound_epochs} | {tried} | {paper} |")
+
+    print("\n## One robot exploring 75 %: motion energy of the plan\n")
+    print("| robot | terrain | mission epochs | motion energy (J) | increase over flat | paper (worst case) |")
+    print("|---|---|---|---|---|---|")
+    for robot, speed, paper in (("wheeled", 0.4, "+48 % (+1.4 kJ)"), ("quadruped", 0.7, "+100 % (+26.13 kJ)")):
+        flat = None
+        for label, site in SITES:
+            m = load(site, tfs=1, trt_epochs=200, fleet=[{"profile": robot, "speed_mps": speed}], speed_mps=speed,
+                     solver={"time_limit_s": 30})
+            r = plan_mission(m)
+            e = r.answer or r.best_effort
+            plan = e.outcome.plan
+            assert validate_plan(e.problem, plan).ok
+            mj = motion_J(e.problem, plan)
+            flat = mj if flat is None else flat
+            inc = "-" if site == "flat" else f"{100 * (mj / flat - 1):+.0f} % ({(mj - flat) / 1000:+.2f} kJ)"
+            print(f"| {robot} | {label} | {plan.mission_epochs} | {mj:,.0f} | {inc} | {paper if site != 'flat' else '-'} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""The large-area planner: valid plans, valid bounds, battery, blocked cells, mixed fleets."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from sarplan.grid import build_grid
+from sarplan.mission import parse_mission
+from sarplan.problem import build_problem
+from sarplan.solvers import SolverOptions, solve
+from sarplan.solvers.bounds import lower_bound
+from sarplan.solvers.large import exact_is_practical, solve_large
+from sarplan.types import Status
+from sarplan.validate import validate_plan
+
+FAST = SolverOptions(time_limit_s=5.0)
+
+
+def _problem(n, k, battery_J=None, err=75, fleet=None, horizon=None, moves="physical", blocked=None, **spec):
+    ov = {"max_speed_mps": 1.0}
+    if battery_J is not None:
+        ov["battery_J"] = battery_J
+    data = {
+        "area": {"width_m": 10 * n, "height_m": 10 * n}, "err_percent": err, "trt_epochs": 2000, "tfs": k,
+        "fleet": fleet or [{"profile": "wheeled", "overrides": ov}], "battery": {"reserve_percent": 0},
+        "conventions": {"moves": moves}, **spec,
+    }
+    m = parse_mission(data)
+    g, _ = build_grid(m)
+    if blocked is not None:
+        b = np.zeros((g.rows, g.cols), dtype=bool)
+        for r, c in blocked:
+            b[r, c] = True
+        g = replace(g, blocked=b)
+    return build_problem(m, k, g, horizon_epochs=horizon or int(err / 100 * n * n / k * 2.5) + 40)
+
+
+def _check(problem, out):
+    assert out.plan is not None, out.reason
+    rep = validate_plan(problem, out.plan)
+    assert rep.ok, rep.errors[:5]
+    assert out.lower_bound_epochs is not None and out.lower_bound_epochs <= out.plan.mission_epochs
+    assert (out.status is Status.OPTIMAL) == (out.plan.mission_epochs == out.lower_bound_epochs)
+    return out.plan
+
+
+@pytest.mark.parametrize("k", [1, 3, 10])
+def test_plans_validate_on_a_large_flat_area(k):
+    p = _problem(30, k, battery_J=1e8)
+    out = solve_large(p, FAST)
+    plan = _check(p, out)
+    assert plan.mission_epochs <= 1.1 * out.lower_bound_epochs + 3
+
+
+def test_bound_never_above_what_the_exact_solver_proves():
+    for k, moves in ((1, "physical"), (2, "physical"), (3, "paper")):
+        p = _problem(6, k, battery_J=1e8, moves=moves, horizon=40)
+        exact = solve(p, SolverOptions(time_limit_s=20))
+        assert exact.status is Status.OPTIMAL
+        large = solve_large(p, FAST)
+        _check(p, large)
+        assert large.lower_bound_epochs <= exact.plan.mission_epochs <= large.plan.mission_epochs
+
+
+def test_battery_binding_changes_the_answer():
+    ample = _problem(20, 4, battery_J=1e8)
+    out_a = solve_large(ample, FAST)
+    _check(ample, out_a)
+    # a battery 4 % above a perfect plan's need: wasteful moves and far cells no longer fit
+    c = next(iter(ample.costs.values()))
+    lb = lower_bound(ample).lower_bound_epochs
+    per = -(-ample.required_cells // 4)
+    ex = np.sort(c.explore_J[ample.grid.explorable])[: ample.required_cells].sum() / 4
+    tight_J = 1.04 * (lb * c.base_epoch_J + per * 74.0 + ex)
+    tight = _problem(20, 4, battery_J=tight_J)
+    out_t = solve_large(tight, FAST)
+    plan = _check(tight, out_t)
+    for route, robot in zip(plan.routes, tight.robots):
+        assert route.battery_J.min() >= robot.reserve_J - 1e-6
+    # at a third of that battery ERR is out of reach and the bound says so
+    weak = _problem(20, 4, battery_J=tight_J / 3)
+    out_w = solve_large(weak, FAST)
+    assert out_w.status is Status.INFEASIBLE and out_w.plan is None
+    assert "battery" in out_w.reason
+
+
+def test_infeasible_for_battery_gets_a_reason_not_a_crash():
+    p = _problem(50, 2)  # two 72 kJ wheeled robots cannot explore 75 % of 2,500 cells
+    out = solve_large(p, FAST)
+    assert out.status is Status.INFEASIBLE
+    assert out.reason.startswith("battery")
+
+
+def test_blocked_cells_are_avoided_and_not_counted():
+    wall = [(r, 10) for r in range(0, 18)] + [(r, 5) for r in range(4, 20)]
+    p = _problem(20, 3, battery_J=1e8, blocked=wall)
+    assert p.n_explorable == 400 - len(set(wall))
+    out = solve_large(p, FAST)
+    plan = _check(p, out)
+    blocked = p.grid.blocked.reshape(-1)
+    for route in plan.routes:
+        assert not any(blocked[leg.dst] for leg in route.legs)
+
+
+def test_heterogeneous_fleet_with_other_starts_and_profiles():
+    fleet = [
+        {"profile": "wheeled", "count": 2, "overrides": {"max_speed_mps": 1.0, "battery_J": 1e7}},
+        {"profile": "quadruped", "count": 1, "speed_mps": 0.7, "start": {"cell": [19, 19]},
+         "overrides": {"battery_J": 1e8}},
+        {"profile": "wheeled", "count": 1, "speed_mps": 0.4, "start": {"cell": [0, 19]},
+         "overrides": {"battery_J": 1e7}},
+    ]
+    p = _problem(20, 4, fleet=fleet, horizon=300)
+    assert len(p.costs) == 3 and len({r.start_cell for r in p.robots}) == 3
+    out = solve_large(p, FAST)
+    plan = _check(p, out)
+    assert all(any(leg.explores for leg in r.legs) for r in plan.routes)
+
+
+def test_progress_and_time_limit():
+    p = _problem(30, 5, battery_J=1e8)
+    seen = []
+    out = solve_large(p, SolverOptions(time_limit_s=2.0), progress=lambda *a: seen.append(a))
+    _check(p, out)
+    assert seen and all(len(a) == 3 for a in seen)
+    assert out.solve_time_s < 2.0 + 1.0
+
+
+def test_exact_is_practical_picks_small_problems():
+    assert exact_is_practical(_problem(5, 3, horizon=20))
+    assert not exact_is_practical(_problem(50, 10, battery_J=1e8))
