@@ -91,7 +91,7 @@ def _fleet_energy_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
 def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool) -> np.ndarray:
     """Most cells ``robot`` can explore in a mission of ``T`` epochs (per epoch of ``T``).
 
-    Time: at most one new cell per epoch (every arc takes >= 1 epoch). Battery: the robot
+    Time: at most one new cell per quickest move (every arc takes >= 1 epoch). Battery: the robot
     pays ``T * base`` whatever it does; the cells it explores are distinct, so their
     exploring energies add up to at least the sum of the ``n`` cheapest ones of its cost
     table; and each explored cell but (possibly) its start cell is entered by a moving arc
@@ -104,10 +104,15 @@ def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool) -> np
     transmission power grows with the distance to the base station).
     """
     costs = problem.costs[robot.profile]
-    cap = T.astype(float)
+    moving = costs.src != costs.dst
+    # time: every new cell but an unexplored start (explored by a one-epoch wait) is entered by
+    # a moving arc of at least the quickest move's epochs (5 epochs for 50 m cells at 1 m/s)
+    e_min = int(costs.epochs[moving].min()) if moving.any() else 1
+    cap = np.floor(T / e_min)
+    if not problem.start_explored:
+        cap = np.maximum(cap, np.where(T >= 1, 1 + np.floor(np.maximum(T - 1, 0) / e_min), 0))
     if not battery:
         return cap
-    moving = costs.src != costs.dst
     move_min = float(costs.energy_J[moving].min()) if moving.any() else 0.0
     explorable = problem.grid.explorable
     ex = np.sort(costs.explore_J[explorable])

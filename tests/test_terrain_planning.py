@@ -1,0 +1,97 @@
+"""Terrain in the plan: speed caps, transmission energy, examples where terrain changes the answer."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import EXAMPLES
+from sarplan.costs import transmit_factor
+from sarplan.fleet import plan_mission
+from sarplan.grid import flat_grid
+from sarplan.mission import load_mission
+from sarplan.profiles import G, load_profile
+from sarplan.validate import validate_plan
+
+
+def test_wheeled_speed_is_capped_by_motor_power_uphill():
+    w = load_profile("wheeled")
+    theta = np.radians([0.0, 17.0, -10.0])
+    v = w.speed_on_grade(theta, 0.4)
+    force17 = 7.51 * G * (0.1 * np.cos(theta[1]) + np.sin(theta[1]))
+    assert v[0] == 0.4 and v[2] == 0.4
+    assert v[1] == pytest.approx(8.0 / force17)
+    assert float(w.motion_power_W(theta[1], v[1])) == pytest.approx(8.0)
+
+
+def test_quadruped_speed_cap_inverts_the_speed_table():
+    q = load_profile("quadruped").model_copy(update={"motor_power_W": 100.0})
+    a, b = q.slope_fit()
+    v = float(q.speed_on_grade(np.radians(11.0), 1.0))
+    assert v < 1.0
+    assert float(q.motion_power_W(np.radians(11.0), v)) == pytest.approx(100.0, rel=1e-6)
+
+
+def test_transmission_grows_beyond_the_reference_distance():
+    g = flat_grid(1000, 10, 10)  # one row of 100 cells
+    f = transmit_factor(g, (5.0, 5.0), reference_m=100.0, exponent=2.0, radiated_share=0.5, max_factor=3.0)
+    d = np.abs(g.centres_xy()[:, 0] - 5.0)
+    assert np.all(f[d <= 100] == 1.0)
+    i = int(np.argmin(np.abs(d - 200)))
+    assert f[i] == pytest.approx(0.5 + 0.5 * (d[i] / 100) ** 2)
+    assert f.max() == 3.0 and np.all(np.diff(f) >= 0)
+
+
+@pytest.fixture(scope="module")
+def terrain_results():
+    out = {}
+    for site in ("flat", "montserrat"):
+        r = plan_mission(load_mission(EXAMPLES / f"paper-terrain-{site}-wheeled.yaml"))
+        assert r.feasible
+        assert validate_plan(r.answer.problem, r.answer.outcome.plan).ok
+        out[site] = r
+    return out
+
+
+def test_steep_real_terrain_needs_more_robots_than_flat(terrain_results):
+    flat, steep = terrain_results["flat"], terrain_results["montserrat"]
+    assert flat.answer.fleet_size == 3
+    assert steep.answer.fleet_size > flat.answer.fleet_size
+    costs = next(iter(steep.answer.problem.costs.values()))
+    moving = costs.src != costs.dst
+    assert (costs.epochs[moving] > 1).any()  # slopes make moves span several epochs
+    flat_costs = next(iter(flat.answer.problem.costs.values()))
+    assert costs.energy_J[moving].mean() > flat_costs.energy_J[flat_costs.src != flat_costs.dst].mean()
+
+
+def test_placed_area_writes_geojson_and_geotiffs(tmp_path):
+    mission = EXAMPLES / "paper-terrain-tibidabo-wheeled.yaml"
+    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(mission), "--out", str(tmp_path), "--json"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    paths = json.loads((tmp_path / "paths.geojson").read_text())
+    assert len(paths["features"]) == json.loads(r.stdout)["fleet_size"]
+    for feat in paths["features"]:
+        lon, lat = np.array(feat["geometry"]["coordinates"]).T
+        assert np.all(np.abs(lat - 41.4245) < 0.001) and np.all(np.abs(lon - 2.1135) < 0.001)
+        assert len(feat["properties"]["battery_J"]) == len(feat["geometry"]["coordinates"])
+    cells = json.loads((tmp_path / "cells.geojson").read_text())
+    assert len(cells["features"]) == 36
+    assert (tmp_path / "elevation.tif").exists() and (tmp_path / "slope.tif").exists()
+    v = subprocess.run([sys.executable, "-m", "sarplan.cli", "validate", str(mission), str(tmp_path / "plan.json")],
+                       capture_output=True, text=True)
+    assert v.returncode == 0, v.stderr
+
+
+def test_terrain_command_and_bad_dem(tmp_path):
+    mission = EXAMPLES / "paper-terrain-montserrat-wheeled.yaml"
+    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "terrain", str(mission), "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["rows"] == 6 and 25 < s["elevation_m"]["fine_relief"] < 35
+    bad = tmp_path / "m.yaml"
+    bad.write_text(mission.read_text().replace("../data/montserrat_icgc_dem_5m.tif", "nowhere.tif"))
+    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(bad)], capture_output=True, text=True)
+    assert r.returncode == 2 and "nowhere.tif" in r.stderr and "Traceback" not in r.stderr
