@@ -153,3 +153,9 @@ def test_time_limit_is_reported_not_crashed(monkeypatch):
     if out.plan is not None:
         _valid(p, out.plan)
     assert out.lower_bound_epochs is not None
+
+
+def test_bundled_battery_example_needs_more_robots(examples_dir):
+    r = plan_mission(load_mission(examples_dir / "battery-binds-wheeled.yaml"))
+    assert r.feasible and r.answer.fleet_size == 4
+    _valid(r.answer.problem, r.answer.outcome.plan)

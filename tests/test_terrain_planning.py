@@ -95,3 +95,23 @@ def test_terrain_command_and_bad_dem(tmp_path):
     bad.write_text(mission.read_text().replace("../data/montserrat_icgc_dem_5m.tif", "nowhere.tif"))
     r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(bad)], capture_output=True, text=True)
     assert r.returncode == 2 and "nowhere.tif" in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize(
+    "area, needle",
+    [
+        ("  width_m: 50\n  height_m: 50\n  centre: {lat: 41.0, lon: 2.1135}\n", "DEM"),  # far south of the clip
+        ("  polygon: [[2.113, 41.424], [2.114, 41.425], [2.114, 41.424], [2.113, 41.425]]\n", "polygon"),
+    ],
+)
+def test_bad_terrain_input_exits_2(tmp_path, area, needle):
+    text = (EXAMPLES / "paper-terrain-tibidabo-wheeled.yaml").read_text()
+    start = text.index("area:\n") + len("area:\n")
+    end = text.index("terrain:")
+    text = text[:start] + area + text[end:]
+    text = text.replace("../data/", str(EXAMPLES.parent / "data") + "/")
+    f = tmp_path / "m.yaml"
+    f.write_text(text)
+    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(f)], capture_output=True, text=True)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert needle.lower() in r.stderr.lower() and "Traceback" not in r.stderr

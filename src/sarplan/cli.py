@@ -54,9 +54,19 @@ def plan(
 
     def progress(k, outcome):
         if not as_json:
-            err.print(f"  fleet size {k}: {outcome.status.value} ({outcome.solve_time_s:.2f} s)")
+            err.print(f"  fleet size {k}: {outcome.status.value} ({outcome.solve_time_s:.2f} s, {outcome.method})")
 
-    result = plan_mission(mission, options, progress=progress)
+    last = [0.0]
+
+    def solve_progress(k, elapsed, incumbent, bound):
+        if as_json or elapsed - last[0] < 2.0:
+            return
+        last[0] = elapsed
+        gap = "-" if incumbent is None else f"{100 * max(0, incumbent - bound) / incumbent:.1f} %"
+        err.print(f"    k={k} {elapsed:5.0f} s  incumbent {incumbent if incumbent is not None else '-'}  "
+                  f"bound {bound}  gap {gap}")
+
+    result = plan_mission(mission, options, progress=progress, solve_progress=solve_progress)
     s = summary(result)
     written = write_outputs(result, out_dir) if out_dir is not None else []
     if as_json:
@@ -74,8 +84,9 @@ def _print_summary(s: dict, written: list[Path]) -> None:
         f"= {g['required_cells']} cells, TRT {s['trt_epochs']} epochs ({s['trt_s']:g} s), TFS {s['tfs']}"
     )
     t = Table(title="fleet sizes tried")
-    for col in ("robots", "status", "epochs", "time (s)", "explored", "bound", "gap", "energy per robot (kJ)", "solve (s)"):
-        t.add_column(col, justify="right" if col not in ("status",) else "left")
+    for col in ("robots", "status", "epochs", "time (s)", "explored", "bound", "gap", "energy per robot (kJ)", "solve (s)",
+                "method"):
+        t.add_column(col, justify="left" if col in ("status", "method") else "right")
     for e in s["per_fleet_size"]:
         energy = ", ".join(f"{x / 1000:.1f}" for x in e["energy_J"]) if e["energy_J"] else "-"
         t.add_row(
@@ -88,6 +99,7 @@ def _print_summary(s: dict, written: list[Path]) -> None:
             "-" if e["gap"] is None else f"{100 * e['gap']:.1f} %",
             energy,
             _fmt(e["solve_time_s"], 2),
+            e["method"],
         )
     out.print(t)
     if s["feasible"]:

@@ -62,8 +62,14 @@ def options_of(mission: Mission) -> SolverOptions:
     )
 
 
-def plan_mission(mission: Mission, options: SolverOptions | None = None, progress=None) -> MissionResult:
-    """Run the Mission Planner on a mission: minimum fleet, its plan, every fleet size tried."""
+def plan_mission(
+    mission: Mission, options: SolverOptions | None = None, progress=None, solve_progress=None
+) -> MissionResult:
+    """Run the Mission Planner on a mission: minimum fleet, its plan, every fleet size tried.
+
+    ``progress(k, outcome)`` is called after each fleet size; ``solve_progress(k, elapsed_s,
+    incumbent, bound)`` during long solves.
+    """
     t0 = time.perf_counter()
     options = options or options_of(mission)
     grid, terrain = build_grid(mission)
@@ -79,7 +85,8 @@ def plan_mission(mission: Mission, options: SolverOptions | None = None, progres
             if progress:
                 progress(k, out)
             continue
-        out = solve(problem, options)
+        tick = (lambda *a, k=k: solve_progress(k, *a)) if solve_progress else None
+        out = solve(problem, options, progress=tick)
         _check(problem, out)
         entry = FleetSizeResult(k, problem, out)
         result.tried.append(entry)

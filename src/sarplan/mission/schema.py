@@ -111,7 +111,7 @@ class Radio(_Strict):
 
 
 class Solver(_Strict):
-    method: Literal["auto", "milp", "rp"] = "auto"
+    method: Literal["auto", "milp", "large", "rp"] = "auto"
     backend: Literal["highs", "cpsat"] = "highs"
     time_limit_s: PositiveFloat = 60.0  # per fleet size
     energy_tiebreak: bool = True  # among time-optimal plans, spend the least energy

@@ -1,9 +1,10 @@
 """Solvers: take a Problem and limits, return the best Plan found and what is proven about it.
 
-``solve`` is the fast exact method (``auto`` / ``milp``): lower bound, a constructive
+``solve`` picks the method. The exact path (``milp``, and ``auto`` where practical): lower bound, a constructive
 incumbent, stop at once if it meets the bound, else the tightened covering MILP for
 T = bound, bound + 1, ... (each infeasible T raises the proven bound), then least energy
-at the optimal T. ``rp`` solves the paper's RP formulation directly (reference).
+at the optimal T. ``large`` (and ``auto`` on large problems): the large-area planner
+(``solvers/large``). ``rp`` solves the paper's RP formulation directly (reference).
 """
 
 from __future__ import annotations
@@ -14,6 +15,9 @@ from dataclasses import dataclass, replace
 from sarplan.solvers.backend import solve_milp
 from sarplan.solvers.bounds import lower_bound
 from sarplan.solvers.constructive import constructive_plan, legs_of
+from sarplan.solvers.large import exact_is_practical, solve_large
+
+CONSTRUCTIVE_MAX_CELLS = 400  # above this, ``auto`` goes straight to the large-area planner
 from sarplan.solvers.milp import build_cover_model
 from sarplan.solvers.timeline import assemble_plan, battery_ok, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
@@ -21,7 +25,7 @@ from sarplan.types import Plan, Problem, SolveInfo, Status
 
 @dataclass(frozen=True)
 class SolverOptions:
-    method: str = "auto"  # auto | milp | rp
+    method: str = "auto"  # auto | milp | large | rp
     backend: str = "highs"  # highs | cpsat
     time_limit_s: float = 60.0
     energy_tiebreak: bool = True
@@ -48,12 +52,21 @@ class SolveOutcome:
         return self.plan.gap()
 
 
-def solve(problem: Problem, options: SolverOptions = SolverOptions(), horizon: int | None = None) -> SolveOutcome:
-    """Plan the fleet of ``problem`` to meet ERR as early as possible within ``horizon`` epochs."""
+def solve(
+    problem: Problem, options: SolverOptions = SolverOptions(), horizon: int | None = None, progress=None
+) -> SolveOutcome:
+    """Plan the fleet of ``problem`` to meet ERR as early as possible within ``horizon`` epochs.
+
+    ``method`` ``auto`` takes the exact path where it is practical and the large-area
+    planner elsewhere; ``progress(elapsed_s, incumbent_epochs, bound_epochs)`` is called
+    by the large-area planner as it improves.
+    """
     if options.method == "rp":
         from sarplan.solvers.rp import solve_rp
 
         return solve_rp(problem, options, horizon)
+    if options.method == "large" or (options.method == "auto" and problem.n_explorable > CONSTRUCTIVE_MAX_CELLS):
+        return solve_large(problem, options, horizon, progress=progress)
     t0 = time.perf_counter()
     deadline = t0 + options.time_limit_s
     horizon = problem.horizon_epochs if horizon is None else horizon
@@ -66,8 +79,15 @@ def solve(problem: Problem, options: SolverOptions = SolverOptions(), horizon: i
     method = "bound+constructive"
     upper = best.mission_epochs if best is not None else horizon + 1
     proven = lb
-    timed_out = False
-    while proven < upper and proven <= horizon:
+    timed_out = heuristic_only = False
+    if proven < upper and options.method == "auto" and not exact_is_practical(problem, horizon):
+        # the MILP would not finish: improve with the large-area planner instead
+        heuristic_only = True
+        left = replace(options, time_limit_s=max(0.1, deadline - time.perf_counter()))
+        other = solve_large(problem, left, horizon, progress=progress)
+        if other.plan is not None and other.plan.mission_epochs < upper:
+            best, upper, method = other.plan, other.plan.mission_epochs, f"{method}+{other.method}"
+    while proven < upper and proven <= horizon and not heuristic_only:
         left = deadline - time.perf_counter()
         if left <= 0.05:
             timed_out = True
@@ -96,13 +116,14 @@ def solve(problem: Problem, options: SolverOptions = SolverOptions(), horizon: i
         )
     status = Status.OPTIMAL if best.mission_epochs <= proven else Status.FEASIBLE
     energy_status = "heuristic"
-    if options.energy_tiebreak and time.perf_counter() < deadline:
+    if options.energy_tiebreak and time.perf_counter() < deadline and exact_is_practical(problem, best.mission_epochs):
         best, energy_status = _least_energy(problem, best, options, deadline)
         method += "+energy"
     elapsed = time.perf_counter() - t0
-    reason = "" if status is Status.OPTIMAL else (
-        f"time limit: mission time proven >= {proven} epochs" if timed_out else ""
-    )
+    reason = ""
+    if status is not Status.OPTIMAL:
+        why = "time limit" if timed_out else "heuristic plan" if heuristic_only else "not proven"
+        reason = f"{why}: mission time proven >= {proven} epochs"
     info = SolveInfo(status, method, proven, elapsed, reason, energy_status)
     return SolveOutcome(status, replace(best, info=info), proven, elapsed, reason, method)
 
