@@ -74,7 +74,7 @@ def solve(
     if bound.lower_bound_epochs is None:
         return SolveOutcome(Status.INFEASIBLE, None, None, time.perf_counter() - t0, bound.reason, "bound")
     lb = bound.lower_bound_epochs
-    budget = min(0.25 + 0.002 * problem.grid.n_cells, 0.2 * options.time_limit_s)
+    budget = min(0.02 + 0.001 * problem.grid.n_cells, 0.2 * options.time_limit_s)  # then the MILP or large planner
     best = constructive_plan(problem, horizon, time_budget_s=budget, stop_at=lb, seed=options.seed)
     method = "bound+constructive"
     upper = best.mission_epochs if best is not None else horizon + 1
