@@ -13,8 +13,7 @@ def format_validation_error(source: str, exc: ValidationError) -> str:
     """One line per problem: ``source: field 'a.b': reason``."""
     lines = []
     for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"] if not isinstance(p, int) or True)
-        loc = loc or "(top level)"
+        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
         msg = err["msg"]
         if err["type"] == "extra_forbidden":
             msg = "unknown field (check the spelling; see docs/mission-file.md)"

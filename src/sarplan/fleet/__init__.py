@@ -8,14 +8,17 @@ the earliest they meet ERR beyond TRT (if they can at all), and what they explor
 
 from __future__ import annotations
 
+import random
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from sarplan.grid import build_grid
 from sarplan.mission import Mission
 from sarplan.problem import build_problem, fleet_costs
 from sarplan.solvers import SolveOutcome, SolverOptions, solve
 from sarplan.solvers.bounds import explain_unreachable, lower_bound
+from sarplan.solvers.constructive import greedy_walks
+from sarplan.solvers.timeline import assemble_plan, battery_ok
 from sarplan.types import Grid, Problem, SolveInfo, Status, TerrainReport
 from sarplan.validate import validate_plan
 
@@ -119,12 +122,6 @@ def _best_effort(mission: Mission, grid: Grid, costs, options: SolverOptions) ->
 
 def _max_coverage(problem: Problem, trt: int, options: SolverOptions, failed: SolveOutcome):
     """A plan exploring as much as the fleet can by TRT (its ERR is what it reaches)."""
-    from dataclasses import replace
-
-    from sarplan.solvers.constructive import greedy_walks
-    from sarplan.solvers.timeline import assemble_plan
-    import random
-
     wide = replace(problem, required_cells=problem.n_explorable, horizon_epochs=trt)
     raw = greedy_walks(wide, trt, random.Random(options.seed), noise=0.0)
     info = SolveInfo(Status.INFEASIBLE, "constructive (max coverage)", failed.lower_bound_epochs, 0.0, failed.reason)
@@ -134,8 +131,6 @@ def _max_coverage(problem: Problem, trt: int, options: SolverOptions, failed: So
         return problem, failed
     capped = replace(problem, required_cells=reached, horizon_epochs=trt)
     plan = assemble_plan(capped, raw, info)
-    from sarplan.solvers.timeline import battery_ok
-
     if not battery_ok(capped, plan):
         return problem, failed
     return capped, SolveOutcome(Status.INFEASIBLE, plan, failed.lower_bound_epochs, failed.solve_time_s, failed.reason,

@@ -92,7 +92,7 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
             for dst, ep, en in g.out[here]:
                 if fresh(dst) and affordable(dst, ep, en, True):
                     deg = sum(1 for n in g.nbrs[dst] if fresh(n))
-                    key = (ep, deg + noise * rng.random(), en)
+                    key = (ep, deg, en * (1.0 + noise * rng.random()))
                     if best is None or key < best[0]:
                         best = (key, dst, ep, en)
             if best is None:
