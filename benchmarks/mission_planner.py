@@ -6,7 +6,8 @@ Prints three tables:
    tie-break, and the ratio to the paper's 8.81 s; with --rp also the paper's own RP
    formulation solved by HiGHS in the same process (the baseline);
 2. the whole fleet sizing (Algorithm 1) of both bundled examples;
-3. larger grids (7 x 7, 10 x 10, 15 x 15 cells) with 2 and 4 robots: time, proven or gap.
+3. larger grids (7 x 7, 10 x 10, 15 x 15 cells) with 2 and 4 robots: time, proven or gap;
+4. the covering MILP alone (no constructive incumbent) on 5 x 5 to 10 x 10 cells.
 
 Run:  .venv/bin/python benchmarks/mission_planner.py [--repeat 5] [--rp]
 """
@@ -109,6 +110,27 @@ def table_grids(time_limit: float) -> None:
                       f"{out.status.value} | {100 * gap:.1f} % | {dt:.3f} | {out.method} |")
 
 
+def table_milp_alone(time_limit: float) -> None:
+    """The covering MILP with no constructive incumbent: what the exact formulation proves by itself."""
+    from unittest import mock
+
+    print(f"\n## The covering MILP alone (no constructive incumbent; paper moves; time limit {time_limit:g} s)\n")
+    print("| cells | robots | epochs | lower bound | status | time (s) | method |")
+    print("|---|---|---|---|---|---|---|")
+    for n in (5, 7, 10):
+        m = _mission(n, "paper")
+        grid, _ = build_grid(m)
+        for k in (2, 4):
+            p = build_problem(m, k, grid, horizon_epochs=400)
+            with mock.patch("sarplan.solvers.constructive_plan", lambda *a, **kw: None):
+                t0 = time.perf_counter()
+                out = solve(p, SolverOptions(method="milp", time_limit_s=time_limit, energy_tiebreak=False))
+                dt = time.perf_counter() - t0
+            assert out.plan is None or validate_plan(p, out.plan).ok
+            ep = out.plan.mission_epochs if out.plan else "-"
+            print(f"| {n} x {n} | {k} | {ep} | {out.lower_bound_epochs} | {out.status.value} | {dt:.2f} | {out.method} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=5)
@@ -118,6 +140,7 @@ def main() -> None:
     table_paper(a.repeat, a.rp)
     table_fleet(a.repeat)
     table_grids(a.time_limit)
+    table_milp_alone(a.time_limit)
 
 
 if __name__ == "__main__":
