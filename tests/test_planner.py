@@ -77,6 +77,11 @@ def test_battery_infeasible_reason():
     fleet = [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0, "battery_J": 600}}]
     r = plan_mission(parse_mission(mission_dict(tfs=3, fleet=fleet)))
     assert not r.feasible and "battery" in r.reason
+    from sarplan.report import summary
+
+    s = summary(r)
+    assert s["grid"]["required_cells"] == 19  # the mission's ERR, not what the best effort reached
+    assert s["best_effort"]["explored_fraction_by_trt"] < 0.75 and s["best_effort"]["meets_err"] is False
 
 
 def test_blocked_area_reason():

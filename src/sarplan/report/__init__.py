@@ -47,7 +47,7 @@ def summary(result: MissionResult) -> dict:
     chosen = result.answer or result.best_effort
     plan = chosen.outcome.plan if chosen else None
     grid = result.grid
-    problem = chosen.problem if chosen else result.tried[-1].problem
+    problem = result.tried[-1].problem  # the mission's own ERR (a best effort may aim lower)
     out = {
         "mission": m.spec.name,
         "feasible": result.feasible,

@@ -1,14 +1,37 @@
 """Valid lower bounds on the mission time, and the reason a mission cannot be met.
 
-Coverage by epoch T can be no more than
-    min over t <= T of ( |cells any robot can reach by t| + sum_r n_r(T) - n_r(t) ... )
-which we bound, more simply and still validly, by
-    UB(T) = explored at 0 + min( min_t ( |R(t)| + k (T - t) ),  sum_r n_r(T) )
-where R(t) is the set of explorable cells some robot can reach by epoch t (each robot
-explores at most one new cell per epoch, since every arc takes at least one epoch), and
-n_r(T) is what robot r's battery allows: T epochs of base energy, and per explored cell
-at least the cheapest exploring energy plus the cheapest move. The lower bound is the
-first T with UB(T) >= required cells.
+The coverage (explored cells) at epoch ``T`` of any plan is at most
+
+    UB(T) = explored at 0 + min( fan(T), sum_r n_r(T), N_energy(T), N_time(T) )
+
+and the lower bound is the first ``T`` with ``UB(T) >= required cells``. Every term is
+an upper bound on the same quantity for every valid plan, so their minimum is too:
+
+* ``fan(T) = min_{t <= T} ( |R(t)| + sum_r ceil((T - t) / e_r) )``: cells explored by
+  ``t`` were reachable by ``t`` (``R(t)``, earliest arrival of any robot); after ``t`` a
+  robot explores only on arrivals of moving arcs (a wait explores only an unexplored start,
+  at epoch 1), consecutive arrivals are at least its quickest move ``e_r`` apart, so at
+  most ``ceil((T - t) / e_r)`` of them fall in ``(t, T]``.
+* ``n_r(T)`` (``_robot_capacity``): one robot's time and battery.
+* ``N_energy(T)`` (``_fleet_energy_capacity``): the fleet's batteries, with every cell
+  explored once (distinct cells).
+* ``N_time(T)`` (``_fleet_time_capacity``): every explored cell is entered by an arc of at
+  least its quickest entry; one robot's arcs are sequential.
+
+**Potentials.** The energy terms price a cell by its exploring energy plus the cheapest
+*reduced* motion energy of an arc into it. A potential ``P`` (J per cell) is *feasible*
+when ``e(u, v) - P(v) + P(u) >= 0`` for every moving arc; then the motion energy of any
+walk from ``s`` to ``z`` is ``sum of reduced costs + P(z) - P(s) >= sum over its exploring
+arcs of their reduced costs + min_reach P - P(s)`` (the other reduced costs are >= 0; a
+robot that must keep the energy to return pays a closed walk, where the ``P`` terms
+cancel). ``P = 0`` gives the plain cheapest entry move. Downhill moves can cost no motion
+energy at all (friction outweighed by gravity), which makes ``P = 0`` weak on hilly or
+noisy terrain; ``P = lambda x elevation`` charges climbing where it happens and gives the
+energy back only once per walk. Any candidate ``P0`` is made feasible exactly by the
+Bellman-Ford correction of Johnson's algorithm (``P = P0 + phi``, ``phi`` the shortest
+reduced distance from a virtual source; no negative cycle exists since motion energies
+are >= 0), so validity does not depend on the cost model. The bound takes the minimum
+over a few candidates (each is valid).
 """
 
 from __future__ import annotations
@@ -17,8 +40,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sarplan.costs import epochs_from
-from sarplan.types import Problem
+from sarplan.costs import epochs_from, sample_elevation
+from sarplan.types import ArcCosts, Problem
+
+_EPS_J = 1e-6  # slack against rounding in the reduced costs (J)
 
 
 @dataclass(frozen=True)
@@ -26,6 +51,71 @@ class BoundResult:
     lower_bound_epochs: int | None  # None: not reachable within the horizon
     reason: str  # why not reachable ("" when reachable)
     ub_coverage: np.ndarray  # coverage upper bound at each epoch 0..horizon
+
+
+@dataclass(frozen=True)
+class _Prices:
+    """Per profile and potential: the cell price and the potential (see the module docstring)."""
+
+    price_J: np.ndarray  # (n_cells,) explore + cheapest reduced entry (inf if no arc enters)
+    potential: np.ndarray  # (n_cells,) feasible potential P (J)
+
+
+_CACHE: dict[int, tuple[ArcCosts, list[_Prices], np.ndarray]] = {}
+
+
+def _profile_prices(problem: Problem, costs: ArcCosts) -> tuple[list[_Prices], np.ndarray]:
+    """Cell prices under a few feasible potentials, and the quickest entry epochs per cell."""
+    hit = _CACHE.get(id(costs))
+    if hit is not None and hit[0] is costs:
+        return hit[1], hit[2]
+    grid = problem.grid
+    n = grid.n_cells
+    moving = costs.src != costs.dst
+    src, dst = costs.src[moving], costs.dst[moving]
+    e = costs.energy_J[moving].astype(float)
+    entry_ep = np.full(n, np.inf)
+    np.minimum.at(entry_ep, dst, costs.epochs[moving].astype(float))
+    try:
+        h = sample_elevation(grid, grid.centres_xy())
+    except Exception:  # pragma: no cover - abstract grids without elevation
+        h = np.zeros(n)
+    dh = h[dst] - h[src]
+    up = dh > 1e-9
+    lam_max = float(np.min(e[up] / dh[up])) if up.any() else 0.0
+    lams = [0.0] if lam_max <= 0 else [0.0, 0.5 * lam_max, lam_max, 1.25 * lam_max]
+    out = []
+    for lam in lams:
+        P = _feasible(lam * h, src, dst, e)
+        red = e - P[dst] + P[src]
+        red = np.maximum(red - _EPS_J, 0.0)  # >= 0 up to rounding; lowering it keeps it valid
+        entry = np.full(n, np.inf)
+        np.minimum.at(entry, dst, red)
+        out.append(_Prices(costs.explore_J + entry, P))
+    if len(_CACHE) > 32:
+        _CACHE.clear()
+    _CACHE[id(costs)] = (costs, out, entry_ep)
+    return out, entry_ep
+
+
+def _feasible(P0: np.ndarray, src: np.ndarray, dst: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Johnson's correction: ``P0 + phi`` with ``e - P(dst) + P(src) >= 0`` on every arc.
+
+    ``phi(v) = min(0, min over arcs (phi(u) + e - P0(v) + P0(u)))`` to its fixed point
+    (Bellman-Ford from a virtual source joined to every cell by a zero arc); it converges
+    because the reduced costs have no negative cycle (a cycle's reduced cost is its motion
+    energy, >= 0). Then ``e + (P0 + phi)(src) - (P0 + phi)(dst) >= 0``.
+    """
+    red0 = e - P0[dst] + P0[src]
+    phi = np.zeros(P0.size)
+    for _ in range(P0.size + 1):
+        cand = np.full(P0.size, np.inf)
+        np.minimum.at(cand, dst, phi[src] + red0)
+        new = np.minimum(phi, cand)
+        if np.all(new >= phi - 1e-12):
+            break
+        phi = new
+    return P0 + phi
 
 
 def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -> np.ndarray:
@@ -45,86 +135,159 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
         first[list(starts)] = np.inf  # already counted in at0
     first = first[explorable]
     reach = np.searchsorted(np.sort(first[np.isfinite(first)]), T, side="right")
-    k = len(problem.robots)
-    # min over t <= T of reach(t) + k (T - t)
-    fan = np.minimum.accumulate(reach - k * T) + k * T
+    # min over t <= T of reach(t) + sum_r ceil((T - t) / e_r)
+    e_min = np.array([_quickest_move(problem.costs[r.profile]) for r in problem.robots], dtype=float)
+    fan = np.full(horizon + 1, np.inf)
+    slots = np.zeros(horizon + 1)
+    for e in e_min:
+        slots += np.ceil(T / e)
+    # fan(T) = min_t reach(t) + slots(T - t): an O(horizon^2) min-plus, done in blocks
+    for t in range(horizon + 1):
+        cand = reach[t] + slots[: horizon + 1 - t]
+        np.minimum(fan[t:], cand, out=fan[t:])
     per_robot = np.zeros(horizon + 1)
     for r in problem.robots:
         per_robot += _robot_capacity(problem, r, T, battery)
     ub = np.minimum(fan, per_robot)
+    ub = np.minimum(ub, _fleet_time_capacity(problem, T))
     if battery:
         ub = np.minimum(ub, _fleet_energy_capacity(problem, T))
     return at0 + ub
 
 
+def _quickest_move(costs: ArcCosts) -> int:
+    moving = costs.src != costs.dst
+    return int(costs.epochs[moving].min()) if moving.any() else 1
+
+
+def _counted(problem: Problem) -> np.ndarray:
+    """Cells whose exploration is counted in the capacities (explored at 0 ones are not)."""
+    mask = problem.grid.explorable.copy()
+    if problem.start_explored:
+        for r in problem.robots:
+            mask[r.start_cell] = False
+    return mask
+
+
+def _start_waits(problem: Problem, cells: np.ndarray) -> np.ndarray:
+    """Bool per counted cell: an unexplored start, which a robot can explore by a wait."""
+    starts = np.zeros(problem.grid.n_cells, dtype=bool)
+    if not problem.start_explored:
+        for r in problem.robots:
+            starts[r.start_cell] = True
+    return starts[cells]
+
+
+def _fleet_time_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
+    """Most cells the fleet can explore by ``T``: the cells' quickest entries must fit in ``k T``.
+
+    Every explored cell is entered by an arc ending by ``T`` that takes at least the
+    quickest arc into it (over the fleet's cost tables), except an unexplored start,
+    explored by a one-epoch wait; one robot's arcs are consecutive, so the entries of the
+    cells it explores add up to at most ``T``; the fleet's explored cells are distinct, so
+    the ``N`` cheapest entries add up to at most ``k T``. Stronger than one cell per
+    quickest move when some cells can only be entered slowly (uphill, rough terrain).
+    """
+    cells = np.flatnonzero(_counted(problem))
+    ent = np.full(cells.size, np.inf)
+    for key in {r.profile for r in problem.robots}:
+        _, entry_ep = _profile_prices(problem, problem.costs[key])
+        ent = np.minimum(ent, entry_ep[cells])
+    ent = np.where(_start_waits(problem, cells), 1.0, ent)
+    ent = np.sort(ent[np.isfinite(ent)])
+    need = np.concatenate([[0.0], np.cumsum(ent)])
+    k = len(problem.robots)
+    return np.searchsorted(need, k * T + 1e-9, side="right") - 1.0
+
+
 def _fleet_energy_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
     """Most cells the whole fleet's batteries can explore by ``T`` (cells are explored once).
 
-    Every robot spends on motion and exploring at most ``B - reserve - T * base``. The
-    ``N`` cells the fleet explores are distinct, so their exploring energies add up to at
-    least the ``N`` cheapest (per cell, the cheapest over the fleet's cost tables); each
-    is entered by a moving arc (>= the fleet's cheapest move) except at most one wait per
-    distinct start cell (only an unexplored start can be explored by waiting). So ``N``
-    cells cost at least ``sum_{N cheapest} explore + max(N - s, 0) * move_min``, which the
-    summed spare energy must pay. Valid; it binds when exploring costs vary and the
-    per-robot bound lets every robot take the same cheap cells.
+    Robot ``r`` spends at most ``B_r - reserve_r - T base_r`` on motion and exploring by
+    epoch ``T`` (its battery must stay above the reserve at every epoch). With a feasible
+    potential ``P_p`` per profile (module docstring), its motion energy is at least the
+    reduced costs of the arcs by which it enters the cells it explores, plus
+    ``min_reach P_p - P_p(start_r)`` (0 when it must keep the energy to return). So every
+    explored cell costs at least its price ``explore + cheapest reduced entry`` (the cheapest
+    over the fleet's profiles; an unexplored start cell its exploring energy alone, explored
+    by a wait), and the ``N`` distinct cells cost at least the ``N`` cheapest prices. The
+    capacity is the largest ``N`` that the summed spare energy, less the potential offsets,
+    pays; the minimum over the candidate potentials (each is a valid bound). A robot that
+    cannot pay its base energy makes a mission of ``T`` epochs impossible.
     """
-    explorable = problem.grid.explorable
-    ex = np.full(int(explorable.sum()), np.inf)
-    move_min = np.inf
-    for key in {r.profile for r in problem.robots}:
-        c = problem.costs[key]
-        ex = np.minimum(ex, c.explore_J[explorable])
-        moving = c.src != c.dst
-        move_min = min(move_min, float(c.energy_J[moving].min()) if moving.any() else 0.0)
-    ex = np.sort(ex)
-    s = 0 if problem.start_explored else len({r.start_cell for r in problem.robots})
-    n = np.arange(ex.size + 1)
-    need_J = np.concatenate([[0.0], np.cumsum(ex)]) + np.maximum(n - s, 0) * move_min
-    spare = np.zeros(T.size)
-    for r in problem.robots:
-        c = problem.costs[r.profile]
-        spare += np.maximum(r.battery_J - r.reserve_J - T * c.base_epoch_J, 0.0)
-    return np.searchsorted(need_J, spare + 1e-9, side="right") - 1.0
+    cells = np.flatnonzero(_counted(problem))
+    keys = sorted({r.profile for r in problem.robots})
+    tables = {key: _profile_prices(problem, problem.costs[key])[0] for key in keys}
+    n_pot = min(len(v) for v in tables.values())
+    waits = _start_waits(problem, cells)
+    best = np.full(T.size, np.inf)
+    for j in range(n_pot):
+        price = np.full(cells.size, np.inf)
+        offset = 0.0
+        for key in keys:
+            price = np.minimum(price, tables[key][j].price_J[cells])
+        ex_min = np.min([problem.costs[key].explore_J[cells] for key in keys], axis=0)
+        price = np.where(waits, np.minimum(price, ex_min), price)
+        spare = np.zeros(T.size)
+        dead = np.zeros(T.size, dtype=bool)
+        for r in problem.robots:
+            c = problem.costs[r.profile]
+            avail = r.battery_J - r.reserve_J - T * c.base_epoch_J
+            dead |= avail < 0
+            spare += np.maximum(avail, 0.0)
+            offset += _offset(problem, r, tables[r.profile][j].potential)
+        price = np.sort(price[np.isfinite(price)])
+        need = np.concatenate([[0.0], np.cumsum(price)])
+        cap = np.searchsorted(need, spare - offset + 1e-9, side="right") - 1.0
+        cap = np.where(dead, -np.inf, np.maximum(cap, 0.0))
+        best = np.minimum(best, cap)
+    return best
+
+
+def _offset(problem: Problem, robot, P: np.ndarray) -> float:
+    """``min_reach P - P(start)`` (<= 0): the most a walk from the start gains from the potential."""
+    if problem.return_to_start:
+        return 0.0
+    c = problem.costs[robot.profile]
+    reach = np.isfinite(epochs_from(c, problem.grid.n_cells, robot.start_cell))
+    reach[robot.start_cell] = True
+    return float(min(0.0, P[reach].min() - P[robot.start_cell]))
 
 
 def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool) -> np.ndarray:
     """Most cells ``robot`` can explore in a mission of ``T`` epochs (per epoch of ``T``).
 
-    Time: at most one new cell per quickest move (every arc takes >= 1 epoch). Battery: the robot
-    pays ``T * base`` whatever it does; the cells it explores are distinct, so their
-    exploring energies add up to at least the sum of the ``n`` cheapest ones of its cost
-    table; and each explored cell but (possibly) its start cell is entered by a moving arc
-    costing at least the cheapest move (a wait can only explore the cell the robot stands
-    in, which it already explored on arrival unless it is the unexplored start). Hence
-    ``n`` cells need ``sum_{n cheapest} explore + max(n - 1, 0) * move_min`` (``n *
-    move_min`` when the start counts as explored at epoch 0), and the capacity is the
-    largest ``n`` that ``B - reserve - T * base`` pays. Valid, and tighter than charging
-    every cell the single cheapest exploring energy when exploring costs vary (the
-    transmission power grows with the distance to the base station).
+    Time: the cells it explores are distinct and each is entered by a moving arc of at
+    least its quickest entry (an unexplored start: a one-epoch wait); its arcs are
+    consecutive, so the ``n`` quickest entries of its cost table must fit in ``T``.
+    Battery: it pays ``T * base`` whatever it does and at most ``B - reserve`` in all, and
+    (module docstring) each explored cell costs at least its price under a feasible
+    potential, its walk gaining at most the potential offset; so ``n`` cells need at least
+    the ``n`` cheapest prices. Valid for every candidate potential; the minimum is kept.
     """
     costs = problem.costs[robot.profile]
-    moving = costs.src != costs.dst
-    # time: every new cell but an unexplored start (explored by a one-epoch wait) is entered by
-    # a moving arc of at least the quickest move's epochs (5 epochs for 50 m cells at 1 m/s)
-    e_min = int(costs.epochs[moving].min()) if moving.any() else 1
-    cap = np.floor(T / e_min)
+    tables, entry_ep = _profile_prices(problem, costs)
+    cells = np.flatnonzero(_counted(problem))
+    own_start = np.zeros(problem.grid.n_cells, dtype=bool)
     if not problem.start_explored:
-        cap = np.maximum(cap, np.where(T >= 1, 1 + np.floor(np.maximum(T - 1, 0) / e_min), 0))
+        own_start[robot.start_cell] = True
+    wait = own_start[cells]
+    ent = np.sort(np.where(wait, 1.0, entry_ep[cells]))
+    ent = ent[np.isfinite(ent)]
+    need_t = np.concatenate([[0.0], np.cumsum(ent)])
+    cap = np.searchsorted(need_t, T + 1e-9, side="right") - 1.0
     if not battery:
         return cap
-    move_min = float(costs.energy_J[moving].min()) if moving.any() else 0.0
-    explorable = problem.grid.explorable
-    ex = np.sort(costs.explore_J[explorable])
-    n = np.arange(ex.size + 1)
-    moves = n.astype(float) if problem.start_explored else np.maximum(n - 1, 0).astype(float)
-    need_J = np.concatenate([[0.0], np.cumsum(ex)]) + moves * move_min  # energy of n cells, increasing in n
     avail = robot.battery_J - robot.reserve_J - T * costs.base_epoch_J
-    by_energy = np.searchsorted(need_J, avail + 1e-9, side="right") - 1.0
+    by_energy = np.full(T.size, np.inf)
+    for tab in tables:
+        price = np.where(wait, costs.explore_J[cells], tab.price_J[cells])
+        price = np.sort(price[np.isfinite(price)])
+        need_J = np.concatenate([[0.0], np.cumsum(price)])
+        off = _offset(problem, robot, tab.potential)
+        by_energy = np.minimum(by_energy, np.searchsorted(need_J, avail - off + 1e-9, side="right") - 1.0)
     # a robot that cannot even pay its base energy makes the whole mission of length T impossible
     return np.where(avail < 0, -np.inf, np.minimum(cap, np.maximum(by_energy, 0)))
-
-
 def lower_bound(problem: Problem, horizon: int | None = None) -> BoundResult:
     """First epoch at which coverage could reach the required cells, with the reason if never."""
     horizon = problem.horizon_epochs if horizon is None else horizon
