@@ -108,10 +108,6 @@ class ArcCosts:
     def n_arcs(self) -> int:
         return int(self.src.size)
 
-    def lookup(self) -> dict[tuple[int, int], int]:
-        """Map (src, dst) -> arc index (computed once)."""
-        return self.index
-
     @cached_property
     def index(self) -> dict[tuple[int, int], int]:
         """Map (src, dst) -> arc index."""
@@ -169,13 +165,6 @@ class RobotRoute:
     legs: tuple[Leg, ...]
     battery_J: np.ndarray  # (mission_epochs + 1,) state of charge at each epoch
     energy_J: float  # total energy spent over the mission
-
-    def cell_at(self, epoch: int) -> int:
-        """Cell occupied at ``epoch``; during a multi-epoch leg, the cell it left."""
-        for leg in self.legs:
-            if leg.start_epoch <= epoch < leg.start_epoch + leg.epochs:
-                return leg.src
-        return self.legs[-1].dst if self.legs else -1
 
 
 @dataclass(frozen=True)

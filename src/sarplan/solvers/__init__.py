@@ -101,7 +101,7 @@ def solve(
         if res.x is None:
             timed_out = True
             break
-        plan = assemble_plan(problem, cm.routes(res.x, len(problem.robots)), _info(Status.FEASIBLE, method, proven))
+        plan = assemble_plan(problem, cm.routes(res.x, len(problem.robots)), SolveInfo(Status.FEASIBLE, method, proven, 0.0))
         if plan.meets_err and battery_ok(problem, plan) and plan.mission_epochs < upper:
             best, upper = plan, plan.mission_epochs
         break  # feasible at T = proven: optimal
@@ -148,10 +148,6 @@ def _least_energy(problem: Problem, plan: Plan, options: SolverOptions, deadline
         gap = max(0.0, (res.objective - res.bound) / abs(res.objective))
         return plan, f"gap {100 * gap:.1f}%"
     return plan, "time limit"
-
-
-def _info(status: Status, method: str, lb: int) -> SolveInfo:
-    return SolveInfo(status, method, lb, 0.0)
 
 
 __all__ = ["solve", "SolverOptions", "SolveOutcome"]

@@ -82,7 +82,7 @@ class CoverModel:
         x = np.zeros(self.model.n_cols)
         visited = np.zeros(problem.grid.n_cells, dtype=bool)
         for u in self.units:
-            index = u.costs.lookup()
+            index = u.costs.index
             for r in u.robots:
                 t, cell = 0, problem.robots[r].start_cell
                 legs = list(raw_routes[r])
