@@ -41,6 +41,7 @@ def test_output_files(planned):
     rows = list(csv.DictReader((out / "paths.csv").open()))
     assert set(rows[0]) == {"robot", "epoch", "time_s", "x_m", "y_m", "cell", "battery_J", "explored_fraction"}
     assert {r["robot"] for r in rows} == {"wheeled-1", "wheeled-2", "wheeled-3"}
+    assert (out / "plan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     cov = list(csv.DictReader((out / "coverage.csv").open()))
     assert int(cov[-1]["explored_cells"]) >= 19 and int(cov[-1]["epoch"]) == s["mission_epochs"]
 

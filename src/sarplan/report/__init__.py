@@ -245,8 +245,8 @@ def paths_geojson(plan: Plan, grid, epoch_s: float) -> dict:
 
 
 def write_outputs(result: MissionResult, out_dir: Path) -> list[Path]:
-    """Write plan.json, paths.csv and coverage.csv into out_dir; on a placed area also
-    paths.geojson, cells.geojson (WGS84) and elevation.tif / slope.tif (planning CRS)."""
+    """Write plan.json, paths.csv, coverage.csv and plan.png into out_dir; on a placed area
+    also paths.geojson, cells.geojson (WGS84) and elevation.tif / slope.tif (planning CRS)."""
     out_dir = Path(out_dir)
     epoch_s = result.mission.spec.epoch_s
     grid = result.grid
@@ -270,4 +270,8 @@ def write_outputs(result: MissionResult, out_dir: Path) -> list[Path]:
         from sarplan.terrain.export import write_terrain_geotiffs
 
         written += write_terrain_geotiffs(grid, out_dir)
+    if plan is not None:
+        from sarplan.report.figures import plan_figure
+
+        written.append(plan_figure(result, out_dir / "plan.png"))
     return written

@@ -35,6 +35,7 @@ import numpy as np
 from sarplan.solvers.bounds import lower_bound
 from sarplan.solvers.large.graph import adjacency_cache
 from sarplan.solvers.large.partition import capacities, partition, robot_fields, target_cells
+from sarplan.solvers.large.improve import improve_plan
 from sarplan.solvers.large.walker import walk
 from sarplan.solvers.timeline import assemble_plan, battery_ok, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
@@ -55,7 +56,7 @@ def exact_is_practical(problem: Problem, horizon: int | None = None) -> bool:
 
 
 def solve_large(problem: Problem, options=None, horizon: int | None = None, progress=None):
-    """Plan a large area: bound, partition + walks, multi-start; same outcome type as ``solve``."""
+    """Plan a large area: bound, partition + walks, multi-start, local search; same outcome as ``solve``."""
     from sarplan.solvers import SolveOutcome, SolverOptions
 
     options = options or SolverOptions()
@@ -71,31 +72,45 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     rng = random.Random(options.seed)
     best: Plan | None = None
     best_key = None
-    T_plan = min(horizon, int(math.ceil(lb * 1.02)) + 2)
+    T_first = min(horizon, int(math.ceil(lb * 1.02)) + 2)
+    T_plan = T_first
     weights_adj = np.ones(len(problem.robots))
     runs = stale = 0
     max_runs, patience = 200, 12
     configs = _configs()
-    last_fail = ""
-    while runs < max_runs and stale < patience:
-        if time.perf_counter() > deadline - 0.05 or (best is not None and best.mission_epochs <= lb):
+    fails = _Failures(problem.required_cells)
+    # multi-start: until the bound is met, or (once a plan exists) patience runs out; while no
+    # plan exists it keeps trying, with ever more diverse configurations, until the time limit
+    while time.perf_counter() < deadline - 0.05:
+        if best is not None and (best.mission_epochs <= lb or stale >= patience or runs >= max_runs):
             break
-        mode, slack, noise, order, diag_w = configs[runs] if runs < len(configs) else (
-            rng.choice(("shared", "shared", "region")), rng.choice((0.0, 0.01, 0.03, 1.0, 1.0, 1.0)),
-            rng.choice((0.3, 0.5, 1.5)), rng.choice(("shuffle", "fixed")), rng.choice((0.0, 0.25, 0.5, 1.0)))
+        if runs < len(configs):
+            mode, slack, noise, order, diag_w = configs[runs]
+        else:
+            mode, slack, noise, order, diag_w = (
+                rng.choice(("shared", "shared", "region") if best is not None else ("shared", "region")),
+                rng.choice((0.0, 0.01, 0.03, 1.0, 1.0, 1.0) if best is not None else (0.0, 0.01, 0.03, 0.1, 0.3, 1.0)),
+                rng.choice((0.3, 0.5, 1.5)), rng.choice(("shuffle", "fixed")), rng.choice((0.0, 0.25, 0.5, 1.0)))
+            if best is None and runs >= len(configs) + 4 and rng.random() < 0.5:
+                # no plan yet: sample the planned length over [lb, horizon] (more spare energy
+                # for short ones, no battery surprise for long ones), low values more often
+                T_plan = min(horizon, lb + int((horizon - lb) * rng.random() ** 2))
+                weights_adj = np.exp(rng.uniform(-0.4, 0.4, len(problem.robots)))
         runs += 1
         caps = capacities(problem, T_plan, fields) * weights_adj
         target = target_cells(problem, fields, slack)
         owner = partition(problem, fields, target, caps)
-        raw = walk(problem, adj, owner, T_plan, horizon, rng, noise, deadline, order, mode == "shared", diag_w)
+        stats: dict = {}
+        raw = walk(problem, adj, owner, T_plan, horizon, rng, noise, deadline, order, mode == "shared", diag_w, stats)
         if raw is None:
             break
         plan = assemble_plan(problem, raw, SolveInfo(Status.FEASIBLE, METHOD, lb, 0.0))
-        stale += 1
+        if best is not None:
+            stale += 1
         if not plan.meets_err:
-            last_fail = "walks did not reach ERR"
+            fails.walks(stats, T_plan, horizon)
         elif not battery_ok(problem, plan):
-            last_fail = "battery"
+            fails.battery(plan.mission_epochs, T_plan)
             T_plan = min(horizon, max(T_plan + 1, plan.mission_epochs))
         else:
             key = (plan.mission_epochs, plan_energy(plan))
@@ -107,14 +122,57 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
             weights_adj = _retune(problem, plan, owner, weights_adj)
         if progress:
             progress(time.perf_counter() - t0, best.mission_epochs if best else None, lb)
+    if best is not None and best.mission_epochs > lb and time.perf_counter() < deadline - 0.1:
+        tick = (lambda m: progress(time.perf_counter() - t0, m, lb)) if progress else None
+        best = improve_plan(problem, best, lb, deadline, rng, progress=tick)
     elapsed = time.perf_counter() - t0
     if best is None:
-        reason = f"no plan found in {elapsed:.1f} s ({last_fail or 'time limit'}); mission time is at least {lb} epochs"
+        reason = f"no plan found in {elapsed:.1f} s ({runs} candidates; {fails.why()}); mission time is at least {lb} epochs"
         return SolveOutcome(Status.TIME_LIMIT, None, lb, elapsed, reason, METHOD)
     status = Status.OPTIMAL if best.mission_epochs <= lb else Status.FEASIBLE
     reason = "" if status is Status.OPTIMAL else f"heuristic plan; mission time proven >= {lb} epochs"
     info = SolveInfo(status, METHOD, lb, elapsed, reason, "heuristic")
     return SolveOutcome(status, replace(best, info=info), lb, elapsed, reason, METHOD)
+
+
+class _Failures:
+    """Why the candidates failed, for a precise reason when no plan is found."""
+
+    def __init__(self, need: int):
+        self.need = need
+        self.most = -1  # most cells explored by a failed walk
+        self.most_T = 0
+        self.stuck = 0  # failed walks in which some robot ran out of its battery budget
+        self.short = 0  # failed walks that ran out of horizon (or of reachable cells)
+        self.over = 0  # walks that met ERR later than planned, so their batteries fell short
+        self.horizon = 0
+
+    def walks(self, stats: dict, T_plan: int, horizon: int) -> None:
+        self.horizon = horizon
+        got = int(stats.get("explored", 0))
+        if got > self.most:
+            self.most, self.most_T = got, T_plan
+        if stats.get("battery_stuck", 0) and stats.get("epochs", horizon) < horizon:
+            self.stuck += 1
+        elif stats.get("battery_stuck", 0):
+            self.stuck += 1
+        else:
+            self.short += 1
+
+    def battery(self, mission: int, T_plan: int) -> None:
+        self.over += 1
+
+    def why(self) -> str:
+        parts = []
+        if self.stuck:
+            parts.append(
+                f"battery: in {self.stuck} walks robots ran out of battery before ERR; the best explored "
+                f"{self.most} of {self.need} cells (batteries budgeted for a {self.most_T}-epoch mission)")
+        if self.short:
+            parts.append(f"time: {self.short} walks did not reach ERR within {self.horizon} epochs")
+        if self.over:
+            parts.append(f"battery: {self.over} walks met ERR only after the batteries fell below the reserve")
+        return "; ".join(parts) or "time limit"
 
 
 def _configs():

@@ -52,8 +52,14 @@ def walk(
     robot_order: str = "shuffle",
     shared: bool = False,
     diag_w: float = 1.0,
+    stats: dict | None = None,
 ) -> list[list[RawLeg]] | None:
-    """Simulate the fleet's walks; each robot's raw legs, or None if the deadline passed."""
+    """Simulate the fleet's walks; each robot's raw legs, or None if the deadline passed.
+
+    ``stats`` (if given) receives ``explored`` (cells explored when the walks stopped),
+    ``epochs`` (when they stopped) and ``battery_stuck`` (robots that at some point could
+    not pay for the fresh cell they were heading to).
+    """
     grid = problem.grid
     n = grid.n_cells
     k = len(problem.robots)
@@ -101,6 +107,7 @@ def walk(
     def fresh(c: int) -> bool:
         return explorable[c] and not explored[c] and claim_at[c] < 0
 
+    stuck = [False] * k
     t = 0
     while t < horizon and n_explored < need:
         if (t & 31) == 0 and time.perf_counter() > deadline:
@@ -196,6 +203,7 @@ def walk(
                         move = (d, ep, en)
                     else:
                         paths[i] = []
+                        stuck[i] = True
             if move is None:
                 move = (here, 1, 0.0)
                 if fresh(here) and not ok(here, 1, 0.0, True):
@@ -217,6 +225,8 @@ def walk(
             cell[i] = d
             free_at[i] = t + ep
         t += 1
+    if stats is not None:
+        stats.update(explored=n_explored, epochs=t, battery_stuck=sum(stuck))
     return legs
 
 
