@@ -132,3 +132,106 @@ def test_progress_and_time_limit():
 def test_exact_is_practical_picks_small_problems():
     assert exact_is_practical(_problem(5, 3, horizon=20))
     assert not exact_is_practical(_problem(50, 10, battery_J=1e8))
+
+
+def _hilly(p, seed=0, relief=3.0):
+    """The same problem on a random hilly surface: motion energies and epochs from real slopes."""
+    from sarplan.problem import fleet_costs  # noqa: F401  (costs are rebuilt by build_problem)
+
+    rng = np.random.default_rng(seed)
+    return rng.uniform(0, relief, (p.grid.rows, p.grid.cols))
+
+
+@pytest.mark.parametrize("case", ["blocked", "battery", "start-explored"])
+def test_strengthened_bound_never_above_the_exact_optimum(case):
+    """Potential-priced energy bounds, fleet time and slot fan-out: never above the MILP optimum."""
+    n, k = 5, 2
+    if case == "blocked":
+        p = _problem(n, k, battery_J=1e8, horizon=40, blocked=[(1, 1), (1, 2), (1, 3), (3, 1), (3, 2), (3, 3)])
+    elif case == "start-explored":
+        p = _problem(n, k, battery_J=1e8, horizon=40, conventions={"moves": "physical", "start_explored": True})
+    else:
+        p = _problem(n, k, battery_J=1e8, horizon=40)
+        # a battery that binds: a little more than the base energy of the time bound plus the cells
+        c = next(iter(p.costs.values()))
+        lb_t = lower_bound(p).lower_bound_epochs
+        cells = np.sort(c.explore_J[p.grid.explorable])[: p.required_cells].sum() / k
+        moving = c.src != c.dst
+        per = -(-p.required_cells // k)
+        B = 1.02 * (lb_t * c.base_epoch_J + cells + per * float(np.median(c.energy_J[moving])))
+        p = replace(p, robots=tuple(replace(r, battery_J=B) for r in p.robots))
+    lb = lower_bound(p)
+    exact = solve(p, SolverOptions(method="milp", time_limit_s=20))
+    assert exact.status in (Status.OPTIMAL, Status.INFEASIBLE), exact.reason
+    if exact.status is Status.OPTIMAL:  # the bound must not exceed the optimum, nor call it infeasible
+        assert lb.lower_bound_epochs is not None and lb.lower_bound_epochs <= exact.plan.mission_epochs
+    print(case, lb.lower_bound_epochs, exact.status, exact.plan.mission_epochs if exact.plan else None)
+
+
+def test_potential_bound_proves_the_eixample_battery_case():
+    """A DSM street network with 10 % reserve: 6 wheeled robots cannot meet ERR 60 % (battery)."""
+    from pathlib import Path
+
+    from sarplan.mission import load_mission
+    from sarplan.problem import fleet_costs
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "eixample-500m-wheeled.yaml"
+    m = load_mission(path)
+    g, _ = build_grid(m)
+    costs = fleet_costs(m, g)
+    out = lower_bound(build_problem(m, 6, g, costs, horizon_epochs=m.trt_epochs))
+    assert out.lower_bound_epochs is None and out.reason.startswith("battery")
+    assert lower_bound(build_problem(m, 7, g, costs, horizon_epochs=m.trt_epochs)).lower_bound_epochs is not None
+
+
+def test_no_plan_yet_keeps_trying_until_the_time_limit():
+    """Without a valid plan the search does not give up early, and says why it failed."""
+    ample = _problem(20, 4, battery_J=1e8)
+    c = next(iter(ample.costs.values()))
+    lb = lower_bound(ample).lower_bound_epochs
+    per = -(-ample.required_cells // 4)
+    ex = np.sort(c.explore_J[ample.grid.explorable])[: ample.required_cells].sum() / 4
+    # just above what the bound allows, far below what walks need: no plan, but not provable
+    B = 1.0 * (lb * c.base_epoch_J + per * 74.0 + ex)
+    p = replace(ample, robots=tuple(replace(r, battery_J=B) for r in ample.robots))
+    if lower_bound(p).lower_bound_epochs is None:
+        pytest.skip("bound proves it")
+    out = solve_large(p, SolverOptions(time_limit_s=2.0))
+    if out.plan is None:
+        assert out.status is Status.TIME_LIMIT and out.solve_time_s >= 1.8
+        assert "battery" in out.reason
+    else:
+        _check(p, out)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_energy_bound_admits_a_plan_with_exactly_its_own_battery(seed):
+    """Hilly terrain (downhill moves cost no motion energy), blocked cells: a plan's own energy suffices.
+
+    Every robot gets exactly the energy its route spends: the plan stays valid, so the
+    bound (potential-priced cells, fleet and per robot) must allow its mission time.
+    """
+    m = parse_mission({
+        "area": {"width_m": 120, "height_m": 120}, "err_percent": 75, "trt_epochs": 2000, "tfs": 3,
+        "fleet": [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0, "battery_J": 1e8}}],
+        "battery": {"reserve_percent": 0}, "conventions": {"moves": "physical"},
+    })
+    g, _ = build_grid(m)
+    rng = np.random.default_rng(seed)
+    blocked = np.zeros((g.rows, g.cols), dtype=bool)
+    blocked[rng.integers(1, g.rows, 8), rng.integers(1, g.cols, 8)] = True
+    g = replace(g, elevation_m=rng.uniform(0, 4.0, (g.rows, g.cols)), elevation_fine_m=None, samples_per_cell=1,
+                blocked=blocked)
+    p = build_problem(m, 3, g, horizon_epochs=200)
+    c = next(iter(p.costs.values()))
+    assert float(c.energy_J[c.src != c.dst].min()) == 0.0  # some downhill moves are free
+    out = solve_large(p, FAST)
+    plan = _check(p, out)
+    own = replace(p, robots=tuple(replace(r, battery_J=route.energy_J + 1e-6) for r, route in zip(p.robots, plan.routes)))
+    from sarplan.solvers.timeline import assemble_plan
+
+    raw = [[(leg.src, leg.dst, leg.epochs) for leg in r.legs] for r in plan.routes]
+    again = assemble_plan(own, raw, plan.info, trim=False)
+    assert again.mission_epochs == plan.mission_epochs and validate_plan(own, again).ok
+    lb = lower_bound(own)
+    assert lb.lower_bound_epochs is not None and lb.lower_bound_epochs <= plan.mission_epochs

@@ -162,9 +162,20 @@ class RobotRoute:
 
     robot_id: str
     profile: str
+    start_cell: int
     legs: tuple[Leg, ...]
     battery_J: np.ndarray  # (mission_epochs + 1,) state of charge at each epoch
     energy_J: float  # total energy spent over the mission
+
+    @property
+    def end_cell(self) -> int:
+        """Cell the robot is in when the mission ends."""
+        return self.legs[-1].dst if self.legs else self.start_cell
+
+    @property
+    def cells(self) -> list[int]:
+        """Start cell, then the cell each leg arrives in."""
+        return [self.start_cell] + [leg.dst for leg in self.legs]
 
 
 @dataclass(frozen=True)

@@ -124,7 +124,7 @@ def plan_to_dict(plan: Plan, problem, epoch_s: float) -> dict:
             {
                 "robot_id": r.robot_id,
                 "profile": r.profile,
-                "start_cell": robot.start_cell,
+                "start_cell": r.start_cell,
                 "energy_J": r.energy_J,
                 "legs": [[g.start_epoch, g.src, g.dst, g.epochs, g.explores] for g in r.legs],
                 "battery_J": r.battery_J.tolist(),
@@ -146,27 +146,62 @@ def plan_from_document(doc: dict, source: str) -> tuple[Plan, int]:
             raise InputError(f"{source}: field 'plan': this file holds no plan (the mission had none)")
         routes = tuple(
             RobotRoute(
-                robot_id=str(r["robot_id"]),
-                profile=str(r["profile"]),
-                legs=tuple(Leg(int(a), int(b), int(c), int(d), bool(e)) for a, b, c, d, e in r["legs"]),
-                battery_J=np.asarray(r["battery_J"], dtype=float),
-                energy_J=float(r["energy_J"]),
+                robot_id=_typed(r["robot_id"], str, f"plan.robots.{i}.robot_id"),
+                profile=_typed(r["profile"], str, f"plan.robots.{i}.profile"),
+                start_cell=_typed(r["start_cell"], int, f"plan.robots.{i}.start_cell"),
+                legs=tuple(_leg(leg, f"plan.robots.{i}.legs.{j}") for j, leg in enumerate(r["legs"])),
+                battery_J=_numbers(r["battery_J"], float, f"plan.robots.{i}.battery_J"),
+                energy_J=float(_typed(r["energy_J"], (int, float), f"plan.robots.{i}.energy_J")),
             )
-            for r in p["robots"]
+            for i, r in enumerate(p["robots"])
         )
         plan = Plan(
             routes=routes,
-            mission_epochs=int(p["mission_epochs"]),
-            coverage=np.asarray(p["coverage"], dtype=np.int64),
-            explored_epoch=np.asarray(p["explored_epoch"], dtype=np.int64),
+            mission_epochs=_typed(p["mission_epochs"], int, "plan.mission_epochs"),
+            coverage=_numbers(p["coverage"], int, "plan.coverage"),
+            explored_epoch=_numbers(p["explored_epoch"], int, "plan.explored_epoch"),
             n_explorable=0,
             info=SolveInfo(Status(p["status"]), str(p["method"]), p["lower_bound_epochs"], 0.0),
         )
-        return plan, int(p["required_cells"])
+        return plan, _typed(p["required_cells"], int, "plan.required_cells")
+    except _FieldError as exc:
+        raise InputError(f"{source}: field '{exc.field}': {exc.reason}") from None
     except InputError:
         raise
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{source}: not a sarplan plan file: missing or malformed field ({exc})") from None
+
+
+class _FieldError(Exception):
+    def __init__(self, field: str, reason: str):
+        super().__init__(field, reason)
+        self.field, self.reason = field, reason
+
+
+def _typed(value, kind, field: str):
+    """``value`` if it is a JSON value of ``kind`` (no silent coercion: true is not 1, "no" is not false)."""
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    ok = isinstance(value, kinds) and not (isinstance(value, bool) and bool not in kinds)
+    if not ok:
+        names = " or ".join(k.__name__ for k in kinds)
+        raise _FieldError(field, f"expected {names}, found {json.dumps(value)[:40]}")
+    return value
+
+
+def _numbers(values, kind, field: str) -> np.ndarray:
+    if not isinstance(values, list):
+        raise _FieldError(field, "expected a list of numbers")
+    allowed = (int,) if kind is int else (int, float)
+    for i, v in enumerate(values):
+        _typed(v, allowed, f"{field}.{i}")
+    return np.asarray(values, dtype=np.int64 if kind is int else float)
+
+
+def _leg(leg, field: str) -> Leg:
+    if not isinstance(leg, list) or len(leg) != 5:
+        raise _FieldError(field, "expected [start_epoch, from_cell, to_cell, epochs, explores]")
+    a, b, c, d = (_typed(v, int, f"{field}.{k}") for k, v in enumerate(leg[:4]))
+    return Leg(a, b, c, d, _typed(leg[4], bool, f"{field}.4"))
 
 
 def paths_csv(plan: Plan, grid, epoch_s: float) -> str:
@@ -186,7 +221,7 @@ def paths_csv(plan: Plan, grid, epoch_s: float) -> str:
                 w.writerow([r.robot_id, t, f"{t * epoch_s:g}", f"{xy[0]:.3f}", f"{xy[1]:.3f}", cell,
                             f"{r.battery_J[t]:.3f}", f"{explored_at[t]:.6f}"])
         t = plan.mission_epochs
-        end = r.legs[-1].dst if r.legs else -1
+        end = r.end_cell
         xy = centres[end]
         w.writerow([r.robot_id, t, f"{t * epoch_s:g}", f"{xy[0]:.3f}", f"{xy[1]:.3f}", end,
                     f"{r.battery_J[t]:.3f}", f"{explored_at[t]:.6f}"])
@@ -223,12 +258,13 @@ def paths_geojson(plan: Plan, grid, epoch_s: float) -> dict:
     centres = grid.centres_xy()
     feats = []
     for r in plan.routes:
-        cells = [r.legs[0].src] + [leg.dst for leg in r.legs] if r.legs else []
-        epochs = [0] + [leg.start_epoch + leg.epochs for leg in r.legs] if r.legs else []
-        lonlat = local_to_lonlat(grid, centres[cells]) if cells else np.zeros((0, 2))
+        cells = r.cells
+        epochs = [0] + [leg.start_epoch + leg.epochs for leg in r.legs]
+        lonlat = local_to_lonlat(grid, centres[cells])
         coords = [[round(float(x), 8), round(float(y), 8)] for x, y in lonlat]
-        if len(coords) == 1:
+        if len(coords) == 1:  # a LineString needs two positions: the robot never moved
             coords = coords * 2
+            epochs = epochs * 2
         feats.append({
             "type": "Feature",
             "geometry": {"type": "LineString", "coordinates": coords},

@@ -58,6 +58,7 @@ def assemble_plan(problem: Problem, raw_routes: list[list[RawLeg]], info: SolveI
             RobotRoute(
                 robot_id=robot.robot_id,
                 profile=robot.profile,
+                start_cell=robot.start_cell,
                 legs=tuple(legs),
                 battery_J=battery,
                 energy_J=float(spend.sum()),
@@ -88,8 +89,7 @@ def battery_ok(problem: Problem, plan: Plan) -> bool:
             return False
         back = return_energy(problem, robot)
         if back is not None:
-            end = route.legs[-1].dst if route.legs else robot.start_cell
-            if route.battery_J[-1] - back[end] < robot.reserve_J - 1e-6:
+            if route.battery_J[-1] - back[route.end_cell] < robot.reserve_J - 1e-6:
                 return False
     return True
 

@@ -56,6 +56,10 @@ def validate_plan(problem: Problem, plan: Plan) -> ValidationReport:
         name = robot.robot_id
         if route.robot_id != robot.robot_id:
             err(f"route {ri} is for {route.robot_id!r}, expected {name!r}")
+        if route.profile != robot.profile:
+            err(f"{name}: route is for robot type {route.profile!r}, the robot is {robot.profile!r}")
+        if route.start_cell != robot.start_cell:
+            err(f"{name}: route starts in cell {route.start_cell}, the robot starts in {robot.start_cell}")
         costs = problem.costs[robot.profile]
         arcs = {(int(s), int(d)): int(e) for s, d, e in zip(costs.src, costs.dst, costs.epochs)}
         t, here = 0, robot.start_cell

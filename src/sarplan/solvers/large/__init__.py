@@ -15,7 +15,11 @@ already proves ERR out of reach: battery, time or blocked area), then plans buil
 3. a **multi-start search** over the partition's parameters (slack of the target set,
    capacity weights re-tuned from the last plan's per-robot finish times, sector order,
    tie-break noise), with the planned mission length tightened to the incumbent so that
-   battery-bound robots get all the energy a better plan could give them.
+   battery-bound robots get all the energy a better plan could give them; while no valid
+   plan exists it keeps trying, more diversely, until the time limit, and says why it failed;
+4. **local search** (``improve``) on the best plan: 2-opt on each robot's sequence of explored
+   cells, relocation and exchange of cells away from the robots that finish last, energy-
+   and battery-checked, every improvement re-assembled and re-checked.
 
 Every candidate goes through ``assemble_plan`` (the shared timeline rules) and
 ``battery_ok``; the best (earliest ERR, then least energy) is returned with the bound and
@@ -95,7 +99,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
                 # no plan yet: sample the planned length over [lb, horizon] (more spare energy
                 # for short ones, no battery surprise for long ones), low values more often
                 T_plan = min(horizon, lb + int((horizon - lb) * rng.random() ** 2))
-                weights_adj = np.exp(rng.uniform(-0.4, 0.4, len(problem.robots)))
+                weights_adj = np.exp(np.array([rng.uniform(-0.4, 0.4) for _ in problem.robots]))
         runs += 1
         caps = capacities(problem, T_plan, fields) * weights_adj
         target = target_cells(problem, fields, slack)
@@ -152,9 +156,7 @@ class _Failures:
         got = int(stats.get("explored", 0))
         if got > self.most:
             self.most, self.most_T = got, T_plan
-        if stats.get("battery_stuck", 0) and stats.get("epochs", horizon) < horizon:
-            self.stuck += 1
-        elif stats.get("battery_stuck", 0):
+        if stats.get("battery_stuck", 0):
             self.stuck += 1
         else:
             self.short += 1
