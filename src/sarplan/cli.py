@@ -20,7 +20,7 @@ from sarplan.errors import InputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Mission planner for multi-robot search and rescue.")
 out = Console(highlight=False, width=None if sys.stdout.isatty() else 150)
-err = Console(stderr=True, highlight=False)
+err = Console(stderr=True, highlight=False, soft_wrap=True)
 
 
 def _fmt(v, nd=1):
@@ -120,6 +120,8 @@ def _print_summary(s: dict, written: list[Path]) -> None:
                 )
             elif be["explored_fraction_by_trt"] is not None:
                 out.print(f"Best with {be['fleet_size']} robots: {100 * be['explored_fraction_by_trt']:.1f} % explored by TRT")
+    for note in s.get("notes", []):
+        out.print(f"note: {note}")
     for p in written:
         out.print(f"wrote {p}")
 

@@ -101,8 +101,11 @@ def plan_mission(
         if out.status is Status.TIME_LIMIT:
             result.minimal_proven = False
     if result.answer is None:
-        last = result.tried[-1].problem
-        result.reason = explain_unreachable(last, trt)
+        last = result.tried[-1]
+        if last.outcome.status in (Status.TIME_LIMIT, Status.FEASIBLE):
+            result.reason = f"undecided with {last.fleet_size} robots: {last.outcome.reason}"
+        else:
+            result.reason = explain_unreachable(last.problem, trt) or last.outcome.reason
         result.best_effort = _best_effort(mission, grid, costs, options)
     result.solve_time_s = time.perf_counter() - t0
     return result

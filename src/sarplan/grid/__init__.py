@@ -4,14 +4,38 @@ from __future__ import annotations
 
 import numpy as np
 
+from sarplan.errors import InputError
 from sarplan.mission import Mission
 from sarplan.types import BLOCK_FREE, Grid, TerrainReport
 
 
+MAX_CELLS = 4_000_000  # 2,000 x 2,000 cells: beyond this the arc tables outgrow memory
+
+
+def grid_shape(width_m: float, height_m: float, cell_size_m: float, source: str = "mission") -> tuple[int, int]:
+    """(rows, cols) of a width x height rectangle in cells (halves round up); InputError if too many."""
+    rows = max(1, int(np.floor(height_m / cell_size_m + 0.5)))
+    cols = max(1, int(np.floor(width_m / cell_size_m + 0.5)))
+    if rows * cols > MAX_CELLS:
+        raise InputError(
+            f"{source}: fields 'area.width_m', 'area.height_m', 'area.cell_size_m': {rows} x {cols} cells is more "
+            f"than sarplan plans ({MAX_CELLS:,}); use larger cells or a smaller area"
+        )
+    return rows, cols
+
+
+def rounding_note(width_m: float, height_m: float, cell_size_m: float) -> str:
+    """A note when the grid does not cover the area exactly ('' when it does)."""
+    rows, cols = grid_shape(width_m, height_m, cell_size_m)
+    if abs(rows * cell_size_m - height_m) < 1e-6 and abs(cols * cell_size_m - width_m) < 1e-6:
+        return ""
+    return (f"the {width_m:g} m x {height_m:g} m area is planned as {rows} x {cols} cells of {cell_size_m:g} m "
+            f"= {cols * cell_size_m:g} m x {rows * cell_size_m:g} m")
+
+
 def flat_grid(width_m: float, height_m: float, cell_size_m: float) -> Grid:
     """An unplaced, obstacle-free, flat rectangle of cells."""
-    rows = max(1, int(np.floor(height_m / cell_size_m + 0.5)))  # halves round up, as on the map
-    cols = max(1, int(np.floor(width_m / cell_size_m + 0.5)))
+    rows, cols = grid_shape(width_m, height_m, cell_size_m)
     return Grid(
         rows=rows,
         cols=cols,
@@ -27,7 +51,12 @@ def build_grid(mission: Mission) -> tuple[Grid, TerrainReport | None]:
     """The planning grid of a mission; real terrain when the area is placed on the map."""
     area, files = mission.spec.area, mission.spec.terrain
     if not area.placed and files.dem is None and files.osm is None:
-        return flat_grid(area.width_m, area.height_m, mission.cell_size_m), None
+        grid_shape(area.width_m, area.height_m, mission.cell_size_m, mission.source)
+        note = rounding_note(area.width_m, area.height_m, mission.cell_size_m)
+        grid = flat_grid(area.width_m, area.height_m, mission.cell_size_m)
+        return grid, TerrainReport(notes=(note,) if note else ())
+    if area.width_m is not None and area.height_m is not None:
+        grid_shape(area.width_m, area.height_m, mission.cell_size_m, mission.source)
     from sarplan.terrain import build_terrain
 
     return build_terrain(area, files, mission.cell_size_m, mission.base_dir, source=mission.source)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,7 +44,7 @@ class Mission:
         s = self.spec
         if s.trt_epochs is not None:
             return s.trt_epochs
-        return int(s.trt_s // s.epoch_s + 1e-9)
+        return int(math.floor(s.trt_s / s.epoch_s + 1e-9))
 
 
 def load_mission(path: str | Path) -> Mission:
@@ -69,6 +70,11 @@ def parse_mission(data: dict, source: str = "mission", base_dir: Path | None = N
         spec = MissionSpec.model_validate(data)
     except ValidationError as exc:
         raise InputError(format_validation_error(source, exc)) from None
+    if spec.trt_s is not None and spec.trt_s + 1e-9 < spec.epoch_s:
+        raise InputError(
+            f"{source}: field 'trt_s': {spec.trt_s:g} s is shorter than one epoch ({spec.epoch_s:g} s): "
+            "nothing can be explored in time"
+        )
     fleet: list[FleetMember] = []
     for gi, group in enumerate(spec.fleet):
         profile = _resolve_profile(group, gi, source, base_dir)

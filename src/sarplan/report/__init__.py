@@ -55,10 +55,10 @@ def summary(result: MissionResult) -> dict:
         "mission_epochs": plan.mission_epochs if plan and result.feasible else None,
         "mission_time_s": plan.mission_epochs * epoch_s if plan and result.feasible else None,
         "explored_fraction": round(plan.explored_fraction, 6) if plan and result.feasible else None,
-        "lower_bound_epochs": chosen.outcome.lower_bound_epochs if chosen else None,
-        "gap": round(plan.gap(), 6) if plan is not None and chosen.outcome.lower_bound_epochs is not None else None,
-        "status": chosen.outcome.status.value if chosen else "infeasible",
-        "method": chosen.outcome.method if chosen else "",
+        "lower_bound_epochs": chosen.outcome.lower_bound_epochs if result.feasible else None,
+        "gap": round(plan.gap(), 6) if result.feasible and chosen.outcome.lower_bound_epochs is not None else None,
+        "status": chosen.outcome.status.value if result.feasible else "infeasible",
+        "method": chosen.outcome.method if result.feasible else None,
         "minimal_fleet_proven": result.minimal_proven,
         "reason": result.reason,
         "err_fraction": m.spec.err,
@@ -80,10 +80,11 @@ def summary(result: MissionResult) -> dict:
             "start_explored": m.spec.conventions.start_explored,
             "err_of": "explorable cells (blocked cells excluded)",
         },
-        "energy_J": [round(r.energy_J, 3) for r in plan.routes] if plan else None,
-        "robots": [r.robot_id for r in plan.routes] if plan else [],
+        "energy_J": [round(r.energy_J, 3) for r in plan.routes] if plan and result.feasible else None,
+        "robots": [r.robot_id for r in plan.routes] if plan and result.feasible else [],
         "per_fleet_size": [_fleet_entry(e, epoch_s) for e in result.tried],
         "solve_time_s": round(result.solve_time_s, 4),
+        "notes": list(result.terrain.notes) if result.terrain else [],
     }
     if result.best_effort is not None:
         be = result.best_effort

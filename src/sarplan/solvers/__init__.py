@@ -79,7 +79,7 @@ def solve(
     method = "bound+constructive"
     upper = best.mission_epochs if best is not None else horizon + 1
     proven = lb
-    timed_out = heuristic_only = False
+    timed_out = heuristic_only = recheck_failed = False
     if proven < upper and options.method == "auto" and not exact_is_practical(problem, horizon):
         # the MILP would not finish: improve with the large-area planner instead
         heuristic_only = True
@@ -102,14 +102,27 @@ def solve(
             timed_out = True
             break
         plan = assemble_plan(problem, cm.routes(res.x, len(problem.robots)), SolveInfo(Status.FEASIBLE, method, proven, 0.0))
-        if plan.meets_err and battery_ok(problem, plan) and plan.mission_epochs < upper:
-            best, upper = plan, plan.mission_epochs
-        break  # feasible at T = proven: optimal
+        if not _fits(problem, plan, proven) and not cm.aggregated:
+            # the relaxed model's plan fails the re-check: look for one in the strict model
+            strict = build_cover_model(problem, proven, minimise_energy=False, strict=True)
+            res = solve_milp(strict.model, options.backend, max(0.05, deadline - time.perf_counter()),
+                             threads=options.threads)
+            if res.x is not None:
+                plan = assemble_plan(problem, strict.routes(res.x, len(problem.robots)), plan.info)
+        if _fits(problem, plan, proven):
+            best, upper = plan, plan.mission_epochs  # feasible at T = proven: optimal
+        else:  # T stays undecided
+            recheck_failed = True
+        break
     elapsed = time.perf_counter() - t0
     if best is None:
         if proven > horizon:
-            reason = f"time: no plan meets ERR within {horizon} epochs (proven by the MILP)"
+            reason = f"no plan meets ERR within {horizon} epochs (proven by the MILP: time and battery)"
             return SolveOutcome(Status.INFEASIBLE, None, proven, elapsed, reason, method)
+        if recheck_failed:
+            reason = (f"the MILP's plan for {proven} epochs failed the battery re-check and no other plan was "
+                      f"found; mission time is at least {proven} epochs")
+            return SolveOutcome(Status.TIME_LIMIT, None, proven, elapsed, reason, method)
         return SolveOutcome(
             Status.TIME_LIMIT, None, proven, elapsed,
             f"no plan found in {options.time_limit_s:g} s; mission time is at least {proven} epochs", method,
@@ -122,10 +135,17 @@ def solve(
     elapsed = time.perf_counter() - t0
     reason = ""
     if status is not Status.OPTIMAL:
-        why = "time limit" if timed_out else "heuristic plan" if heuristic_only else "not proven"
+        why = ("time limit" if timed_out else "heuristic plan" if heuristic_only
+               else f"the MILP's plan for {proven} epochs failed the battery re-check" if recheck_failed
+               else "not proven")
         reason = f"{why}: mission time proven >= {proven} epochs"
     info = SolveInfo(status, method, proven, elapsed, reason, energy_status)
     return SolveOutcome(status, replace(best, info=info), proven, elapsed, reason, method)
+
+
+def _fits(problem: Problem, plan: Plan, T: int) -> bool:
+    """The plan passes the route re-check and meets ERR by epoch T."""
+    return plan.meets_err and plan.mission_epochs <= T and battery_ok(problem, plan)
 
 
 def _least_energy(problem: Problem, plan: Plan, options: SolverOptions, deadline: float) -> tuple[Plan, str]:
@@ -142,12 +162,13 @@ def _least_energy(problem: Problem, plan: Plan, options: SolverOptions, deadline
     cand = assemble_plan(problem, cm.routes(res.x, len(problem.robots)), plan.info)
     if cand.meets_err and cand.mission_epochs <= T and battery_ok(problem, cand) and plan_energy(cand) < plan_energy(plan):
         plan = cand
-    if res.status == "optimal":
-        return plan, "optimal"
-    if res.bound is not None and res.objective:
-        gap = max(0.0, (res.objective - res.bound) / abs(res.objective))
-        return plan, f"gap {100 * gap:.1f}%"
-    return plan, "time limit"
+    # the MILP's objective is motion + exploring energy; compare like with like
+    base = sum(problem.costs[r.profile].base_epoch_J for r in problem.robots) * plan.mission_epochs
+    spent = plan_energy(plan) - base
+    if res.bound is None:
+        return plan, "time limit"
+    gap = max(0.0, (spent - res.bound) / abs(spent)) if spent else 0.0
+    return plan, "optimal" if gap <= 1e-4 else f"gap {100 * gap:.1f}%"
 
 
 __all__ = ["solve", "SolverOptions", "SolveOutcome"]

@@ -295,7 +295,8 @@ def lower_bound(problem: Problem, horizon: int | None = None) -> BoundResult:
     hit = np.flatnonzero(ub >= problem.required_cells)
     if hit.size:
         return BoundResult(int(hit[0]), "", ub)
-    return BoundResult(None, explain_unreachable(problem, horizon), ub)
+    reason = explain_unreachable(problem, horizon) or f"the bound rules out ERR within {horizon} epochs"
+    return BoundResult(None, reason, ub)
 
 
 def explain_unreachable(problem: Problem, horizon: int) -> str:
@@ -312,17 +313,18 @@ def explain_unreachable(problem: Problem, horizon: int) -> str:
             f"blocked area: only {n_reach} of {problem.n_explorable} explorable cells can be "
             f"reached from the start (ERR needs {need})"
         )
-    no_batt = coverage_upper_bound(problem, horizon, battery=False)
-    with_batt = coverage_upper_bound(problem, horizon, battery=True)
-    best_time = int(max(no_batt[-1], 0))
-    if no_batt[-1] >= need > with_batt[-1]:
+    no_batt = int(max(coverage_upper_bound(problem, horizon, battery=False).max(), 0))
+    with_batt = int(max(coverage_upper_bound(problem, horizon, battery=True).max(), 0))
+    if no_batt < need:
+        if with_batt < no_batt:
+            return (
+                f"time and battery: at most {no_batt} cells in {horizon} epochs even with unlimited "
+                f"battery, fewer with the real batteries (ERR needs {need})"
+            )
+        return f"time: at most {no_batt} cells can be explored in {horizon} epochs (ERR needs {need})"
+    if with_batt < need:
         return (
-            f"battery: the batteries allow at most {int(max(with_batt.max(), 0))} explored cells "
+            f"battery: the batteries allow at most {with_batt} explored cells "
             f"(ERR needs {need}) within {horizon} epochs"
         )
-    if with_batt[-1] < no_batt[-1]:
-        return (
-            f"time and battery: at most {best_time} cells in {horizon} epochs even with unlimited "
-            f"battery, fewer with the real batteries (ERR needs {need})"
-        )
-    return f"time: at most {best_time} cells can be explored in {horizon} epochs (ERR needs {need})"
+    return ""  # the bound does not rule it out

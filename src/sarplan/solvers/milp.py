@@ -8,11 +8,13 @@ variables exist only where the robot can already be (earliest-arrival pruning).
 
 z[c] (binary) says cell c is explored by T; the coverage row asks sum z >= required.
 With energy in play, a visit forces z (the paper's rule: a robot senses every cell it
-enters first) and, per robot, v[u, c] books the exploring energy of every cell the robot
-enters; the battery row then holds every robot's whole energy: motion of its arcs,
-T epochs of base energy, exploring, and the return energy of its final cell. Booking
-v per robot counts a cell twice when two robots enter it, an upper bound on the real
-energy; the reported battery is always recomputed from the route.
+enters first). Where a battery can bind, robots are modelled one by one: v[u, c] says
+robot u pays for exploring c (exactly one payer per explored cell, and only a visitor),
+and the battery row holds every robot's whole-mission energy: motion of its arcs (signed,
+so regeneration counts), T epochs of base energy, the cells it pays for, and the return
+energy of its final cell. Reality is stricter (the first visitor pays; the battery must
+hold at every epoch), so this per-robot model is a relaxation: an infeasible T is a
+proof, and a solution is only a candidate until its routes pass the re-check.
 
 Minimum mission time comes from solving this for T = lower bound, +1, ... (each T
 infeasible raises the proven bound); least energy at that T is the second objective.
@@ -53,7 +55,7 @@ class CoverModel:
     units: list[_Unit]
     z: np.ndarray  # per cell: z variable or -1
     T: int
-    aggregated: bool
+    aggregated: bool  # True: the model is exact; False: a relaxation (see build_cover_model)
 
     def routes(self, x: np.ndarray, n_robots: int) -> list[list[RawLeg]]:
         """Robot routes from a solution vector (integer flows decomposed into paths)."""
@@ -154,8 +156,14 @@ def add_flow_unit(m: MilpModel, problem: Problem, members: list[int], T: int, en
     return u, costs.dst[arc], arr_t
 
 
-def build_cover_model(problem: Problem, T: int, minimise_energy: bool) -> CoverModel:
-    """The covering MILP for mission length T (feasibility, or least energy when asked)."""
+def build_cover_model(problem: Problem, T: int, minimise_energy: bool, strict: bool = False) -> CoverModel:
+    """The covering MILP for mission length T (feasibility, or least energy when asked).
+
+    Where batteries can bind, the default model is a relaxation (its infeasibility proves
+    T impossible). ``strict`` makes it a restriction instead: every robot pays for every
+    cell it enters and no regeneration is credited, so each of its solutions survives the
+    route re-check (used to find a plan when a relaxed solution does not).
+    """
     grid = problem.grid
     n = grid.n_cells
     m = MilpModel()
@@ -218,46 +226,52 @@ def build_cover_model(problem: Problem, T: int, minimise_energy: bool) -> CoverM
                     -np.inf, 0.0, uniq.size,
                 )
     else:
-        # per robot: v[u, c] = robot enters c (books its exploring energy); z_c <= sum_u v[u, c]
+        # per robot: v[u, c] = "robot u pays for exploring c"; one payer per explored cell
+        # (z_c = sum_u v[u, c]), only a robot that enters c can pay, and entering an
+        # unexplored cell explores it (arrival => z_c). In reality the first to arrive pays;
+        # letting any visitor pay makes this a relaxation, so an infeasible T is a proof.
         zrows, zcols, zvals = [np.arange(zc.size)], [z[zc]], [np.ones(zc.size)]
         pos = np.full(n, -1)
         pos[zc] = np.arange(zc.size)
         for u, var, dst, arr_t in arr_blocks:
-            cells = np.unique(dst[grid.explorable[dst]])
+            ok = pos[dst] >= 0
+            cells = np.unique(dst[ok])
             ecost = u.costs.explore_J[cells] if minimise_energy else 0.0
             u.v = np.full(n, -1, dtype=np.int64)
             u.v[cells] = m.add_vars(cells.size, 0, 1, ecost, True)
-            ok = grid.explorable[dst]
-            # v <= arrivals (no credit without a visit)
             vpos = np.full(n, -1)
             vpos[cells] = np.arange(cells.size)
-            m.add_rows(
+            m.add_rows(  # v <= arrivals: no payer without a visit
                 np.concatenate([np.arange(cells.size), vpos[dst[ok]]]),
                 np.concatenate([u.v[cells], var[ok]]),
                 np.concatenate([np.ones(cells.size), -np.ones(int(ok.sum()))]),
                 -np.inf, 0.0, cells.size,
             )
-            if exact_visits:  # arrival at (c, t) => v
+            if exact_visits or strict:  # arrival at (c, t) => c explored (strict: => u pays)
                 node = dst[ok] * (T + 1) + arr_t[ok]
                 uniq, row = np.unique(node, return_inverse=True)
+                target = u.v[uniq // (T + 1)] if strict else z[uniq // (T + 1)]
                 m.add_rows(
                     np.concatenate([row, np.arange(uniq.size)]),
-                    np.concatenate([var[ok], u.v[uniq // (T + 1)]]),
+                    np.concatenate([var[ok], target]),
                     np.concatenate([np.ones(int(ok.sum())), -np.ones(uniq.size)]),
                     -np.inf, 0.0, uniq.size,
                 )
-            inz = pos[cells] >= 0
-            zrows.append(pos[cells][inz])
-            zcols.append(u.v[cells][inz])
-            zvals.append(-np.ones(int(inz.sum())))
+            zrows.append(pos[cells])
+            zcols.append(u.v[cells])
+            zvals.append(-np.ones(cells.size))
             if binds:
+                # whole-mission energy <= what the battery holds above the reserve. Motion
+                # energies keep their sign (regeneration included): the per-epoch battery
+                # implies this row, so it stays a relaxation; routes are re-checked.
                 robot = problem.robots[u.robots[0]]
                 back = return_energy(problem, robot)
-                final = arr_t == T
-                coef = np.maximum(u.costs.energy_J[u.arc], 0.0)  # no credit for regeneration
+                coef = u.costs.energy_J[u.arc].copy()
+                if strict:
+                    coef = np.maximum(coef, 0.0)  # no credit for regeneration
                 if back is not None:
                     ret = np.where(np.isfinite(back[dst]), back[dst], 1e12)
-                    coef = coef + np.where(final, ret, 0.0)
+                    coef = coef + np.where(arr_t == T, ret, 0.0)
                 cap = robot.battery_J - robot.reserve_J - T * u.costs.base_epoch_J
                 m.add_rows(
                     np.zeros(var.size + cells.size),
@@ -265,5 +279,6 @@ def build_cover_model(problem: Problem, T: int, minimise_energy: bool) -> CoverM
                     np.concatenate([coef, u.costs.explore_J[cells]]),
                     -np.inf, cap, 1,
                 )
-        m.add_rows(np.concatenate(zrows), np.concatenate(zcols), np.concatenate(zvals), -np.inf, 0.0, zc.size)
+        lo = -np.inf if strict else 0.0  # strict: z_c <= sum_u v; relaxed: exactly one payer
+        m.add_rows(np.concatenate(zrows), np.concatenate(zcols), np.concatenate(zvals), lo, 0.0, zc.size)
     return CoverModel(m, units, z, T, aggregated)

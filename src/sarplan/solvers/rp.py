@@ -11,8 +11,9 @@ Over a horizon H (the TRT, or longer for a best effort), per robot r:
 - b[r, t]: battery, (eq:const9a) with its products linearised: w[r, t, c] >= l[r, t, c] -
   e[t-1, c] books the exploring energy when r enters an unexplored cell.
 Fixes over the paper, as the design asks: base (reception + idle) energy is paid every
-epoch; a move may span several epochs (its motion energy is booked at departure); the
-reserve is b >= reserve. The solver's b is not the reported battery: every plan is
+epoch of the mission (b_{t+1} pays base * d_t: once ERR is met robots wait for free); a
+move may span several epochs (its motion energy is spread over them); the reserve is
+b >= reserve, and with return-to-start the final battery keeps the way back. The solver's b is not the reported battery: every plan is
 re-assembled from its routes and its battery recomputed.
 """
 
@@ -83,10 +84,21 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
                need, np.inf, H + 1)
     # (exp_final)
     m.add_rows(np.zeros(nc), e[H], np.ones(nc), need, np.inf, 1)
-    # battery (9a): b[r, t+1] = b[r, t] - base - motion(departures at t) - sum_c w[r, t+1, c] explore_c
+    # once ERR is met robots stop (a move departing at t needs d_t = 1): the plan ends
+    # where the mission ends, so its last battery and position are the mission's
+    for u in units:
+        moving = np.flatnonzero(u.costs.src[u.arc] != u.costs.dst[u.arc])
+        m.add_rows(np.concatenate([np.arange(moving.size)] * 2), np.concatenate([u.var[moving], d[u.t[moving]]]),
+                   np.concatenate([np.ones(moving.size), -np.ones(moving.size)]), -np.inf, 0.0, moving.size)
+    # battery (9a): b[r, t+1] = b[r, t] - base d_t - motion(moves under way in epoch t)
+    #                            - sum_c w[r, t+1, c] explore_c
+    # Base energy is paid while the mission runs (d_t = 1): after ERR is met robots wait for
+    # free, so a long horizon does not drain batteries that the mission itself does not.
+    from sarplan.problem import return_energy
+
     for u, (arr_cell, arr_t), robot in zip(units, arrivals, problem.robots):
         costs = u.costs
-        b = m.add_vars(H + 1, robot.reserve_J, robot.battery_J, 0.0, False)
+        b = m.add_vars(H + 1, robot.reserve_J, np.inf, 0.0, False)
         ok = pos[arr_cell] >= 0
         w = m.add_vars(int(ok.sum()), 0.0, 1.0, 0.0, False)
         # w >= l - e_{t-1}: w - x + e[t-1, c] >= 0 (one w per arrival arc-time variable)
@@ -95,14 +107,25 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
                    np.concatenate([w, u.var[ok], e[arr_t[ok] - 1, pos[arr_cell][ok]]]),
                    np.concatenate([np.ones(k), -np.ones(k), np.ones(k)]), 0.0, np.inf, k)
         m.add_rows(np.zeros(1), b[:1], np.ones(1), robot.battery_J, robot.battery_J, 1)
-        # row t (0..H-1): b[t+1] - b[t] + sum motion x(dep t) + sum explore w(arr t+1) = -base
-        motion = np.maximum(costs.energy_J[u.arc], 0.0)
+        # a move's motion energy is spread evenly over the epochs it takes (as the validator does)
+        ep = costs.epochs[u.arc]
+        rep = np.repeat(np.arange(u.var.size), ep)
+        step = np.concatenate([np.arange(k_) for k_ in ep]) if ep.size else np.zeros(0, np.int64)
+        motion_t = u.t[rep] + step
+        motion_v = (costs.energy_J[u.arc] / ep)[rep]
         m.add_rows(
-            np.concatenate([np.arange(H), np.arange(H), u.t, arr_t[ok] - 1]),
-            np.concatenate([b[1:], b[:-1], u.var, w]),
-            np.concatenate([np.ones(H), -np.ones(H), motion, costs.explore_J[arr_cell[ok]]]),
-            -costs.base_epoch_J, -costs.base_epoch_J, H,
+            np.concatenate([np.arange(H), np.arange(H), motion_t, arr_t[ok] - 1, np.arange(H)]),
+            np.concatenate([b[1:], b[:-1], u.var[rep], w, d[:H]]),
+            np.concatenate([np.ones(H), -np.ones(H), motion_v, costs.explore_J[arr_cell[ok]],
+                            np.full(H, costs.base_epoch_J)]),
+            0.0, 0.0, H,
         )
+        back = return_energy(problem, robot)
+        if back is not None:  # keep the energy back to the start from where the robot ends
+            final = arr_t == H
+            ret = np.where(np.isfinite(back[arr_cell[final]]), back[arr_cell[final]], 1e12)
+            m.add_rows(np.zeros(1 + int(final.sum())), np.concatenate([b[H:], u.var[final]]),
+                       np.concatenate([np.ones(1), -ret]), robot.reserve_J, np.inf, 1)
     cover = CoverModel(m, units, np.full(n, -1), H, aggregated=False)
     return m, cover, d
 
@@ -130,5 +153,7 @@ def solve_rp(problem: Problem, options, horizon: int | None = None):
     info = SolveInfo(status, "rp:highs", bound, elapsed, "", "not optimised (paper objective)")
     plan = assemble_plan(problem, cover.routes(res.x, len(problem.robots)), info, trim=False)
     if not plan.meets_err or not battery_ok(problem, plan):
-        return SolveOutcome(Status.TIME_LIMIT, None, bound, elapsed, "RP solution failed the route re-check", "rp:highs")
+        why = "ERR" if not plan.meets_err else "battery"
+        return SolveOutcome(Status.TIME_LIMIT, None, bound, elapsed,
+                            f"the RP's solution failed the route re-check ({why}); nothing else proven", "rp:highs")
     return SolveOutcome(status, plan, bound, elapsed, "", "rp:highs")

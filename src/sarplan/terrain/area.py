@@ -115,6 +115,9 @@ def _polygon_lonlat(area: Area, base_dir: Path, source: str) -> tuple[Polygon, s
     return poly, fld
 
 
+MAX_CELLS = 4_000_000  # as sarplan.grid.MAX_CELLS: beyond this the arc tables outgrow memory
+
+
 def make_frame(area: Area, cell_size_m: float, base_dir: Path, source: str = "mission file") -> Frame:
     """Resolve the planning CRS and the grid geometry of ``area``."""
     if not cell_size_m > 0:
@@ -147,6 +150,9 @@ def make_frame(area: Area, cell_size_m: float, base_dir: Path, source: str = "mi
     x0, y0, x1, y1 = poly.bounds
     rows = max(1, math.ceil((y1 - y0) / cell_size_m - 1e-9))
     cols = max(1, math.ceil((x1 - x0) / cell_size_m - 1e-9))
+    if rows * cols > MAX_CELLS:
+        raise InputError(f"{source}: field '{fld}': the polygon needs {rows} x {cols} cells of {cell_size_m:g} m, "
+                         f"more than sarplan plans ({MAX_CELLS:,}); use larger cells or a smaller area")
     notes.append(f"{fld}: grid covers the polygon's bounding box ({x1 - x0:.1f} m x {y1 - y0:.1f} m) "
                  f"with {rows} x {cols} cells; cells whose centre is outside are blocked as 'outside'")
     return Frame(rows, cols, cell_size_m, (x0, y0), cs, poly, notes)
