@@ -50,6 +50,11 @@ def test_validate_accepts_the_plan_and_rejects_a_tampered_one(planned, tmp_path)
     _, out = planned
     ok = run("validate", EX, str(out / "plan.json"))
     assert ok.returncode == 0, ok.stderr
+    assert run("validate", EX, str(out / "plan.json"), "--require-trt").returncode == 0
+    strict = tmp_path / "short-trt.yaml"
+    strict.write_text((EXAMPLES / "paper-50m-wheeled.yaml").read_text().replace("trt_s: 90", "trt_s: 60"))
+    late = run("validate", str(strict), str(out / "plan.json"), "--require-trt")
+    assert late.returncode == 1 and "after the TRT" in late.stderr
     doc = json.loads((out / "plan.json").read_text())
     doc["plan"]["robots"][0]["legs"][0][2] = 24  # teleport to the far corner
     bad = tmp_path / "bad.json"

@@ -130,6 +130,7 @@ def _print_summary(s: dict, written: list[Path]) -> None:
 def validate(
     mission_file: Path = typer.Argument(..., help="mission YAML file the plan was made for"),
     plan_file: Path = typer.Argument(..., help="plan.json written by 'sarplan plan --out'"),
+    require_trt: bool = typer.Option(False, "--require-trt", help="also fail when ERR is met after the TRT"),
 ) -> None:
     """Re-check a plan with the independent validator; exit 0 only if it is valid."""
     from dataclasses import replace
@@ -156,6 +157,8 @@ def validate(
     problem = build_problem(mission, plan.fleet_size, grid, fleet_costs(mission, grid))
     plan = replace(plan, n_explorable=problem.n_explorable)
     rep = validate_plan(problem, plan)
+    if require_trt and rep.ok and not rep.meets_trt:
+        rep.errors.append(f"ERR is met at epoch {rep.mission_epochs}, after the TRT of {problem.trt_epochs} epochs")
     if rep.ok:
         out.print(
             f"[green]valid[/green]: {plan.fleet_size} robots, ERR met at epoch {rep.mission_epochs} "
