@@ -136,7 +136,6 @@ def test_exact_is_practical_picks_small_problems():
 
 def _hilly(p, seed=0, relief=3.0):
     """The same problem on a random hilly surface: motion energies and epochs from real slopes."""
-    from sarplan.problem import fleet_costs  # noqa: F401  (costs are rebuilt by build_problem)
 
     rng = np.random.default_rng(seed)
     return rng.uniform(0, relief, (p.grid.rows, p.grid.cols))

@@ -9,8 +9,6 @@ from conftest import make_problem, mission_dict
 from sarplan.fleet import plan_mission
 from sarplan.mission import load_mission, parse_mission
 from sarplan.solvers import SolverOptions, solve
-from sarplan.solvers import constructive as constructive_mod
-from sarplan.solvers import milp as milp_mod
 from sarplan.solvers.bounds import lower_bound
 from sarplan.types import Status
 from sarplan.validate import validate_plan

@@ -30,7 +30,7 @@ from sarplan.terrain import (
     write_terrain_geotiffs,
 )
 from sarplan.terrain.geo import transform_lattice
-from sarplan.types import BLOCK_FREE, BLOCK_OBSTACLE, BLOCK_OUTSIDE
+from sarplan.types import BLOCK_OBSTACLE, BLOCK_OUTSIDE
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 BCN = "barcelona_dem_1arcsec.tif"

@@ -76,7 +76,6 @@ def plan(
 
 
 def _print_summary(s: dict, written: list[Path]) -> None:
-    epoch = s["epoch_s"]
     g = s["grid"]
     out.print(
         f"[bold]{s['mission']}[/bold]: {g['rows']} x {g['cols']} cells of {g['cell_size_m']:g} m, "

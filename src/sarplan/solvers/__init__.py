@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass, replace
 
 from sarplan.solvers.backend import solve_milp
-from sarplan.solvers.bounds import lower_bound
+from sarplan.solvers.bounds import bound_or_infeasible
 from sarplan.solvers.constructive import constructive_plan, legs_of
 from sarplan.solvers.large import exact_is_practical, solve_large
 
@@ -70,10 +70,9 @@ def solve(
     t0 = time.perf_counter()
     deadline = t0 + options.time_limit_s
     horizon = problem.horizon_epochs if horizon is None else horizon
-    bound = lower_bound(problem, horizon)
-    if bound.lower_bound_epochs is None:
-        return SolveOutcome(Status.INFEASIBLE, None, None, time.perf_counter() - t0, bound.reason, "bound")
-    lb = bound.lower_bound_epochs
+    lb, infeasible = bound_or_infeasible(problem, horizon, t0)
+    if infeasible is not None:
+        return infeasible
     budget = min(0.02 + 0.001 * problem.grid.n_cells, 0.2 * options.time_limit_s)  # then the MILP or large planner
     best = constructive_plan(problem, horizon, time_budget_s=budget, stop_at=lb, seed=options.seed)
     method = "bound+constructive"

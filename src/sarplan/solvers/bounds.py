@@ -299,6 +299,19 @@ def lower_bound(problem: Problem, horizon: int | None = None) -> BoundResult:
     return BoundResult(None, reason, ub)
 
 
+def bound_or_infeasible(problem: Problem, horizon: int, t0: float):
+    """(lower bound, None) or (None, an INFEASIBLE outcome with the bound's reason): every solver starts here."""
+    import time
+
+    from sarplan.solvers import SolveOutcome
+    from sarplan.types import Status
+
+    bound = lower_bound(problem, horizon)
+    if bound.lower_bound_epochs is None:
+        return None, SolveOutcome(Status.INFEASIBLE, None, None, time.perf_counter() - t0, bound.reason, "bound")
+    return bound.lower_bound_epochs, None
+
+
 def explain_unreachable(problem: Problem, horizon: int) -> str:
     """Why the required coverage cannot be reached by ``horizon`` epochs: blocked, time, battery."""
     need = problem.required_cells

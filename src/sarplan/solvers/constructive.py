@@ -20,7 +20,7 @@ import time
 
 
 from sarplan.problem import return_energy
-from sarplan.solvers.timeline import RawLeg, assemble_plan, battery_ok, plan_energy
+from sarplan.solvers.timeline import RawLeg, assemble_plan, battery_ok, explored_at_start, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
 
 
@@ -41,13 +41,8 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
     grid = problem.grid
     explorable = grid.explorable.tolist()
     graphs = {key: _Graph(c, grid.n_cells) for key, c in problem.costs.items()}
-    explored = [False] * grid.n_cells
-    n_explored = 0
-    if problem.start_explored:
-        for r in problem.robots:
-            if explorable[r.start_cell] and not explored[r.start_cell]:
-                explored[r.start_cell] = True
-                n_explored += 1
+    explored = explored_at_start(problem)
+    n_explored = sum(explored)
     claimed: set[int] = set()
     k = len(problem.robots)
     cell = [r.start_cell for r in problem.robots]

@@ -17,6 +17,16 @@ from sarplan.types import Leg, Plan, Problem, RobotRoute, SolveInfo
 RawLeg = tuple[int, int, int]  # (src, dst, epochs), consecutive from epoch 0
 
 
+def explored_at_start(problem: Problem) -> list[bool]:
+    """Per cell, explored at epoch 0: the robots' start cells under ``start_explored``."""
+    explored = [False] * problem.grid.n_cells
+    if problem.start_explored:
+        explorable = problem.grid.explorable
+        for r in problem.robots:
+            explored[r.start_cell] = bool(explorable[r.start_cell])
+    return explored
+
+
 def assemble_plan(problem: Problem, raw_routes: list[list[RawLeg]], info: SolveInfo, trim: bool = True) -> Plan:
     """Build the Plan of the given routes, cut at the epoch where ERR is first met.
 

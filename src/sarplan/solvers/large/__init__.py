@@ -36,7 +36,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from sarplan.solvers.bounds import lower_bound
+from sarplan.solvers.bounds import bound_or_infeasible
 from sarplan.solvers.large.graph import adjacency_cache
 from sarplan.solvers.large.partition import capacities, partition, robot_fields, target_cells
 from sarplan.solvers.large.improve import improve_plan
@@ -67,10 +67,9 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     t0 = time.perf_counter()
     deadline = t0 + options.time_limit_s
     horizon = problem.horizon_epochs if horizon is None else horizon
-    bound = lower_bound(problem, horizon)
-    if bound.lower_bound_epochs is None:
-        return SolveOutcome(Status.INFEASIBLE, None, None, time.perf_counter() - t0, bound.reason, "bound")
-    lb = bound.lower_bound_epochs
+    lb, infeasible = bound_or_infeasible(problem, horizon, t0)
+    if infeasible is not None:
+        return infeasible
     adj = adjacency_cache(problem)
     fields = robot_fields(problem)
     rng = random.Random(options.seed)

@@ -34,7 +34,7 @@ import numpy as np
 
 from sarplan.problem import return_energy
 from sarplan.solvers.large.graph import Adjacency, epochs_field
-from sarplan.solvers.timeline import RawLeg
+from sarplan.solvers.timeline import RawLeg, explored_at_start
 from sarplan.types import Problem
 
 INF = math.inf
@@ -66,14 +66,9 @@ def walk(
     explorable = grid.explorable.tolist()
     own = owner.tolist()
     is_target = (owner >= 0).tolist()
-    explored = [False] * n
+    explored = explored_at_start(problem)
     claim_at = [-1] * n  # arrival epoch of the robot that claimed a fresh cell, -1 if none
-    n_explored = 0
-    if problem.start_explored:
-        for r in problem.robots:
-            if explorable[r.start_cell] and not explored[r.start_cell]:
-                explored[r.start_cell] = True
-                n_explored += 1
+    n_explored = sum(explored)
     if shared:  # one region for the whole fleet: plain battery-budgeted Warnsdorff walks
         own = [0 if x else -1 for x in is_target]
         reg = [0] * k
