@@ -94,6 +94,8 @@ def _profile_prices(problem: Problem, costs: ArcCosts) -> tuple[list[_Prices], n
         out.append(_Prices(costs.explore_J + entry, P))
     if len(_CACHE) > 32:
         _CACHE.clear()
+    if len(_CACHE) >= 16:  # the cache keeps cost tables alive: bound it
+        _CACHE.clear()
     _CACHE[id(costs)] = (costs, out, entry_ep)
     return out, entry_ep
 
