@@ -92,9 +92,7 @@ def _profile_prices(problem: Problem, costs: ArcCosts) -> tuple[list[_Prices], n
         entry = np.full(n, np.inf)
         np.minimum.at(entry, dst, red)
         out.append(_Prices(costs.explore_J + entry, P))
-    if len(_CACHE) > 32:
-        _CACHE.clear()
-    if len(_CACHE) >= 16:  # the cache keeps cost tables alive: bound it
+    if len(_CACHE) > 32:  # the cache keeps cost tables alive: bound it
         _CACHE.clear()
     _CACHE[id(costs)] = (costs, out, entry_ep)
     return out, entry_ep
