@@ -87,11 +87,14 @@ def solve(
         if other.plan is not None and other.plan.mission_epochs < upper:
             best, upper, method = other.plan, other.plan.mission_epochs, f"{method}+{other.method}"
     while proven < upper and proven <= horizon and not heuristic_only:
-        left = deadline - time.perf_counter()
-        if left <= 0.05:
+        if deadline - time.perf_counter() <= 0.05:
             timed_out = True
             break
         cm = build_cover_model(problem, proven, minimise_energy=False)
+        left = deadline - time.perf_counter()  # building the model counts against the limit
+        if left <= 0.05:
+            timed_out = True
+            break
         res = solve_milp(cm.model, options.backend, left, threads=options.threads)
         method = f"bound+constructive+milp:{options.backend}"
         if res.status == "infeasible":
@@ -150,9 +153,10 @@ def _fits(problem: Problem, plan: Plan, T: int) -> bool:
 def _least_energy(problem: Problem, plan: Plan, options: SolverOptions, deadline: float) -> tuple[Plan, str]:
     """Among plans as fast as ``plan``, the one spending least energy (within the energy time limit)."""
     T = plan.mission_epochs
+    t0 = time.perf_counter()
     cm = build_cover_model(problem, T, minimise_energy=True)
     warm = cm.encode(legs_of(plan), problem)
-    left = min(options.energy_time_limit_s, deadline - time.perf_counter())
+    left = min(options.energy_time_limit_s - (time.perf_counter() - t0), deadline - time.perf_counter())
     if left <= 0.05:
         return plan, "heuristic"
     res = solve_milp(cm.model, options.backend, left, warm_start=warm, threads=options.threads, rel_gap=1e-4)

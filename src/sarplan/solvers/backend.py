@@ -2,8 +2,11 @@
 
 Models are built in vectorised blocks of rows (linopy style) and kept separate from
 solving; the backend is a parameter. Every backend honours the wall-clock time limit
-itself: HiGHS gets its own ``time_limit`` and, because it has been seen to overrun it,
-an interrupt callback that stops the search at the deadline.
+itself, model hand-over included: HiGHS gets its own ``time_limit`` and, because it has
+been seen to overrun it, interrupt callbacks (search, simplex, IPM) that stop it at the
+deadline; only a step HiGHS cannot interrupt (presolve) can overrun, by a fraction of a
+second on the models sarplan builds. CP-SAT's model is built row by row and stops
+building at the deadline.
 """
 
 from __future__ import annotations
@@ -111,8 +114,8 @@ def _quiet_stdout():
 def _solve_highs(model, time_limit_s, warm_start, threads, rel_gap) -> MilpResult:
     import highspy
 
-    c, lo, hi, integer, A, rlo, rhi = model.arrays()
     t0 = time.perf_counter()
+    c, lo, hi, integer, A, rlo, rhi = model.arrays()
     with _quiet_stdout():  # HiGHS prints a banner on construction, before options apply
         h = highspy.Highs()
     h.setOptionValue("output_flag", False)
@@ -137,13 +140,16 @@ def _solve_highs(model, time_limit_s, warm_start, threads, rel_gap) -> MilpResul
     lp.integrality_ = [highspy.HighsVarType.kInteger if f else highspy.HighsVarType.kContinuous for f in integer]
     h.passModel(lp)
     deadline = t0 + time_limit_s
+    h.setOptionValue("time_limit", float(max(deadline - time.perf_counter(), 0.01)))
 
     def interrupt(callback_type, message, data_out, data_in, user_data):
         if time.perf_counter() > deadline:
             data_in.user_interrupt = True
 
     h.setCallback(interrupt, None)
-    h.startCallback(highspy.cb.HighsCallbackType.kCallbackMipInterrupt)
+    kinds = highspy.cb.HighsCallbackType
+    for kind in (kinds.kCallbackMipInterrupt, kinds.kCallbackSimplexInterrupt, kinds.kCallbackIpmInterrupt):
+        h.startCallback(kind)  # interrupt the search and its LP solves alike
     if warm_start is not None:
         sol = highspy.HighsSolution()
         sol.col_value = list(map(float, warm_start))
@@ -171,15 +177,17 @@ def _solve_cpsat(model, time_limit_s, warm_start, threads, rel_gap) -> MilpResul
     """CP-SAT needs integer data: every variable must be integer, costs are rounded to 0.01."""
     from ortools.sat.python import cp_model
 
+    t0 = time.perf_counter()
     c, lo, hi, integer, A, rlo, rhi = model.arrays()
     if not integer.all():
         raise ValueError("the cpsat backend needs an all-integer model")
     scale = 100.0
-    t0 = time.perf_counter()
     m = cp_model.CpModel()
     xs = [m.new_int_var(int(np.ceil(l)), int(np.floor(u)), "") for l, u in zip(lo, hi)]
     A = A.tocsr()
     for i in range(A.shape[0]):
+        if i % 2000 == 0 and time.perf_counter() - t0 > time_limit_s:  # building counts too
+            return MilpResult("time_limit", None, None, None, time.perf_counter() - t0)
         s, e = A.indptr[i], A.indptr[i + 1]
         cols, vals = A.indices[s:e], A.data[s:e]
         # integer data: limits are scaled; fractional coefficients are rounded so that
