@@ -1,9 +1,9 @@
 """Solvers: take a Problem and limits, return the best Plan found and what is proven about it.
 
-``solve`` picks the method. The exact path (``milp``, and ``auto`` where practical): lower bound, a constructive
-incumbent, stop at once if it meets the bound, else the tightened covering MILP for
-T = bound, bound + 1, ... (each infeasible T raises the proven bound), then least energy
-at the optimal T. ``large`` (and ``auto`` on large problems): the large-area planner
+``solve`` picks the method. The exact path (``milp``, and ``auto`` where practical):
+lower bound, a constructive incumbent, stop at once if it meets the bound, else the
+tightened covering MILP for T = bound, bound + 1, ... (each infeasible T raises the
+proven bound), then least energy at the optimal T. ``large`` (and ``auto`` on large problems): the large-area planner
 (``solvers/large``). ``rp`` solves the paper's RP formulation directly (reference).
 """
 
@@ -16,15 +16,17 @@ from sarplan.solvers.backend import solve_milp
 from sarplan.solvers.bounds import bound_or_infeasible
 from sarplan.solvers.constructive import constructive_plan, legs_of
 from sarplan.solvers.large import exact_is_practical, solve_large
-
-CONSTRUCTIVE_MAX_CELLS = 400  # above this, ``auto`` goes straight to the large-area planner
 from sarplan.solvers.milp import build_cover_model
 from sarplan.solvers.timeline import assemble_plan, battery_ok, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
 
+CONSTRUCTIVE_MAX_CELLS = 400  # above this, ``auto`` goes straight to the large-area planner
+
 
 @dataclass(frozen=True)
 class SolverOptions:
+    """How to solve: method, MILP backend, time limits (s), energy tie-break, seed, threads."""
+
     method: str = "auto"  # auto | milp | large | rp
     backend: str = "highs"  # highs | cpsat
     time_limit_s: float = 60.0
