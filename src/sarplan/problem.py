@@ -83,6 +83,7 @@ def fleet_costs(mission: Mission, grid: Grid) -> dict[str, ArcCosts]:
 
 
 def cost_key(profile_name: str, speed_mps: float) -> str:
+    """Name of a cost table: one per (profile, speed)."""
     return f"{profile_name}@{speed_mps:g}mps"
 
 

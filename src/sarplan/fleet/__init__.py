@@ -29,6 +29,8 @@ class PlanInvalidError(RuntimeError):
 
 @dataclass
 class FleetSizeResult:
+    """One fleet size tried: its problem and how solving it ended."""
+
     fleet_size: int
     problem: Problem
     outcome: SolveOutcome
@@ -50,10 +52,12 @@ class MissionResult:
 
     @property
     def feasible(self) -> bool:
+        """True when some fleet size meets ERR within TRT."""
         return self.answer is not None
 
 
 def options_of(mission: Mission) -> SolverOptions:
+    """The solver options a mission file asks for."""
     s = mission.spec.solver
     return SolverOptions(
         method=s.method,

@@ -37,10 +37,12 @@ class Mission:
 
     @property
     def cell_size_m(self) -> float:
+        """Grid cell size (m): the area's, or speed x epoch."""
         return self.spec.area.cell_size_m or self.spec.speed_mps * self.spec.epoch_s
 
     @property
     def trt_epochs(self) -> int:
+        """TRT in whole epochs (seconds rounded down)."""
         s = self.spec
         if s.trt_epochs is not None:
             return s.trt_epochs

@@ -17,6 +17,8 @@ class _Strict(BaseModel):
 
 
 class LatLon(_Strict):
+    """A WGS84 position in degrees."""
+
     lat: Annotated[float, Field(ge=-90, le=90)]
     lon: Annotated[float, Field(ge=-180, le=180)]
 
@@ -63,6 +65,7 @@ class Area(_Strict):
 
     @property
     def placed(self) -> bool:
+        """True when the area is placed on the map (centre, polygon or GeoJSON)."""
         return self.centre is not None or self.polygon is not None or self.geojson is not None
 
 
@@ -86,12 +89,16 @@ class FleetGroup(_Strict):
 
 
 class Battery(_Strict):
+    """Battery rules: reserve, initial charge, energy to return to the start."""
+
     reserve_percent: Annotated[float, Field(ge=0, lt=100)] = 10.0
     initial_percent: Annotated[float, Field(gt=0, le=100)] = 100.0
     return_to_start: bool = False  # keep the energy to drive back to the start cell
 
 
 class Conventions(_Strict):
+    """Modelling conventions: the move model and whether start cells count at epoch 0."""
+
     moves: Literal["paper", "physical"] = "physical"
     start_explored: bool = False  # paper: the start cell is not counted at epoch 0
 
@@ -111,6 +118,8 @@ class Radio(_Strict):
 
 
 class Solver(_Strict):
+    """Solver method, backend and time limits."""
+
     method: Literal["auto", "milp", "large", "rp"] = "auto"
     backend: Literal["highs", "cpsat"] = "highs"
     time_limit_s: PositiveFloat = 60.0  # per fleet size

@@ -74,6 +74,7 @@ class RobotProfile(_Strict):
 
     @property
     def total_mass_kg(self) -> float:
+        """Robot plus payload mass (kg)."""
         return self.mass_kg + self.payload_kg
 
     def slope_fit(self) -> tuple[float, float]:

@@ -49,6 +49,7 @@ class SolveOutcome:
 
     @property
     def gap(self) -> float | None:
+        """Relative gap of the plan's mission time to the proven bound (None without either)."""
         if self.plan is None or self.lower_bound_epochs is None:
             return None
         return self.plan.gap()

@@ -73,6 +73,8 @@ class MilpModel:
 
 @dataclass
 class MilpResult:
+    """What a backend returns: status, solution, objective, best bound, wall time."""
+
     status: str  # optimal | feasible | infeasible | time_limit
     x: np.ndarray | None
     objective: float | None

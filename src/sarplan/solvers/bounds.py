@@ -48,6 +48,8 @@ _EPS_J = 1e-6  # slack against rounding in the reduced costs (J)
 
 @dataclass(frozen=True)
 class BoundResult:
+    """The lower bound on the mission time, or why there is none, and the coverage bound per epoch."""
+
     lower_bound_epochs: int | None  # None: not reachable within the horizon
     reason: str  # why not reachable ("" when reachable)
     ub_coverage: np.ndarray  # coverage upper bound at each epoch 0..horizon

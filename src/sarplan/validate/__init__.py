@@ -32,6 +32,7 @@ class ValidationReport:
 
     @property
     def ok(self) -> bool:
+        """True when the plan passed every check."""
         return not self.errors
 
 
