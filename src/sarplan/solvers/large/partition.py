@@ -65,29 +65,22 @@ def typical_cell_J(problem: Problem, profile: str) -> float:
     return move + float(np.median(c.explore_J[problem.grid.explorable])) + c.base_epoch_J
 
 
-def budgets(problem: Problem, T: int, fields: Fields) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per robot, for a mission of ``T`` epochs: cells its time allows, its spare energy (J) after
-    base energy and a typical return, and the typical energy of one explored cell besides base."""
-    by_time, spare, per_cell = [], [], []
+def capacities(problem: Problem, T: int, fields: Fields, tight: bool = False) -> np.ndarray:
+    """Cells each robot can explore in a mission of ``T`` epochs (time and battery)."""
+    caps = []
     for i, r in enumerate(problem.robots):
         c = problem.costs[r.profile]
         reach = fields.epochs_from[i][problem.grid.explorable]
         first = float(np.min(reach[np.isfinite(reach)], initial=1.0)) if not problem.start_explored else 1.0
-        by_time.append(max(0.0, T - max(first, 1.0) + 1.0))
-        per_cell.append(fields.unit_J[i] - c.base_epoch_J)  # base is paid anyway: T * base below
-        sp = r.battery_J - r.reserve_J - T * c.base_epoch_J
+        by_time = max(0.0, T - max(first, 1.0) + 1.0)
+        per_cell = fields.unit_J[i] - c.base_epoch_J  # base is paid anyway: T * base below
+        spare = r.battery_J - r.reserve_J - T * c.base_epoch_J
         back = return_energy(problem, r)
         if back is not None:
-            sp -= float(np.median(back[np.isfinite(back)]))
-        spare.append(sp)
-    return np.array(by_time), np.array(spare), np.array(per_cell)
-
-
-def capacities(problem: Problem, T: int, fields: Fields, tight: bool = False) -> np.ndarray:
-    """Cells each robot can explore in a mission of ``T`` epochs (time and battery)."""
-    by_time, spare, per_cell = budgets(problem, T, fields)
-    by_batt = np.where(per_cell > 0, np.maximum(0.0, spare) / np.where(per_cell > 0, per_cell, 1.0), np.inf)
-    return np.minimum(by_time, by_batt)
+            spare -= float(np.median(back[np.isfinite(back)]))
+        by_batt = max(0.0, spare / per_cell) if per_cell > 0 else math.inf
+        caps.append(min(by_time, by_batt))
+    return np.array(caps)
 
 
 def target_cells(problem: Problem, fields: Fields, slack: float) -> np.ndarray:
