@@ -98,3 +98,17 @@ def test_plan_file_types_are_not_coerced(tmp_path):
     (tmp_path / "bad.json").write_text(json.dumps(doc))
     r = _cli("validate", ex, str(tmp_path / "bad.json"))
     assert r.returncode == 2 and "plan.robots.0.legs.0.4" in r.stderr
+
+
+@pytest.mark.parametrize("side, full_J, low_J, n_full, n_low", [(30, 1500, 500, 1, 2), (40, 2500, 700, 2, 1)])
+def test_mixed_charge_bound_stays_below_the_exact_optimum(monkeypatch, side, full_J, low_J, n_full, n_low):
+    from sarplan.solvers.bounds import lower_bound
+
+    fleet = [{"profile": "wheeled", "count": n_full, "overrides": {"max_speed_mps": 1.0, "battery_J": full_J}},
+             {"profile": "wheeled", "count": n_low, "overrides": {"max_speed_mps": 1.0, "battery_J": low_J}}]
+    k = n_full + n_low
+    _, p = make_problem(k, horizon=16, tfs=k, fleet=fleet, area={"width_m": side, "height_m": side})
+    monkeypatch.setattr("sarplan.solvers.constructive_plan", lambda *a, **kw: None)
+    exact = solve(p, SolverOptions(method="milp", energy_tiebreak=False, time_limit_s=30))
+    assert exact.status is Status.OPTIMAL and validate_plan(p, exact.plan).ok
+    assert lower_bound(p).lower_bound_epochs <= exact.plan.mission_epochs

@@ -2,7 +2,7 @@
 
 The coverage (explored cells) at epoch ``T`` of any plan is at most
 
-    UB(T) = explored at 0 + min( fan(T), sum_r n_r(T), N_energy(T), N_time(T) )
+    UB(T) = explored at 0 + min( fan(T), sum_r n_r(T), N_energy(T), N_mixed(T), N_time(T) )
 
 and the lower bound is the first ``T`` with ``UB(T) >= required cells``. Every term is
 an upper bound on the same quantity for every valid plan, so their minimum is too:
@@ -15,6 +15,8 @@ an upper bound on the same quantity for every valid plan, so their minimum is to
 * ``n_r(T)`` (``_robot_capacity``): one robot's time and battery.
 * ``N_energy(T)`` (``_fleet_energy_capacity``): the fleet's batteries, with every cell
   explored once (distinct cells).
+* ``N_mixed(T)`` (``_mixed_capacity``): time capacities of the robots short of time plus
+  the pooled batteries of those short of battery.
 * ``N_time(T)`` (``_fleet_time_capacity``): every explored cell is entered by an arc of at
   least its quickest entry; one robot's arcs are sequential.
 
@@ -154,6 +156,7 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
     ub = np.minimum(ub, _fleet_time_capacity(problem, T))
     if battery:
         ub = np.minimum(ub, _fleet_energy_capacity(problem, T))
+        ub = np.minimum(ub, _mixed_capacity(problem, T))
     return at0 + ub
 
 
@@ -202,8 +205,11 @@ def _fleet_time_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
     return np.searchsorted(need, k * T + 1e-9, side="right") - 1.0
 
 
-def _fleet_energy_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
+def _fleet_energy_capacity(problem: Problem, T: np.ndarray, pool: np.ndarray | None = None) -> np.ndarray:
     """Most cells the whole fleet's batteries can explore by ``T`` (cells are explored once).
+
+    ``pool`` (robots x T, bool) restricts the batteries summed to some robots per ``T``
+    (the cells those robots explore obey the same argument); default: every robot.
 
     Robot ``r`` spends at most ``B_r - reserve_r - T base_r`` on motion and exploring by
     epoch ``T`` (its battery must stay above the reserve at every epoch). With a feasible
@@ -232,12 +238,13 @@ def _fleet_energy_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
         price = np.where(waits, np.minimum(price, ex_min), price)
         spare = np.zeros(T.size)
         dead = np.zeros(T.size, dtype=bool)
-        for r in problem.robots:
+        for i, r in enumerate(problem.robots):
             c = problem.costs[r.profile]
             avail = r.battery_J - r.reserve_J - T * c.base_epoch_J
             dead |= avail < 0
-            spare += np.maximum(avail, 0.0)
-            offset += _offset(problem, r, tables[r.profile][j].potential)
+            use = np.ones(T.size, dtype=bool) if pool is None else pool[i]
+            spare += np.where(use, np.maximum(avail, 0.0), 0.0)
+            offset = offset + np.where(use, _offset(problem, r, tables[r.profile][j].potential), 0.0)
         price = np.sort(price[np.isfinite(price)])
         need = np.concatenate([[0.0], np.cumsum(price)])
         cap = np.searchsorted(need, spare - offset + 1e-9, side="right") - 1.0
@@ -267,6 +274,15 @@ def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool) -> np
     potential, its walk gaining at most the potential offset; so ``n`` cells need at least
     the ``n`` cheapest prices. Valid for every candidate potential; the minimum is kept.
     """
+    time_cap, energy_cap, dead = _robot_caps(problem, robot, T)
+    if not battery:
+        return time_cap
+    # a robot that cannot even pay its base energy makes the whole mission of length T impossible
+    return np.where(dead, -np.inf, np.minimum(time_cap, np.maximum(energy_cap, 0)))
+
+
+def _robot_caps(problem: Problem, robot, T: np.ndarray):
+    """(time capacity, battery capacity, cannot pay its base energy) of one robot, per T."""
     costs = problem.costs[robot.profile]
     tables, entry_ep = _profile_prices(problem, costs)
     cells = np.flatnonzero(_counted(problem))
@@ -278,8 +294,6 @@ def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool) -> np
     ent = ent[np.isfinite(ent)]
     need_t = np.concatenate([[0.0], np.cumsum(ent)])
     cap = np.searchsorted(need_t, T + 1e-9, side="right") - 1.0
-    if not battery:
-        return cap
     avail = robot.battery_J - robot.reserve_J - T * costs.base_epoch_J
     by_energy = np.full(T.size, np.inf)
     for tab in tables:
@@ -288,8 +302,36 @@ def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool) -> np
         need_J = np.concatenate([[0.0], np.cumsum(price)])
         off = _offset(problem, robot, tab.potential)
         by_energy = np.minimum(by_energy, np.searchsorted(need_J, avail - off + 1e-9, side="right") - 1.0)
-    # a robot that cannot even pay its base energy makes the whole mission of length T impossible
-    return np.where(avail < 0, -np.inf, np.minimum(cap, np.maximum(by_energy, 0)))
+    return cap, by_energy, avail < 0
+
+
+def _mixed_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
+    """Most cells by ``T`` when some robots are short of time and others of battery.
+
+    For any set ``S`` of robots, the robots outside ``S`` explore at most their time
+    capacities, and the cells the robots in ``S`` explore are distinct, so they cost at
+    least the cheapest prices pooled (as in ``_fleet_energy_capacity``) and are paid from
+    the spare energy of ``S`` alone (each also within its time capacity). The sum is a
+    valid bound for every ``S``; the minimum is taken over the nested sets of the robots
+    with the least spare energy (the 1, 2, ... emptiest batteries). It is what proves that
+    robots with full batteries cannot make up for robots with half-empty ones: the cheap
+    cells near the base are shared between them, not doubled.
+    """
+    caps = [_robot_caps(problem, r, T) for r in problem.robots]
+    time_cap = np.array([c[0] for c in caps])
+    dead = np.any([c[2] for c in caps], axis=0)
+    spare = [r.battery_J - r.reserve_J for r in problem.robots]
+    order = np.argsort(spare, kind="stable")
+    best = np.full(T.size, np.inf)
+    in_s = np.zeros((len(problem.robots), T.size), dtype=bool)
+    for i in order[:-1] if len(order) > 1 else []:  # S = everyone is _fleet_energy_capacity
+        in_s[i] = True
+        outside = np.where(in_s, 0.0, time_cap).sum(axis=0)
+        pooled = np.minimum(_fleet_energy_capacity(problem, T, in_s), np.where(in_s, time_cap, 0.0).sum(axis=0))
+        best = np.minimum(best, outside + np.maximum(pooled, 0.0))
+    return np.where(dead, -np.inf, best)
+
+
 def lower_bound(problem: Problem, horizon: int | None = None) -> BoundResult:
     """First epoch at which coverage could reach the required cells, with the reason if never."""
     horizon = problem.horizon_epochs if horizon is None else horizon
