@@ -104,3 +104,10 @@ def test_failed_run_leaves_earlier_outputs_intact(planned, tmp_path):
     r = run("plan", str(f), "--out", str(out))
     assert r.returncode == 2
     assert (out / "plan.json").read_text() == before
+
+
+@pytest.mark.parametrize("args", [(), ("plan",), ("plan", EX, "--bogus"), ("plan", EX, "--time-limit", "abc")])
+def test_usage_errors_exit_2_without_traceback(args):
+    r = run(*args)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr and "internal error" not in r.stderr
