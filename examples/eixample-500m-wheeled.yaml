@@ -1,7 +1,9 @@
 # A real urban area: 500 m x 500 m of Barcelona's Eixample on the bundled DEM (a surface
 # model) with the 2012 OpenStreetMap buildings as obstacles. 10 m cells (50 x 50, of which
 # about 1,500 are streets and courtyards that can be explored), wheeled robots at 1 m/s.
-# Planned by the large-area planner (docs/large-areas.md).
+# Planned by the large-area planner (docs/large-areas.md). Cells are crossed in exactly one
+# 10 s epoch on flat ground, so on this (surface-model) terrain almost every move takes two
+# or more epochs (`sarplan terrain` shows it; docs/planner.md, "Leave slack on real terrain").
 name: eixample-500m-wheeled
 area:
   width_m: 500
