@@ -83,3 +83,14 @@ def test_bad_profile_names_file_and_field(tmp_path):
     with pytest.raises(InputError) as e:
         load_profile(tmp_path / "missing.yaml")
     assert "missing.yaml" in str(e.value)
+
+
+def test_the_documented_example_profile_loads(tmp_path):
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "profiles.md").read_text()
+    block = doc.split("## An example")[1].split("```yaml")[1].split("```")[0]
+    f = tmp_path / "my-rover.yaml"
+    f.write_text(block)
+    p = load_profile(f)
+    assert p.name == "my-rover" and p.motor_power_W == 40 and p.motion.regen_efficiency == 0.3
