@@ -152,4 +152,4 @@ def _check(problem: Problem, out: SolveOutcome) -> None:
         raise PlanInvalidError("solver produced an invalid plan:\n" + "\n".join(rep.errors[:10]))
 
 
-__all__ = ["plan_mission", "MissionResult", "FleetSizeResult", "PlanInvalidError", "build_grid"]
+__all__ = ["plan_mission", "MissionResult", "FleetSizeResult", "PlanInvalidError", "options_of"]

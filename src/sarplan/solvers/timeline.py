@@ -35,7 +35,7 @@ def assemble_plan(problem: Problem, raw_routes: list[list[RawLeg]], info: SolveI
     """
     explores, explored_epoch, timed, mission, meets = _explore_pass(problem, raw_routes)
     if trim and meets and not problem.return_to_start:
-        trimmed = _trim(problem, raw_routes, explores, explored_epoch, timed, mission)
+        trimmed = _trim(problem, raw_routes, explores, explored_epoch, mission)
         again = _explore_pass(problem, trimmed)
         if again[4] and again[3] == mission:
             explores, explored_epoch, timed, mission, meets = again
@@ -138,7 +138,7 @@ def _explore_pass(problem: Problem, raw_routes: list[list[RawLeg]]):
     return explores, explored_epoch, timed, mission, meets
 
 
-def _trim(problem, raw_routes, explores, explored_epoch, timed, mission) -> list[list[RawLeg]]:
+def _trim(problem, raw_routes, explores, explored_epoch, mission) -> list[list[RawLeg]]:
     """Drop moves that do not help meet ERR by ``mission``."""
     before = int(((explored_epoch >= 0) & (explored_epoch < mission)).sum())
     needed_last = problem.required_cells - before
