@@ -28,7 +28,7 @@ MISSION = {
     "name": "eixample-100m-wheeled",
     "area": {"width_m": 100, "height_m": 100, "centre": {"lat": 41.3838, "lon": 2.1547}},
     "terrain": {"dem": str(ROOT / "data/barcelona_dem_1arcsec.tif"), "osm": str(ROOT / "data/barcelona_eixample_2012.osm")},
-    "epoch_s": 10, "speed_mps": 1.0, "err_percent": 90, "trt_epochs": 200, "tfs": 4,
+    "epoch_s": 10, "speed_mps": 1.0, "err_percent": 90, "timing": "epochs", "trt_epochs": 200, "tfs": 4,
     "fleet": [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0}}],
     "start": {"cell": [0, 0]}, "battery": {"reserve_percent": 10},
     "conventions": {"moves": "paper"},

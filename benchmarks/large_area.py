@@ -59,7 +59,7 @@ def flat_problem(n: int, k: int, battery_J: float | None = None, horizon: int | 
     if battery_J is not None:
         ov["battery_J"] = battery_J
     m = parse_mission({
-        "area": {"width_m": 10 * n, "height_m": 10 * n}, "err_percent": 75, "trt_epochs": 10_000, "tfs": k,
+        "area": {"width_m": 10 * n, "height_m": 10 * n}, "err_percent": 75, "timing": "epochs", "trt_epochs": 10_000, "tfs": k,
         "fleet": [{"profile": "wheeled", "overrides": ov}], "battery": {"reserve_percent": 0},
     })
     g, _ = build_grid(m)
@@ -91,7 +91,7 @@ def terrain_problem(k: int) -> Problem:
     m_spec = {
         "area": {"width_m": 500, "height_m": 500, "centre": {"lat": 41.3838, "lon": 2.1547}},
         "terrain": {"dem": "data/barcelona_dem_1arcsec.tif", "osm": "data/barcelona_eixample_2012.osm"},
-        "err_percent": 75, "trt_epochs": 10_000, "tfs": k,
+        "err_percent": 75, "timing": "epochs", "trt_epochs": 10_000, "tfs": k,
         "fleet": [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0}}],
         "battery": {"reserve_percent": 0},
     }

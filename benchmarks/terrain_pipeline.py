@@ -26,7 +26,7 @@ def mission(cells: int, cell_m: float, lat: float, lon: float):
     return parse_mission({
         "area": {"width_m": side, "height_m": side, "centre": {"lat": lat, "lon": lon}, "cell_size_m": cell_m},
         "terrain": {"dem": "data/barcelona_dem_1arcsec.tif", "osm": "data/barcelona_eixample_2012.osm"},
-        "epoch_s": 35, "speed_mps": 0.4, "err_percent": 75, "trt_epochs": 100, "tfs": 1,
+        "epoch_s": 35, "speed_mps": 0.4, "err_percent": 75, "timing": "epochs", "trt_epochs": 100, "tfs": 1,
         "fleet": [{"profile": "wheeled"}],
         "start": {"latlon": [lat, lon]},
     }, source="bench", base_dir=ROOT)

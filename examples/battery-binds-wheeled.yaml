@@ -2,6 +2,7 @@
 # here the battery binds. Without it 3 robots meet ERR 75 % in 7 epochs; with it each robot
 # can pay for only a few explored cells, so sarplan needs more robots (4, in 5 epochs).
 name: battery-binds-wheeled
+timing: epochs            # the paper's model: every move a whole number of epochs (docs/timing.md)
 area:
   width_m: 50
   height_m: 50

@@ -1,10 +1,11 @@
 # A real urban area: 500 m x 500 m of Barcelona's Eixample on the bundled DEM (a surface
 # model) with the 2012 OpenStreetMap buildings as obstacles. 10 m cells (50 x 50, of which
 # about 1,500 are streets and courtyards that can be explored), wheeled robots at 1 m/s.
-# Planned by the large-area planner (docs/large-areas.md). Cells are crossed in exactly one
-# 10 s epoch on flat ground, so on this (surface-model) terrain almost every move takes two
-# or more epochs (`sarplan terrain` shows it; docs/planner.md, "Leave slack on real terrain").
+# Planned by the large-area planner (docs/large-areas.md) in continuous timing (docs/timing.md):
+# every move takes its real travel time on this (surface-model) terrain; epoch_s is only the
+# step of the coverage table and plot.
 name: eixample-500m-wheeled
+timing: continuous
 area:
   width_m: 500
   height_m: 500
@@ -18,7 +19,7 @@ terrain:
 epoch_s: 10
 speed_mps: 1.0
 err_percent: 60
-trt_epochs: 400
+trt_s: 4000
 tfs: 10
 fleet:
   - profile: wheeled

@@ -9,6 +9,7 @@
 # battery pays each epoch's powers for 10 s. See docs/large-areas.md for the other
 # discretisations and what sarplan answers with each.
 name: paper-500m-wheeled
+timing: epochs            # the paper's model: every move a whole number of epochs (docs/timing.md)
 area:
   width_m: 500
   height_m: 500

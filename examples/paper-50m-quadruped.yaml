@@ -2,6 +2,7 @@
 # TFS 10, ERR 75 %, TRT 90 s, epochs of 10 s, robots moving at 1 m/s, no obstacles.
 # The paper's answer: 3 robots.
 name: paper-50m-quadruped
+timing: epochs            # the paper's model: every move a whole number of epochs (docs/timing.md)
 area:
   width_m: 50
   height_m: 50            # cell size defaults to speed x epoch = 10 m: 5 x 5 cells

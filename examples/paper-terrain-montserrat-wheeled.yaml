@@ -2,6 +2,7 @@
 # ERR 75 %, TRT 10 epochs of 35 s, max speed 0.4 m/s, mass 6.51 + 1 kg, mu = 0.1.
 # The paper reports 3 robots on flat ground and 5 on uneven ground (docs/terrain-experiment.md).
 name: paper-terrain-montserrat-wheeled
+timing: epochs            # the paper's model: every move a whole number of epochs (docs/timing.md)
 area:
   width_m: 50
   height_m: 50

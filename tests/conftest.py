@@ -15,6 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 
 BASE = {
+    "timing": "epochs",
     "area": {"width_m": 50, "height_m": 50},
     "epoch_s": 10,
     "speed_mps": 1.0,

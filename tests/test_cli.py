@@ -38,7 +38,7 @@ def test_plan_json_has_the_answer_and_nothing_else_on_stdout(planned):
 def test_output_files(planned):
     s, out = planned
     doc = json.loads((out / "plan.json").read_text())
-    assert doc["schema_version"] == "sarplan.plan/2" and len(doc["plan"]["robots"]) == 3
+    assert doc["schema_version"] == "sarplan.plan/3" and len(doc["plan"]["robots"]) == 3
     rows = list(csv.DictReader((out / "paths.csv").open()))
     assert set(rows[0]) == {"robot", "epoch", "time_s", "x_m", "y_m", "cell", "battery_J", "explored_fraction"}
     assert {r["robot"] for r in rows} == {"wheeled-1", "wheeled-2", "wheeled-3"}

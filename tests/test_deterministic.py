@@ -97,7 +97,7 @@ def test_the_work_limit_bounds_the_search():
     assert epochs(1) > epochs(30)
 
 
-UNDECIDED = {"area": {"width_m": 40, "height_m": 40}, "err_percent": 80, "trt_epochs": 12, "tfs": 3,
+UNDECIDED = {"area": {"width_m": 40, "height_m": 40}, "err_percent": 80, "timing": "epochs", "trt_epochs": 12, "tfs": 3,
              "fleet": [{"profile": "wheeled", "count": 2, "overrides": {"max_speed_mps": 1.0, "battery_J": 1400}},
                        {"profile": "wheeled", "count": 1, "speed_mps": 0.5,
                         "overrides": {"max_speed_mps": 1.0, "battery_J": 1400}}],

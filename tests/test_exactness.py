@@ -80,7 +80,7 @@ def test_zero_epoch_plan_reports_the_start_cell(tmp_path):
     [
         ("area: {width_m: 1.0e9, height_m: 1.0e9}\nerr_percent: 75\ntrt_s: 90\ntfs: 1\nfleet: [{profile: wheeled}]\n"
          "speed_mps: 0.4\n", "m.yaml: field 'area.width_m': "),
-        ("area: {width_m: 50, height_m: 50}\nerr_percent: 75\ntrt_s: 5\ntfs: 1\nfleet: [{profile: wheeled}]\n"
+        ("timing: epochs\narea: {width_m: 50, height_m: 50}\nerr_percent: 75\ntrt_s: 5\ntfs: 1\nfleet: [{profile: wheeled}]\n"
          "speed_mps: 0.4\n", "m.yaml: field 'trt_s': 5 s is shorter than one epoch"),
     ],
 )

@@ -25,7 +25,7 @@ def _problem(n, k, battery_J=None, err=75, fleet=None, horizon=None, moves="phys
     if battery_J is not None:
         ov["battery_J"] = battery_J
     data = {
-        "area": {"width_m": 10 * n, "height_m": 10 * n}, "err_percent": err, "trt_epochs": 2000, "tfs": k,
+        "area": {"width_m": 10 * n, "height_m": 10 * n}, "err_percent": err, "timing": "epochs", "trt_epochs": 2000, "tfs": k,
         "fleet": fleet or [{"profile": "wheeled", "overrides": ov}], "battery": {"reserve_percent": 0},
         "conventions": {"moves": moves}, **spec,
     }
@@ -194,11 +194,14 @@ def test_potential_bound_proves_the_eixample_battery_case():
     """A DSM street network with 10 % reserve: 6 wheeled robots cannot meet ERR 60 % (battery)."""
     from pathlib import Path
 
-    from sarplan.mission import load_mission
+    from sarplan.io import load_yaml
+    from sarplan.mission import parse_mission
     from sarplan.problem import fleet_costs
 
     path = Path(__file__).resolve().parents[1] / "examples" / "eixample-500m-wheeled.yaml"
-    m = load_mission(path)
+    data = {**load_yaml(path, "mission file"), "timing": "epochs", "trt_epochs": 400}
+    del data["trt_s"]
+    m = parse_mission(data, str(path), path.parent)
     g, _ = build_grid(m)
     costs = fleet_costs(m, g)
     out = lower_bound(build_problem(m, 6, g, costs, horizon_epochs=m.trt_epochs))
@@ -233,7 +236,7 @@ def test_energy_bound_admits_a_plan_with_exactly_its_own_battery(seed):
     bound (potential-priced cells, fleet and per robot) must allow its mission time.
     """
     m = parse_mission({
-        "area": {"width_m": 120, "height_m": 120}, "err_percent": 75, "trt_epochs": 2000, "tfs": 3,
+        "area": {"width_m": 120, "height_m": 120}, "err_percent": 75, "timing": "epochs", "trt_epochs": 2000, "tfs": 3,
         "fleet": [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0, "battery_J": 1e8}}],
         "battery": {"reserve_percent": 0}, "conventions": {"moves": "physical"},
     })

@@ -26,10 +26,10 @@ def _long_mission(tmp_path: Path, backend: str) -> Path:
         "name": "long-milp",
         "area": {"width_m": 100, "height_m": 100, "centre": {"lat": 41.3838, "lon": 2.1547}},
         "terrain": {"dem": str(data / "barcelona_dem_1arcsec.tif"), "osm": str(data / "barcelona_eixample_2012.osm")},
-        "epoch_s": 10, "speed_mps": 1.0, "err_percent": 71, "trt_epochs": 200, "tfs": 2,
+        "epoch_s": 10, "speed_mps": 1.0, "err_percent": 71, "timing": "epochs", "trt_epochs": 200, "tfs": 2,
         "fleet": [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0}}],
         "start": {"cell": [3, 6]},  # in the largest street network of the clip
-        "battery": {"reserve_percent": 10}, "conventions": {"moves": "paper"},
+        "battery": {"reserve_percent": 10}, "timing": "epochs", "conventions": {"moves": "paper"},
         "solver": {"method": "milp", "backend": backend, "time_limit_s": 600, "energy_tiebreak": False},
     }
     path = tmp_path / "long.yaml"

@@ -401,7 +401,7 @@ def test_mission_flag_allow_partial_osm(tmp_path):
     osm.way(1, [(10, 10), (20, 10), (20, 20), (10, 20)], {"building": "yes"}, closed=True)
     osm.write(tmp_path / "half.osm")
     doc = {"area": AREA.model_dump(exclude_none=True), "terrain": {"osm": "half.osm"}, "err_percent": 50,
-           "trt_epochs": 10, "tfs": 1, "fleet": [{"profile": "wheeled"}], "speed_mps": 0.4}
+           "timing": "epochs", "trt_epochs": 10, "tfs": 1, "fleet": [{"profile": "wheeled"}], "speed_mps": 0.4}
     with pytest.raises(InputError, match="allow_partial_osm"):
         build_grid(parse_mission(doc, "m.yaml", tmp_path))
     doc["terrain"]["allow_partial_osm"] = True
@@ -425,7 +425,7 @@ def side_slope_mission(tmp_path: Path, grade_deg: float, extra: dict | None = No
     lon, lat = lonlat(X0 + 150, Y1 - 150)
     doc = {"name": "side slope", "area": {"width_m": 50, "height_m": 50, "centre": {"lat": lat, "lon": lon},
                                          "cell_size_m": 10},
-           "terrain": {"dem": "side.tif"}, "epoch_s": 35, "speed_mps": 0.4, "err_percent": 50, "trt_epochs": 40,
+           "terrain": {"dem": "side.tif"}, "epoch_s": 35, "speed_mps": 0.4, "err_percent": 50, "timing": "epochs", "trt_epochs": 40,
            "tfs": 2, "fleet": [{"profile": "wheeled", **fleet}], "start": {"cell": [0, 0]}}
     doc.update(extra or {})
     path = tmp_path / "mission.yaml"
@@ -474,7 +474,7 @@ def test_terrain_names_the_datum_transformation_of_a_nad83_dem(tmp_path):
         dst.write(np.full((n, n), 1500.0, dtype="float32"), 1)
     doc = {"name": "nevada", "area": {"width_m": 50, "height_m": 50, "centre": {"lat": lat0, "lon": lon0},
                                       "cell_size_m": 10},
-           "terrain": {"dem": "ned.tif"}, "epoch_s": 35, "speed_mps": 0.4, "err_percent": 50, "trt_epochs": 40,
+           "terrain": {"dem": "ned.tif"}, "epoch_s": 35, "speed_mps": 0.4, "err_percent": 50, "timing": "epochs", "trt_epochs": 40,
            "tfs": 2, "fleet": [{"profile": "wheeled"}]}
     (tmp_path / "m.yaml").write_text(yaml.safe_dump(doc))
     r = _run_cli("terrain", str(tmp_path / "m.yaml"), "--json")
@@ -497,7 +497,7 @@ def test_terrain_reachability_of_a_closed_courtyard(tmp_path):
     (tmp_path / "yard.osm").write_text(text.replace(" <way id=\"2\"", " <way id=\"2\"").replace("</osm>", rel)
                                        .replace('<tag k="building" v="yes"/></way>', "</way>"))
     doc = {"area": area.model_dump(exclude_none=True), "terrain": {"osm": "yard.osm"}, "err_percent": 50,
-           "trt_epochs": 20, "tfs": 1, "fleet": [{"profile": "wheeled"}], "speed_mps": 0.4, "epoch_s": 25}
+           "timing": "epochs", "trt_epochs": 20, "tfs": 1, "fleet": [{"profile": "wheeled"}], "speed_mps": 0.4, "epoch_s": 25}
     (tmp_path / "m.yaml").write_text(yaml.safe_dump(doc))
     out = tmp_path / "pre"
     r = _run_cli("terrain", str(tmp_path / "m.yaml"), "--json", "--out", str(out))
@@ -527,7 +527,7 @@ def test_terrain_refuses_a_blocked_or_outside_start(tmp_path, start, why):
     osm.way(1, [(30, 10), (80, 10), (80, 50), (30, 50)], {"building": "yes"}, closed=True)
     osm.write(tmp_path / "b.osm")
     doc = {"area": area.model_dump(exclude_none=True), "terrain": {"osm": "b.osm"}, "err_percent": 50,
-           "trt_epochs": 20, "tfs": 1, "fleet": [{"profile": "wheeled"}], "speed_mps": 0.4, "start": start}
+           "timing": "epochs", "trt_epochs": 20, "tfs": 1, "fleet": [{"profile": "wheeled"}], "speed_mps": 0.4, "start": start}
     (tmp_path / "m.yaml").write_text(yaml.safe_dump(doc))
     r = _run_cli("terrain", str(tmp_path / "m.yaml"))
     assert r.returncode == 2 and "Traceback" not in r.stderr

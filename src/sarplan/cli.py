@@ -218,27 +218,39 @@ def _remove_empty(folders: list[Path]) -> None:
             pass
 
 
+def _when(s: dict, steps: int | None, seconds: float | None) -> str:
+    """A mission time as the mission's timing reads it: '7 epochs = 70 s' or '1234.5 s'."""
+    if steps is None:
+        return "-"
+    return f"{seconds:.1f} s" if s["timing"] == "continuous" else f"{steps} epochs = {seconds:g} s"
+
+
 def _print_summary(s: dict, written: list[Path]) -> None:
     g = s["grid"]
+    cont = s["timing"] == "continuous"
+    trt = f"TRT {s['trt_s']:g} s (continuous timing, step {s['step_s']:.3g} s)" if cont else \
+        f"TRT {s['trt_epochs']} epochs ({s['trt_s']:g} s)"
     out.print(
         f"[bold]{_u(s['mission'])}[/bold]: {g['rows']} x {g['cols']} cells of {g['cell_size_m']:g} m, "
         f"{g['explorable_cells']} explorable ({g['blocked_cells']} blocked, {g['reachable_cells']} reachable), "
         f"ERR {100 * s['err_fraction']:g} % "
-        f"= {g['required_cells']} cells, TRT {s['trt_epochs']} epochs ({s['trt_s']:g} s), TFS {s['tfs']}"
+        f"= {g['required_cells']} cells, {trt}, TFS {s['tfs']}"
     )
     t = Table(title="fleet sizes tried")
-    for col in ("robots", "status", "epochs", "time (s)", "explored", "bound", "gap", "energy per robot (kJ)", "solve (s)",
-                "method"):
+    for col in ("robots", "status", "epochs", "time (s)", "explored", "bound" + (" (s)" if cont else ""), "gap",
+                "energy per robot (kJ)", "solve (s)", "method"):
+        if cont and col == "epochs":
+            continue
         t.add_column(col, justify="left" if col in ("status", "method") else "right")
     for e in s["per_fleet_size"]:
         energy = ", ".join(f"{x / 1000:.1f}" for x in e["energy_J"]) if e["energy_J"] else "-"
         t.add_row(
             str(e["fleet_size"]),
             _u(e["status"]) + ("" if e["meets_trt"] or e["mission_epochs"] is None else " > TRT"),
-            _fmt(e["mission_epochs"]),
-            _fmt(e["mission_time_s"], 0),
+            *([] if cont else [_fmt(e["mission_epochs"])]),
+            _fmt(e["mission_time_s"], 1 if cont else 0),
             "-" if e["explored_fraction"] is None else f"{100 * e['explored_fraction']:.1f} %",
-            _fmt(e["lower_bound_epochs"]),
+            _fmt(e["lower_bound_s"], 1) if cont else _fmt(e["lower_bound_epochs"]),
             "-" if e["gap"] is None else f"{100 * e['gap']:.1f} %",
             energy,
             _fmt(e["solve_time_s"], 2),
@@ -249,8 +261,9 @@ def _print_summary(s: dict, written: list[Path]) -> None:
         sent = _u(", ".join(s["robots"]))
         out.print(
             f"[bold green]Answer:[/bold green] {s['fleet_size']} robot(s) ({sent}) explore "
-            f"{100 * s['explored_fraction']:.1f} % (>= {100 * s['err_fraction']:g} %) in {s['mission_epochs']} epochs "
-            f"= {s['mission_time_s']:g} s (<= TRT {s['trt_s']:g} s); status {_u(s['status'])}"
+            f"{100 * s['explored_fraction']:.1f} % (>= {100 * s['err_fraction']:g} %) in "
+            f"{_when(s, s['mission_epochs'], s['mission_time_s'])} (<= TRT {s['trt_s']:g} s); status {_u(s['status'])}"
+            + ("" if s["status"] == "optimal" or s["gap_s"] is None else f", within {s['gap_s']:.1f} s of the bound")
             + ("" if s["minimal_fleet_proven"] else " (fewer robots not proven impossible)")
         )
     else:
@@ -263,8 +276,8 @@ def _print_summary(s: dict, written: list[Path]) -> None:
         be = s.get("best_effort")
         if be:
             late = "" if be["meets_trt"] else f" > TRT {s['trt_s']:g} s"
-            out.print(f"Best with {be['fleet_size']} robots: ERR met in {be['mission_epochs']} epochs "
-                      f"({be['mission_time_s']:g} s{late}), status {be['status']}"
+            out.print(f"Best with {be['fleet_size']} robots: ERR met in {_when(s, be['mission_epochs'], be['mission_time_s'])}"
+                      f"{late}, status {be['status']}"
                       + (" (the least mission time, beyond the TRT)" if late and be["status"] == "optimal" else ""))
         mc = s.get("max_coverage")
         if mc:
@@ -326,7 +339,8 @@ def validate(
         raise typer.Exit(EXIT_NOT_MET)
     pr = rep.plan_report
     out.print(
-        f"[green]valid[/green]: {plan.fleet_size} robots, ERR met at epoch {pr.mission_epochs} "
+        f"[green]valid[/green]: {plan.fleet_size} robots, ERR met at "
+        f"{problem.span(pr.mission_epochs) if problem.continuous else f'epoch {pr.mission_epochs}'} "
         f"({pr.explored_cells} cells), {'within' if pr.meets_trt else 'beyond'} TRT"
     )
 

@@ -45,6 +45,19 @@ MIN_TIME_LIMIT_S, MAX_TIME_LIMIT_S = 0.01, 1_000_000.0  # solver time limits (--
 MAX_SEED = 2**63 - 1
 MAX_WORK_LIMIT = 1_000_000  # solver.work_limit / --work-limit (steps per search, deterministic mode)
 
+# --- continuous timing (``timing: continuous``) ----------------------------------------
+# The planners keep time in integer planning steps. A move's travel time is rounded up to
+# the step (so a plan never asks a robot to go faster than it can) and, for the bound,
+# down (so the bound holds for the unrounded times). With the quickest move of the fleet
+# taking STEPS_PER_QUICKEST_MOVE steps, rounding adds less than 1/40 = 2.5 % to the
+# quickest move and about half that on average; halving the step halves it.
+STEPS_PER_QUICKEST_MOVE = 40
+# the TRT is at most this many planning steps: a longer TRT gets a coarser step (which the
+# summary reports as ``step_s``); the best effort's 4 x TRT stays below MAX_HORIZON_EPOCHS
+MAX_TRT_STEPS = 10_000
+DEFAULT_CELL_SIZE_M = 10.0  # continuous timing's cell when area.cell_size_m is not given (docs/timing.md)
+MAX_DWELL_S = 3_600.0  # a profile's scan stop per cell (dwell_s)
+
 
 def planning_bytes(cells: float, tables: int) -> float:
     """Estimated peak memory (bytes) of planning ``cells`` grid cells with ``tables`` cost tables."""

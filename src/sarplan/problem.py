@@ -89,8 +89,8 @@ def fleet_costs(mission: Mission, grid: Grid) -> dict[str, ArcCosts]:
     out: dict[str, ArcCosts] = {}
     for key, member in zip(member_cost_keys(mission), mission.fleet):
         if key not in out:
-            out[key] = arc_costs(grid, member.profile, member.speed_mps, mission.spec.epoch_s,
-                                 mission.spec.conventions.moves, tx)
+            out[key] = arc_costs(grid, member.profile, member.speed_mps, mission.step_s,
+                                 mission.spec.conventions.moves, tx, continuous=mission.continuous)
     return out
 
 
@@ -190,7 +190,7 @@ def build_problem(
         grid=grid,
         robots=tuple(robots),
         costs=costs,
-        epoch_s=spec.epoch_s,
+        epoch_s=mission.step_s,
         required_cells=required_cells(spec.err, basis),
         horizon_epochs=horizon_epochs if horizon_epochs is not None else trt,
         trt_epochs=trt,
@@ -198,6 +198,7 @@ def build_problem(
         return_to_start=spec.battery.return_to_start,
         return_J=return_J,
         err_basis_cells=basis,
+        continuous=mission.continuous,
     )
 
 

@@ -5,9 +5,11 @@ Units are SI throughout (m, s, J, W, kg, rad). Cells are numbered row-major,
 the western edge, and cell centres sit at ``((col + .5) * size, (row + .5) * size)``
 in the local metric frame whose origin is the area's south-west corner.
 
-Time is counted in epochs of ``epoch_s`` seconds. A robot's route is a chain of
-legs; each leg is one arc of the movement graph (a wait is the arc from a cell to
-itself) that departs at an epoch and takes a whole number of epochs.
+Time is counted in planning steps of ``Problem.epoch_s`` seconds: the epoch in ``timing:
+epochs`` (the paper's model), a small step in ``timing: continuous`` (docs/timing.md); the
+fields named ``*_epochs`` count these steps. A robot's route is a chain of legs; each leg
+is one arc of the movement graph (a wait is the arc from a cell to itself) that departs
+at a step and takes a whole number of steps.
 """
 
 from __future__ import annotations
@@ -101,8 +103,16 @@ class ArcCosts:
     epochs: np.ndarray  # int >= 1
     energy_J: np.ndarray  # float >= 0, motion energy of the whole arc
     length_m: np.ndarray  # float
-    base_epoch_J: float  # paid every epoch: (reception + idle) * epoch_s
+    base_epoch_J: float  # paid every step: (reception + idle) * step_s
     explore_J: np.ndarray  # (n_cells,) sensing + transmission energy to explore a cell
+    travel_s: np.ndarray | None = None  # unrounded duration of each arc (s); waits: one step
+    bound_epochs: np.ndarray | None = None  # durations the bound may assume (<= epochs); None: epochs
+    step_s: float = 0.0  # seconds per step (0: unknown)
+
+    @property
+    def bound_durations(self) -> np.ndarray:
+        """Durations (steps) the lower bound may assume: never longer than the real ones."""
+        return self.epochs if self.bound_epochs is None else self.bound_epochs
 
     @property
     def n_arcs(self) -> int:
@@ -142,11 +152,18 @@ class Problem:
     # cells ERR is a share of: the explorable ones, or those the fleet can reach
     # (``conventions.err_of``); None = every explorable cell
     err_basis_cells: int | None = None
+    continuous: bool = False  # continuous timing: steps are a rounding of real travel times
 
     @property
     def n_explorable(self) -> int:
         """Explorable (not blocked) cells of the grid."""
         return int(self.grid.explorable.sum())
+
+    def span(self, steps: float) -> str:
+        """A duration of ``steps`` planning steps as a user reads it: epochs, or seconds in continuous timing."""
+        if self.continuous:
+            return f"{steps * self.epoch_s:.1f} s"
+        return f"{steps:g} epochs"
 
     @property
     def basis_cells(self) -> int:

@@ -12,14 +12,18 @@ centres included, so a move along the contour of a steep side slope is refused a
 its grade along the track is zero. An arc into a blocked cell, or a diagonal that cuts
 the corner of a blocked cell, is absent too.
 
-Move modes:
-- ``paper``: every neighbour move takes one epoch (the paper's RP), whatever its length.
-- ``physical``: a move takes ``ceil(travel time / epoch)`` epochs (a 14.1 m diagonal at
-  1 m/s with 10 s epochs takes two).
+Timing (docs/timing.md). Durations are counted in steps of ``epoch_s`` seconds: the
+epoch in ``timing: epochs``, the planning step in ``timing: continuous``.
+- ``paper`` (epochs only): every neighbour move takes one epoch (the paper's RP).
+- ``physical``: a move takes ``ceil(travel time / step)`` steps (a 14.1 m diagonal at
+  1 m/s with 10 s epochs takes two); in continuous timing the step is a small fraction of
+  the quickest move, so the rounding is small, and the bound uses the travel time rounded
+  down (``bound_epochs``), which keeps it valid for the unrounded times.
 
-Every epoch a robot pays ``(reception + idle) * epoch_s`` (it stays powered for the
-whole mission); moving adds the arc's motion energy; exploring a cell adds
-``(sensing + transmission) * epoch_s``.
+Every step a robot pays ``(reception + idle) * step`` (it stays powered for the whole
+mission); moving adds the arc's motion energy; exploring a cell adds ``(sensing +
+transmission)`` times its sensing time: one epoch (epochs), or the time to cross the
+cell plus the profile's dwell (continuous).
 """
 
 from __future__ import annotations
@@ -173,13 +177,17 @@ def arc_costs(
     epoch_s: float,
     moves: str = "physical",
     tx_factor: np.ndarray | None = None,
+    continuous: bool = False,
 ) -> ArcCosts:
-    """Every arc's epochs and motion energy, and each cell's exploring energy.
+    """Every arc's duration (steps of ``epoch_s``) and motion energy, and each cell's exploring energy.
 
-    ``tx_factor`` (per cell, see ``transmit_factor``) scales the transmission power.
+    ``tx_factor`` (per cell, see ``transmit_factor``) scales the transmission power. With
+    ``continuous``, ``epoch_s`` is the planning step: a move takes its travel time plus the
+    profile's dwell, rounded up to the step (``epochs``) and, for the bound, down
+    (``bound_epochs``); a cell is sensed while the robot crosses it (``sensing_time_s``).
     """
     grad = _gradient(grid)
-    parts = []  # per chunk: src, dst, epochs, energy, length (forward then reverse)
+    parts = []  # per chunk: src, dst, travel time, energy, length (forward then reverse)
     for dr, dc in UNDIRECTED:
         for et in _edge_terrain(grid, dr, dc, grad):
             dh = et.length / et.dz.shape[1]
@@ -191,28 +199,57 @@ def arc_costs(
                 speed = profile.speed_on_grade(theta[ok], speed_mps)
                 energy = profile.motion_energy_J(seg[ok], theta[ok], speed).sum(axis=1)
                 travel_s = (seg[ok] / speed).sum(axis=1)
-                if moves == "paper":
-                    epochs = np.ones(int(ok.sum()), dtype=np.int64)
-                else:
-                    # capped at the longest horizon planned: a move that long is never taken
-                    epochs = np.clip(np.ceil(travel_s / epoch_s - 1e-9), 1, MAX_HORIZON_EPOCHS + 1).astype(np.int64)
-                parts.append((s_[ok], d_[ok], epochs, energy, np.full(int(ok.sum()), et.length)))
+                parts.append((s_[ok], d_[ok], travel_s, energy, np.full(int(ok.sum()), et.length)))
     cat = lambda i, dt: np.concatenate([p[i] for p in parts]).astype(dt) if parts else np.zeros(0, dt)  # noqa: E731
-    src, dst, epochs, energy, length = cat(0, np.int64), cat(1, np.int64), cat(2, np.int64), cat(3, float), cat(4, float)
+    src, dst, travel, energy, length = cat(0, np.int64), cat(1, np.int64), cat(2, float), cat(3, float), cat(4, float)
+    sensing_s = crossing_time_s(grid, dst, travel, length) + profile.dwell_s if continuous else \
+        np.full(grid.n_cells, float(epoch_s))
+    if continuous:
+        travel = travel + profile.dwell_s
+    epochs, bound = _durations(travel, epoch_s, "physical" if continuous else moves, continuous)
 
     waits = np.flatnonzero(~grid.blocked.reshape(-1))
     p = profile.power_W
+    one = np.ones(waits.size, dtype=np.int64)
     return ArcCosts(
         profile=profile.name,
         src=np.concatenate([waits, src]),
         dst=np.concatenate([waits, dst]),
-        epochs=np.concatenate([np.ones(waits.size, dtype=np.int64), epochs]),
+        epochs=np.concatenate([one, epochs]),
         energy_J=np.concatenate([np.zeros(waits.size), energy]),
         length_m=np.concatenate([np.zeros(waits.size), length]),
         base_epoch_J=(p.reception + p.idle) * epoch_s,
-        explore_J=(p.sensing + p.transmission * (1.0 if tx_factor is None else tx_factor)) * epoch_s
-        * np.ones(grid.n_cells),
+        explore_J=(p.sensing + p.transmission * (1.0 if tx_factor is None else tx_factor)) * sensing_s,
+        travel_s=np.concatenate([np.full(waits.size, float(epoch_s)), travel]),
+        bound_epochs=np.concatenate([one, bound]),
+        step_s=float(epoch_s),
     )
+
+
+def _durations(travel_s: np.ndarray, step_s: float, moves: str, continuous: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(steps each move takes, steps the bound may assume): ``paper`` one each; ``physical`` the
+    travel time rounded up; in continuous timing the bound's rounded down (at least one
+    step; see ``limits``), in epoch timing the rounded-up epochs are the model itself."""
+    if moves == "paper":
+        one = np.ones(travel_s.size, dtype=np.int64)
+        return one, one
+    ratio = travel_s / step_s
+    # capped at the longest horizon planned: a move that long is never taken
+    up = np.clip(np.ceil(ratio - 1e-9), 1, MAX_HORIZON_EPOCHS + 1).astype(np.int64)
+    if not continuous:
+        return up, up
+    down = np.clip(np.floor(ratio + 1e-9), 1, MAX_HORIZON_EPOCHS + 1).astype(np.int64)
+    return up, np.minimum(up, down)
+
+
+def crossing_time_s(grid: Grid, dst: np.ndarray, travel_s: np.ndarray, length_m: np.ndarray) -> np.ndarray:
+    """Per cell, the time to cross one cell length into it: the mean over the moves entering it
+    of their travel time per cell length (a cell nobody enters: one cell at the quickest pace)."""
+    per_cell = travel_s * grid.cell_size_m / np.maximum(length_m, 1e-12)
+    total = np.bincount(dst, weights=per_cell, minlength=grid.n_cells)
+    count = np.bincount(dst, minlength=grid.n_cells)
+    fallback = float(per_cell.min()) if per_cell.size else 0.0
+    return np.where(count > 0, total / np.maximum(count, 1), fallback)
 
 
 @dataclass(frozen=True)
@@ -253,11 +290,13 @@ def energy_to_reach(costs: ArcCosts, n_cells: int, target: int) -> np.ndarray:
     return dijkstra(graph, directed=True, indices=target)
 
 
-def epochs_from(costs: ArcCosts, n_cells: int, source: int) -> np.ndarray:
-    """Fewest epochs from ``source`` to every cell (inf where unreachable)."""
+def epochs_from(costs: ArcCosts, n_cells: int, source: int, bound: bool = False) -> np.ndarray:
+    """Fewest steps from ``source`` to every cell (inf where unreachable); with ``bound``, on
+    the durations the lower bound may assume (``ArcCosts.bound_durations``)."""
     moving = costs.src != costs.dst
+    steps = costs.bound_durations if bound else costs.epochs
     graph = csr_matrix(
-        (costs.epochs[moving].astype(float), (costs.src[moving], costs.dst[moving])),
+        (steps[moving].astype(float), (costs.src[moving], costs.dst[moving])),
         shape=(n_cells, n_cells),
     )
     return dijkstra(graph, directed=True, indices=source)

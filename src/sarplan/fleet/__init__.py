@@ -327,7 +327,7 @@ def most_coverage(problem: Problem, options: SolverOptions, deadline: float,
     if best_plan is None:
         return None, hi
     capped = replace(problem, required_cells=int(best_plan.coverage[-1]))
-    reason = f"at most {hi} cells can be explored by epoch {horizon} (bound)"
+    reason = f"at most {hi} cells can be explored by {problem.span(horizon)} (bound)"
     info = SolveInfo(Status.INFEASIBLE, "most coverage", None, 0.0, reason, best_plan.info.energy_status)
     out = SolveOutcome(Status.INFEASIBLE, replace(best_plan, info=info), None, 0.0, reason, "most coverage")
     _check(capped, out)

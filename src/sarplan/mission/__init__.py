@@ -40,22 +40,56 @@ class Mission:
     fleet: tuple[FleetMember, ...]  # all TFS robots, in the order they are added
 
     @property
+    def continuous(self) -> bool:
+        """True in continuous timing (moves take their real travel time)."""
+        return self.spec.timing == "continuous"
+
+    @property
     def cell_size_m(self) -> float:
-        """Grid cell size (m): the area's, or speed x epoch."""
-        return self.spec.area.cell_size_m or self.spec.speed_mps * self.spec.epoch_s
+        """Grid cell size (m): the area's, else speed x epoch (epochs) or DEFAULT_CELL_SIZE_M (continuous)."""
+        if self.spec.area.cell_size_m:
+            return self.spec.area.cell_size_m
+        return L.DEFAULT_CELL_SIZE_M if self.continuous else self.spec.speed_mps * self.spec.epoch_s
+
+    @property
+    def trt_s(self) -> float:
+        """TRT in seconds."""
+        s = self.spec
+        return s.trt_s if s.trt_s is not None else s.trt_epochs * s.epoch_s
+
+    @property
+    def step_s(self) -> float:
+        """The planners' time step (s): epoch_s in epoch timing; in continuous timing
+        ``planning_step_s``, else the quickest move of the fleet over STEPS_PER_QUICKEST_MOVE,
+        coarser where the TRT would be more than MAX_TRT_STEPS steps (docs/timing.md)."""
+        s = self.spec
+        if not self.continuous:
+            return s.epoch_s
+        if s.planning_step_s is not None:
+            return s.planning_step_s
+        return max(self.quickest_move_s / L.STEPS_PER_QUICKEST_MOVE, self.trt_s / L.MAX_TRT_STEPS)
+
+    @property
+    def quickest_move_s(self) -> float:
+        """Quickest move of any robot of the fleet: one cell on the flat at its speed, plus its dwell."""
+        return min(self.cell_size_m / m.speed_mps + m.profile.dwell_s for m in self.fleet)
 
     @property
     def trt_epochs(self) -> int:
-        """TRT in whole epochs (seconds rounded down)."""
+        """TRT in whole planning steps (``step_s``; epochs in epoch timing), rounded down."""
         s = self.spec
         if s.trt_epochs is not None:
             return s.trt_epochs
-        return int(math.floor(s.trt_s / s.epoch_s + 1e-9))
+        return int(math.floor(s.trt_s / self.step_s + 1e-9))
 
     @property
     def best_effort_horizon_epochs(self) -> int:
-        """Longest plan looked for when TRT cannot be met: max_horizon_epochs or max(4 TRT, TRT + 50)."""
-        return self.spec.max_horizon_epochs or max(4 * self.trt_epochs, self.trt_epochs + 50)
+        """Longest plan looked for when TRT cannot be met, in planning steps: max_horizon_epochs
+        (epochs of epoch_s) or max(4 TRT, TRT + 50 epochs)."""
+        per_epoch = self.spec.epoch_s / self.step_s
+        if self.spec.max_horizon_epochs:
+            return int(math.floor(self.spec.max_horizon_epochs * per_epoch + 1e-9))
+        return max(4 * self.trt_epochs, self.trt_epochs + int(math.ceil(50 * per_epoch)))
 
     @property
     def cost_tables(self) -> int:
@@ -105,11 +139,33 @@ def parse_mission(data: dict, source: str = "mission", base_dir: Path | None = N
             )
     mission = Mission(spec=spec, source=source, base_dir=base_dir, fleet=tuple(fleet))
     _check_area_size(mission)
+    _check_steps(mission)
     return mission
+
+
+def _check_steps(mission: Mission) -> None:
+    """Continuous timing: a planning step no longer than the quickest move, a TRT of at least one step."""
+    if not mission.continuous:
+        return
+    step, quick, src = mission.step_s, mission.quickest_move_s, mission.source
+    if step > quick + 1e-9:
+        raise InputError(f"{src}: field 'planning_step_s': {step:g} s is longer than the quickest move "
+                         f"({quick:.4g} s, one cell at the fleet's top speed): give at most that")
+    if mission.trt_epochs < 1:
+        raise InputError(f"{src}: field 'trt_s': {mission.trt_s:g} s is shorter than one planning step ({step:g} s)")
+    if mission.trt_epochs > L.MAX_TRT_STEPS:
+        raise InputError(f"{src}: field 'planning_step_s': the TRT is {mission.trt_epochs:,} steps of {step:g} s, "
+                         f"more than the {L.MAX_TRT_STEPS:,} sarplan plans (give a longer step or leave it out)")
 
 
 def _check_horizon(spec: MissionSpec, source: str) -> None:
     """TRT at least one epoch and at most MAX_TRT_EPOCHS; a best-effort horizon not below the TRT."""
+    if spec.timing == "continuous":
+        if spec.max_horizon_epochs is not None and spec.max_horizon_epochs * spec.epoch_s < spec.trt_s:
+            raise InputError(
+                f"{source}: field 'max_horizon_epochs': {spec.max_horizon_epochs} epochs of {spec.epoch_s:g} s is "
+                f"shorter than the TRT ({spec.trt_s:g} s); the best effort looks beyond the TRT")
+        return
     if spec.trt_s is not None:
         epochs = spec.trt_s / spec.epoch_s  # both finite and in range: no overflow
         if epochs + 1e-9 < 1:
@@ -153,8 +209,9 @@ def area_fields(mission: Mission) -> str:
     area = mission.spec.area
     shape = "'area.width_m', 'area.height_m'" if area.width_m is not None else (
         "'area.polygon'" if area.polygon is not None else "'area.geojson'")
-    cell = "'area.cell_size_m'" if area.cell_size_m is not None else \
-        "'speed_mps' x 'epoch_s' (the cell size, as area.cell_size_m is not given)"
+    cell = "'area.cell_size_m'" if area.cell_size_m is not None else (
+        f"'area.cell_size_m' (not given: {L.DEFAULT_CELL_SIZE_M:g} m in continuous timing)" if mission.continuous
+        else "'speed_mps' x 'epoch_s' (the cell size, as area.cell_size_m is not given)")
     return f"fields {shape}, {cell}"
 
 

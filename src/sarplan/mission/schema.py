@@ -147,9 +147,15 @@ class MissionSpec(_Strict):
     """The whole mission file."""
 
     name: Name = "mission"
+    # continuous: every move takes its real travel time (the default); epochs: the paper's model,
+    # every move a whole number of epochs of epoch_s (docs/timing.md)
+    timing: Literal["continuous", "epochs"] = "continuous"
     area: Area
     terrain: TerrainFiles = Field(default_factory=TerrainFiles)
+    # epochs: the planning unit; continuous: only the reporting step of coverage tables and plots
     epoch_s: Real(ge=L.MIN_EPOCH_S, le=L.MAX_EPOCH_S) = 10.0
+    # continuous only: the planners' time step (default: the quickest move / STEPS_PER_QUICKEST_MOVE)
+    planning_step_s: Real(ge=L.MIN_EPOCH_S, le=L.MAX_EPOCH_S) | None = None
     speed_mps: Speed = 1.0
     err_percent: Real(gt=0, le=100) | None = None
     err_fraction: Real(gt=0, le=1) | None = None
@@ -172,6 +178,18 @@ class MissionSpec(_Strict):
             raise ValueError("give exactly one of err_percent (0-100] or err_fraction (0-1]")
         if (self.trt_s is None) == (self.trt_epochs is None):
             raise ValueError("give exactly one of trt_s (seconds) or trt_epochs")
+        if self.timing == "continuous":
+            if self.trt_epochs is not None:
+                raise ValueError("trt_epochs counts epochs, which continuous timing does not plan in: give trt_s "
+                                 "(seconds), or set timing: epochs")
+            if "moves" in self.conventions.model_fields_set:
+                raise ValueError("conventions.moves is the epoch model's move rule: continuous timing takes every "
+                                 "move's real travel time (drop it, or set timing: epochs)")
+            if self.solver.method in ("milp", "rp"):
+                raise ValueError(f"solver.method {self.solver.method!r} solves the epoch model: use timing: epochs, "
+                                 "or method auto / large (docs/timing.md)")
+        elif self.planning_step_s is not None:
+            raise ValueError("planning_step_s is continuous timing's step: in timing: epochs the step is epoch_s")
         counts = [g.count for g in self.fleet]
         if len(self.fleet) == 1 and counts[0] is None:
             pass

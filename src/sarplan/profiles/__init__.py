@@ -97,6 +97,8 @@ class RobotProfile(_Strict):
     max_tilt_deg: Real(gt=0, le=60) | None = None
     # mechanical/electrical power available for motion: caps the speed uphill (None: no cap)
     motor_power_W: Real(ge=L.MIN_POWER_W, le=L.MAX_POWER_W) | None = None
+    # continuous timing: a scan stop at every cell centre reached (s), sensors on (docs/timing.md)
+    dwell_s: Real(ge=0, le=L.MAX_DWELL_S) = 0.0
     components_W: dict[StrictStr, Power] = Field(default_factory=dict, max_length=L.MAX_TABLE_ROWS)
 
     @model_validator(mode="after")

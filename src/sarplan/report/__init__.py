@@ -32,7 +32,13 @@ STAGING_PREFIX = ".sarplan-staging-"
 
 
 ENTRY_FIELDS = ("fleet_size", "robots", "status", "meets_trt", "method", "mission_epochs", "mission_time_s",
-                "explored_fraction", "lower_bound_epochs", "gap", "solve_time_s", "energy_J", "energy_status", "reason")
+                "explored_fraction", "lower_bound_epochs", "lower_bound_s", "gap", "gap_s", "solve_time_s", "energy_J",
+                "energy_status", "reason")
+
+
+def seconds(steps: int | None, step_s: float) -> float | None:
+    """Planning steps in seconds (None stays None)."""
+    return None if steps is None else steps * step_s
 
 
 def _fleet_entry(entry: FleetSizeResult, epoch_s: float, trt_epochs: int, required: int) -> dict:
@@ -48,7 +54,10 @@ def _fleet_entry(entry: FleetSizeResult, epoch_s: float, trt_epochs: int, requir
         "mission_time_s": plan.mission_epochs * epoch_s if plan else None,
         "explored_fraction": round(plan.explored_fraction, 6) if plan else None,
         "lower_bound_epochs": out.lower_bound_epochs,
+        "lower_bound_s": seconds(out.lower_bound_epochs, epoch_s),
         "gap": None if plan is None or out.lower_bound_epochs is None else round(plan.gap(), 6),
+        "gap_s": None if plan is None or out.lower_bound_epochs is None else _gap_s(plan.mission_epochs,
+                                                                                    out.lower_bound_epochs, epoch_s),
         "solve_time_s": round(out.solve_time_s, 4),
         "energy_J": [round(r.energy_J, 3) for r in plan.routes] if plan else None,
         "energy_status": plan.info.energy_status if plan else None,
@@ -56,10 +65,18 @@ def _fleet_entry(entry: FleetSizeResult, epoch_s: float, trt_epochs: int, requir
     }
 
 
+def _gap_s(mission_steps: int, bound_steps: int, step_s: float) -> float:
+    """Proven gap of a mission time to its bound, in seconds."""
+    return max(0, mission_steps - bound_steps) * step_s
+
+
 def summary(result: MissionResult) -> dict:
-    """The answer as one JSON-ready dict (what ``sarplan plan --json`` prints)."""
+    """The answer as one JSON-ready dict (what ``sarplan plan --json`` prints).
+
+    Times in seconds (``*_s``) are planning steps times ``step_s``; the ``*_epochs`` fields
+    count those steps (epochs in epoch timing)."""
     m = result.mission
-    epoch_s, trt = m.spec.epoch_s, m.trt_epochs
+    epoch_s, trt = m.step_s, m.trt_epochs
     answer = result.answer
     plan = answer.outcome.plan if answer else None
     grid = result.grid
@@ -72,7 +89,10 @@ def summary(result: MissionResult) -> dict:
         "mission_time_s": plan.mission_epochs * epoch_s if plan else None,
         "explored_fraction": round(plan.explored_fraction, 6) if plan else None,
         "lower_bound_epochs": answer.outcome.lower_bound_epochs if answer else None,
+        "lower_bound_s": seconds(answer.outcome.lower_bound_epochs, epoch_s) if answer else None,
         "gap": round(plan.gap(), 6) if plan and answer.outcome.lower_bound_epochs is not None else None,
+        "gap_s": _gap_s(plan.mission_epochs, answer.outcome.lower_bound_epochs, epoch_s)
+        if plan and answer.outcome.lower_bound_epochs is not None else None,
         "status": answer.outcome.status.value if answer else result.verdict,
         "method": answer.outcome.method if answer else None,
         "minimal_fleet_proven": result.minimal_proven,
@@ -81,7 +101,9 @@ def summary(result: MissionResult) -> dict:
         "trt_epochs": trt,
         "trt_s": trt * epoch_s,
         "tfs": m.spec.tfs,
-        "epoch_s": epoch_s,
+        "timing": m.spec.timing,
+        "epoch_s": m.spec.epoch_s,
+        "step_s": epoch_s,
         "grid": {
             "rows": grid.rows,
             "cols": grid.cols,
@@ -159,10 +181,10 @@ def plan_document(result: MissionResult) -> dict:
         "max_coverage_plan": None,  # the most-coverage plan when it is not the chosen one
     }
     if chosen and chosen.outcome.plan:
-        doc["plan"] = plan_to_dict(chosen.outcome.plan, chosen.problem, result.mission.spec.epoch_s)
+        doc["plan"] = plan_to_dict(chosen.outcome.plan, chosen.problem)
     mc = result.max_coverage
     if mc is not None and mc is not chosen and mc.outcome.plan is not None:
-        doc["max_coverage_plan"] = plan_to_dict(mc.outcome.plan, mc.problem, result.mission.spec.epoch_s)
+        doc["max_coverage_plan"] = plan_to_dict(mc.outcome.plan, mc.problem)
     return doc
 
 
@@ -182,7 +204,7 @@ def expected_files(has_plan: bool, placed: bool) -> list[str]:
     return [n for n in OUTPUT_FILES if n in names]
 
 
-def plan_to_dict(plan: Plan, problem, epoch_s: float) -> dict:
+def plan_to_dict(plan: Plan, problem) -> dict:
     """A plan as a JSON-ready dict (legs as [start_epoch, src, dst, epochs, explores])."""
     return {
         "fleet_size": plan.fleet_size,
@@ -235,8 +257,10 @@ def plan_from_document(doc: PlanDocument, which: str = "plan") -> Plan | None:
     )
 
 
-def paths_csv(plan: Plan, grid, epoch_s: float) -> str:
-    """robot, epoch, time_s, x_m, y_m, cell, battery_J, explored_fraction (positions interpolated in moves)."""
+def paths_csv(plan: Plan, grid, step_s: float, per_step: bool = True) -> str:
+    """robot, epoch, time_s, x_m, y_m, cell, battery_J, explored_fraction: a row per step
+    (positions interpolated in moves) or, with ``per_step`` false (continuous timing), a row
+    per leg departure; and one at the mission end. ``epoch`` counts planning steps."""
     centres = grid.centres_xy() + np.asarray(grid.origin_xy)
     explored_at = plan.coverage / max(plan.n_explorable, 1)
     buf = io.StringIO()
@@ -244,28 +268,37 @@ def paths_csv(plan: Plan, grid, epoch_s: float) -> str:
     w.writerow(["robot", "epoch", "time_s", "x_m", "y_m", "cell", "battery_J", "explored_fraction"])
     for r in plan.routes:
         for leg in r.legs:
-            for k in range(leg.epochs):
+            for k in range(leg.epochs if per_step else 1):
                 t = leg.start_epoch + k
                 f = k / leg.epochs
                 xy = centres[leg.src] * (1 - f) + centres[leg.dst] * f
                 cell = leg.src if k == 0 else -1  # -1: between cells
-                w.writerow([r.robot_id, t, f"{t * epoch_s:g}", f"{xy[0]:.3f}", f"{xy[1]:.3f}", cell,
+                w.writerow([r.robot_id, t, f"{t * step_s:g}", f"{xy[0]:.3f}", f"{xy[1]:.3f}", cell,
                             f"{r.battery_J[t]:.3f}", f"{explored_at[t]:.6f}"])
         t = plan.mission_epochs
         end = r.end_cell
         xy = centres[end]
-        w.writerow([r.robot_id, t, f"{t * epoch_s:g}", f"{xy[0]:.3f}", f"{xy[1]:.3f}", end,
+        w.writerow([r.robot_id, t, f"{t * step_s:g}", f"{xy[0]:.3f}", f"{xy[1]:.3f}", end,
                     f"{r.battery_J[t]:.3f}", f"{explored_at[t]:.6f}"])
     return buf.getvalue()
 
 
-def coverage_csv(plan: Plan, epoch_s: float) -> str:
-    """epoch, time_s, explored_cells, explored_fraction."""
+def report_steps(plan: Plan, step_s: float, report_s: float) -> np.ndarray:
+    """The planning steps at which coverage is reported: every ``report_s`` seconds and the mission end."""
+    every = max(1, int(round(report_s / step_s)))
+    steps = np.arange(0, plan.mission_epochs + 1, every)
+    return steps if steps[-1] == plan.mission_epochs else np.append(steps, plan.mission_epochs)
+
+
+def coverage_csv(plan: Plan, step_s: float, report_s: float | None = None) -> str:
+    """epoch, time_s, explored_cells, explored_fraction: per reporting step (``report_s``,
+    default every planning step) and at the mission end; ``epoch`` counts planning steps."""
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["epoch", "time_s", "explored_cells", "explored_fraction"])
-    for t, c in enumerate(plan.coverage.tolist()):
-        w.writerow([t, f"{t * epoch_s:g}", c, f"{c / max(plan.n_explorable, 1):.6f}"])
+    for t in report_steps(plan, step_s, report_s or step_s).tolist():
+        c = int(plan.coverage[t])
+        w.writerow([t, f"{t * step_s:g}", c, f"{c / max(plan.n_explorable, 1):.6f}"])
     return buf.getvalue()
 
 
@@ -355,14 +388,15 @@ def write_outputs(result: MissionResult, out_dir: Path | str, figure=None) -> li
 
 def _write_set(result: MissionResult, stage: Path, names: list[str], figure) -> None:
     """Every file of the set into the (private, empty) staging folder."""
-    epoch_s = result.mission.spec.epoch_s
+    m = result.mission
+    epoch_s = m.step_s
     grid = result.grid
     chosen = result.chosen
     plan = chosen.outcome.plan if chosen else None
     texts = {"plan.json": json.dumps(plan_document(result), indent=1, allow_nan=False)}
     if plan is not None:
-        texts["paths.csv"] = paths_csv(plan, grid, epoch_s)
-        texts["coverage.csv"] = coverage_csv(plan, epoch_s)
+        texts["paths.csv"] = paths_csv(plan, grid, epoch_s, per_step=not m.continuous)
+        texts["coverage.csv"] = coverage_csv(plan, epoch_s, m.spec.epoch_s)
     if grid.crs is not None:
         from sarplan.terrain.export import cells_geojson
 

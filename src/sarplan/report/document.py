@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, Strict
 
 from sarplan.errors import InputError
 
-SCHEMA_VERSION = "sarplan.plan/2"
+SCHEMA_VERSION = "sarplan.plan/3"
 MAX_LINES = 20  # at most this many problems are listed, then a count of the rest
 
 Int = Annotated[StrictInt, Field(ge=0, le=2**63 - 1)]  # counts, cells, epochs: 0 .. int64
@@ -72,7 +72,9 @@ class FleetEntryDoc(_Doc):
     mission_time_s: Optional[NonNeg]
     explored_fraction: Optional[Fraction]
     lower_bound_epochs: Optional[Int]
+    lower_bound_s: Optional[NonNeg]
     gap: Optional[Fraction]
+    gap_s: Optional[NonNeg]
     solve_time_s: NonNeg
     energy_J: Optional[list[NonNeg]]
     energy_status: Optional[StrictStr]
@@ -98,7 +100,9 @@ class MaxCoverageDoc(_Doc):
     mission_time_s: Optional[NonNeg]
     explored_fraction: Optional[Fraction]
     lower_bound_epochs: Optional[Int]
+    lower_bound_s: Optional[NonNeg]
     gap: Optional[Fraction]
+    gap_s: Optional[NonNeg]
     solve_time_s: Optional[NonNeg]
     energy_J: Optional[list[NonNeg]]
     energy_status: Optional[StrictStr]
@@ -119,7 +123,9 @@ class SummaryDoc(_Doc):
     mission_time_s: Optional[NonNeg]
     explored_fraction: Optional[Fraction]
     lower_bound_epochs: Optional[Int]
+    lower_bound_s: Optional[NonNeg]
     gap: Optional[Fraction]
+    gap_s: Optional[NonNeg]
     status: Literal["optimal", "feasible", "infeasible", "time_limit", "skipped", "undecided"]
     method: Optional[StrictStr]
     minimal_fleet_proven: StrictBool
@@ -128,7 +134,9 @@ class SummaryDoc(_Doc):
     trt_epochs: PosInt
     trt_s: NonNeg
     tfs: PosInt
+    timing: Literal["continuous", "epochs"]
     epoch_s: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=MAX_MAGNITUDE)]
+    step_s: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=MAX_MAGNITUDE)]
     grid: GridDoc
     conventions: ConventionsDoc
     energy_J: Optional[list[NonNeg]]
@@ -174,7 +182,7 @@ OutputName = Literal["plan.json", "paths.csv", "coverage.csv", "plan.png", "path
 class PlanDocument(_Doc):
     """The whole plan file."""
 
-    schema_version: Literal["sarplan.plan/2"]
+    schema_version: Literal["sarplan.plan/3"]
     mission: MissionDoc
     files: list[OutputName]  # the output set this file belongs to (written together)
     summary: SummaryDoc
@@ -225,7 +233,7 @@ def read_plan_document(text: str, source: str) -> PlanDocument:
         raise InputError(f"{source}: not a sarplan plan file (expected a JSON object)")
     version = raw.get("schema_version")
     if version != SCHEMA_VERSION:
-        hint = " (written by an older sarplan: plan the mission again)" if version == "sarplan.plan/1" else ""
+        hint = " (written by an older sarplan: plan the mission again)" if version in ("sarplan.plan/1", "sarplan.plan/2") else ""
         raise InputError(f"{source}: field 'schema_version': expected {SCHEMA_VERSION!r}, found "
                          f"{json.dumps(version)[:60]}{hint}")
     try:

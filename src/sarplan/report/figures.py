@@ -71,14 +71,16 @@ def plan_figure(result, path: Path) -> Path | None:
     ax.set_ylabel("y (m)")
     kind = "" if result.feasible else ("best effort, ERR beyond TRT: " if chosen is result.best_effort
                                        else "best effort, most cells by TRT: ")
-    ax.set_title(f"{spec.name}: {kind}{plan.fleet_size} robots, {plan.mission_epochs} epochs", fontsize=10)
+    step = result.mission.step_s
+    when = f"{plan.mission_epochs * step:.0f} s" if result.mission.continuous else f"{plan.mission_epochs} epochs"
+    ax.set_title(f"{spec.name}: {kind}{plan.fleet_size} robots, {when}", fontsize=10)
     if len(plan.routes) <= 10:
         ax.legend(fontsize=7, loc="upper right", framealpha=0.8)
 
-    t = np.arange(plan.coverage.size) * spec.epoch_s
+    t = np.arange(plan.coverage.size) * step
     bx.step(t, 100 * plan.coverage / max(plan.n_explorable, 1), where="post", label="explored")
     bx.axhline(100 * spec.err, color="tab:red", ls="--", lw=1, label=f"ERR {100 * spec.err:g} %")
-    trt_s = result.mission.trt_epochs * spec.epoch_s
+    trt_s = result.mission.trt_epochs * step
     bx.axvline(trt_s, color="tab:grey", ls=":", lw=1, label=f"TRT {trt_s:g} s")
     bx.set_xlabel("time (s)")
     bx.set_ylabel("explored (% of explorable cells)")
@@ -89,7 +91,8 @@ def plan_figure(result, path: Path) -> Path | None:
     if chosen is result.max_coverage and cells is not None:
         bound = f"no plan explores more than {cells} cells by TRT"
     else:
-        bound = "no bound in epochs" if lb is None else f"bound {lb} epochs"
+        bound = "no bound" if lb is None else f"bound {lb * step:.0f} s" if result.mission.continuous \
+            else f"bound {lb} epochs"
     bx.set_title(f"status {chosen.outcome.status.value}, {bound}")
     if grid.crs is not None:
         fig.text(0.01, 0.01, "Terrain and obstacles: see data/README.md for attribution "

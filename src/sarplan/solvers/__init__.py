@@ -1,6 +1,8 @@
 """Solvers: take a Problem and limits, return the best Plan found and what is proven about it.
 
-``solve`` picks the method. The exact path (``milp``, and ``auto`` where practical):
+``solve`` picks the method. In continuous timing the exact MILP is not used (its proofs
+would hold for the travel times rounded up to the step, not for the real ones): plans come
+from the constructive and large-area planners, proven against the bound (docs/timing.md). The exact path (``milp``, and ``auto`` where practical):
 lower bound, a constructive incumbent, stop at once if it meets the bound, else the
 tightened covering MILP for T = bound, bound + 1, ... (each infeasible T raises the
 proven bound), then least energy at the optimal T. ``large`` (and ``auto`` on large problems): the large-area planner
@@ -112,8 +114,9 @@ def solve(
     upper = best.mission_epochs if best is not None else horizon + 1
     proven = lb
     timed_out = heuristic_only = recheck_failed = False
-    if proven < upper and options.method == "auto" and not exact_is_practical(problem, horizon):
-        # the MILP would not finish: improve with the large-area planner instead
+    if proven < upper and options.method == "auto" and (problem.continuous or not exact_is_practical(problem, horizon)):
+        # the MILP would not finish, or (continuous timing) would prove only the rounded-up
+        # model's infeasibility, not the real one's: improve with the large-area planner instead
         heuristic_only = True
         left = replace(options, time_limit_s=max(0.1, deadline - time.perf_counter()))
         other = solve_large(problem, left, horizon, progress=progress)
@@ -145,7 +148,7 @@ def solve(
             return SolveOutcome(Status.TIME_LIMIT, None, proven, elapsed, reason, method)
         return SolveOutcome(
             Status.TIME_LIMIT, None, proven, elapsed,
-            f"no plan found {_spent(options, budget)}; mission time is at least {proven} epochs", method,
+            f"no plan found {_spent(options, budget)}; mission time is at least {problem.span(proven)}", method,
         )
     status = Status.OPTIMAL if best.mission_epochs <= proven else Status.FEASIBLE
     energy_status = "heuristic"
@@ -161,7 +164,7 @@ def solve(
         why = ("time limit" if timed_out else "heuristic plan" if heuristic_only
                else f"the MILP's plan for {proven} epochs failed the battery re-check" if recheck_failed
                else "not proven")
-        reason = f"{why}: mission time proven >= {proven} epochs"
+        reason = f"{why}: mission time proven >= {problem.span(proven)}"
     info = SolveInfo(status, method, proven, elapsed, reason, energy_status)
     return SolveOutcome(status, replace(best, info=info), proven, elapsed, reason, method)
 

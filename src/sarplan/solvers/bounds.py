@@ -20,6 +20,12 @@ an upper bound on the same quantity for every valid plan, so their minimum is to
 * ``N_time(T)`` (``_fleet_time_capacity``): every explored cell is entered by an arc of at
   least its quickest entry; one robot's arcs are sequential.
 
+**Continuous timing.** Durations here are ``ArcCosts.bound_durations``: the travel time
+rounded *down* to the planning step (the planners round up). A plan with the real times
+maps to one with these durations whose every arrival is no later (a sum of values rounded
+down is at most the sum rounded down), and its base energy over ``T`` steps is at most the
+real one, so a mission time ruled out here is ruled out for the real times too.
+
 **Potentials.** The energy terms price a cell by its exploring energy plus the cheapest
 *reduced* motion energy of an arc into it. A potential ``P`` (J per cell) is *feasible*
 when ``e(u, v) - P(v) + P(u) >= 0`` for every moving arc; then the motion energy of any
@@ -79,7 +85,7 @@ def _profile_prices(problem: Problem, costs: ArcCosts) -> tuple[list[_Prices], n
     src, dst = costs.src[moving], costs.dst[moving]
     e = costs.energy_J[moving].astype(float)
     entry_ep = np.full(n, np.inf)
-    np.minimum.at(entry_ep, dst, costs.epochs[moving].astype(float))
+    np.minimum.at(entry_ep, dst, costs.bound_durations[moving].astype(float))
     try:
         h = sample_elevation(grid, grid.centres_xy())
     except Exception:  # pragma: no cover - abstract grids without elevation
@@ -132,7 +138,7 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
     # earliest epoch at which any robot can be in each cell (a wait explores the start cell)
     first = np.full(grid.n_cells, np.inf)
     for r in problem.robots:
-        d = epochs_from(problem.costs[r.profile], grid.n_cells, r.start_cell)
+        d = epochs_from(problem.costs[r.profile], grid.n_cells, r.start_cell, bound=True)
         d[r.start_cell] = 0 if problem.start_explored else 1
         first = np.minimum(first, d)
     if problem.start_explored:
@@ -145,10 +151,13 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
     slots = np.zeros(horizon + 1)
     for e in e_min:
         slots += np.ceil(T / e)
-    # fan(T) = min_t reach(t) + slots(T - t): an O(horizon^2) min-plus, done in blocks
-    for t in range(horizon + 1):
+    # fan(T) = min_t reach(t) + slots(T - t), a min-plus over the t just before reach grows
+    # (reach is a step function and slots grows with T - t) and t = T; any subset of t gives
+    # a valid bound, so on long horizons at most FAN_POINTS of those t are kept
+    for t in _fan_points(reach, horizon):
         cand = reach[t] + slots[: horizon + 1 - t]
         np.minimum(fan[t:], cand, out=fan[t:])
+    np.minimum(fan, reach, out=fan)
     per_robot = np.zeros(horizon + 1)
     for r in problem.robots:
         per_robot += _robot_capacity(problem, r, T, battery)
@@ -160,9 +169,21 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
     return at0 + ub
 
 
+FAN_POINTS = 2_000  # most t tried in the fan-out bound's min-plus (see coverage_upper_bound)
+
+
+def _fan_points(reach: np.ndarray, horizon: int) -> np.ndarray:
+    """The t at which the fan-out bound is evaluated: the last t before each rise of reach."""
+    points = np.flatnonzero(np.diff(reach) > 0)
+    points = np.concatenate([[0], points, [horizon]])
+    if points.size > FAN_POINTS:
+        points = points[np.linspace(0, points.size - 1, FAN_POINTS).astype(int)]
+    return np.unique(points)
+
+
 def _quickest_move(costs: ArcCosts) -> int:
     moving = costs.src != costs.dst
-    return int(costs.epochs[moving].min()) if moving.any() else 1
+    return int(costs.bound_durations[moving].min()) if moving.any() else 1
 
 
 def _counted(problem: Problem) -> np.ndarray:
@@ -339,7 +360,7 @@ def lower_bound(problem: Problem, horizon: int | None = None) -> BoundResult:
     hit = np.flatnonzero(ub >= problem.required_cells)
     if hit.size:
         return BoundResult(int(hit[0]), "", ub)
-    reason = explain_unreachable(problem, horizon) or f"the bound rules out ERR within {horizon} epochs"
+    reason = explain_unreachable(problem, horizon) or f"the bound rules out ERR within {problem.span(horizon)}"
     return BoundResult(None, reason, ub)
 
 
@@ -375,13 +396,13 @@ def explain_unreachable(problem: Problem, horizon: int) -> str:
     if no_batt < need:
         if with_batt < no_batt:
             return (
-                f"time and battery: at most {no_batt} cells in {horizon} epochs even with unlimited "
+                f"time and battery: at most {no_batt} cells in {problem.span(horizon)} even with unlimited "
                 f"battery, fewer with the real batteries (ERR needs {need})"
             )
-        return f"time: at most {no_batt} cells can be explored in {horizon} epochs (ERR needs {need})"
+        return f"time: at most {no_batt} cells can be explored in {problem.span(horizon)} (ERR needs {need})"
     if with_batt < need:
         return (
             f"battery: the batteries allow at most {with_batt} explored cells "
-            f"(ERR needs {need}) within {horizon} epochs"
+            f"(ERR needs {need}) within {problem.span(horizon)}"
         )
     return ""  # the bound does not rule it out

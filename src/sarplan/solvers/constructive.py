@@ -34,6 +34,8 @@ class _Graph:
         self.nbrs = [[d for d, _, _ in arcs if d != s] for s, arcs in enumerate(self.out)]
         self.base = costs.base_epoch_J
         self.explore = costs.explore_J.tolist()
+        moving = costs.src != costs.dst
+        self.quickest = int(costs.epochs[moving].min()) if moving.any() else 1
 
 
 def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: float = 1.0) -> list[list[RawLeg]]:
@@ -67,14 +69,14 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
         if n_explored >= need:
             break
         rng.shuffle(order)
-        # base energy still to pay: one epoch per cell left to explore, shared by the fleet,
-        # but never past the horizon (a mission that cannot end later cannot cost more)
-        remaining_est = min(math.ceil((need - n_explored) / k), horizon - t)
         for i in order:
             if free_at[i] != t:
                 continue
             g = graphs[problem.robots[i].profile]
             here = cell[i]
+            # base energy still to pay: one quickest move per cell left to explore, shared by
+            # the fleet, but never past the horizon (a mission that cannot end later cannot cost more)
+            remaining_est = min(math.ceil((need - n_explored) / k) * g.quickest, horizon - t)
             reserve = problem.robots[i].reserve_J + g.base * remaining_est
 
             def affordable(dst, ep, en, new):
@@ -115,7 +117,7 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
             legs[i].append((here, dst, ep))
             cell[i] = dst
             free_at[i] = t + ep
-        t += 1
+        t = min(free_at)  # the next arrival: nothing happens in between
     return legs
 
 

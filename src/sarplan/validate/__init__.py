@@ -130,7 +130,8 @@ def _check_exploration(problem: Problem, plan: Plan, arrivals: list, rep: Valida
             err(f"{where}: enters unexplored cell {cell} without exploring it")
         if fresh:
             when[cell] = t
-    coverage = np.array([int(((when >= 0) & (when <= t)).sum()) for t in range(M + 1)])
+    done = when[(when >= 0) & (when <= M)]
+    coverage = np.cumsum(np.bincount(done, minlength=M + 1))[: M + 1].astype(np.int64)
     rep.explored_cells = int(coverage[-1])
     reached = np.flatnonzero(coverage >= problem.required_cells)
     rep.meets_err = reached.size > 0

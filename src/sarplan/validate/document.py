@@ -217,12 +217,14 @@ def _check_summary(s, pd, plan: Plan | None, rep, mission, full: Problem, proble
 
     spec, grid = mission.spec, full.grid
     claim = _Claims(out.errors, "summary")
-    trt, epoch_s = mission.trt_epochs, spec.epoch_s
+    trt, epoch_s = mission.trt_epochs, full.epoch_s  # epoch_s: the planning step (the epoch in epoch timing)
     claim.eq("err_fraction", s.err_fraction, spec.err, tol=FRACTION_TOL)
     claim.eq("trt_epochs", s.trt_epochs, trt)
     claim.eq("trt_s", s.trt_s, trt * epoch_s, tol=1e-9 * trt * epoch_s)
     claim.eq("tfs", s.tfs, spec.tfs)
-    claim.eq("epoch_s", s.epoch_s, epoch_s)
+    claim.eq("timing", s.timing, spec.timing)
+    claim.eq("epoch_s", s.epoch_s, spec.epoch_s)
+    claim.eq("step_s", s.step_s, epoch_s)
     claim.eq("grid.explorable_cells", s.grid.explorable_cells, int(grid.explorable.sum()))
     claim.eq("grid.blocked_cells", s.grid.blocked_cells, int(grid.blocked.sum()))
     claim.eq("grid.reachable_cells", s.grid.reachable_cells, int(reachable_cells(mission, grid, full.costs).sum()))
@@ -244,15 +246,14 @@ def _check_summary(s, pd, plan: Plan | None, rep, mission, full: Problem, proble
         claim.eq("mission_time_s", s.mission_time_s, M * epoch_s, tol=1e-9 * max(1.0, M * epoch_s))
         claim.eq("explored_fraction", s.explored_fraction, round(rep.explored_cells / basis, 6), tol=FRACTION_TOL)
         claim.eq("lower_bound_epochs", s.lower_bound_epochs, pd.lower_bound_epochs, source="plan.lower_bound_epochs")
-        claim.eq("gap", s.gap, None if pd.lower_bound_epochs is None else _gap(M, pd.lower_bound_epochs),
-                 tol=FRACTION_TOL)
+        _check_seconds(claim, "", s, epoch_s)
         claim.eq("status", s.status, pd.status, source="plan.status")
         claim.eq("method", s.method, pd.method, source="plan.method")
         claim.energies("energy_J", s.energy_J, [r.energy_J for r in plan.routes])
         claim.eq("robots", s.robots, [r.robot_id for r in plan.routes])
     elif not s.feasible:
         for name in ("fleet_size", "mission_epochs", "mission_time_s", "explored_fraction", "lower_bound_epochs",
-                     "gap", "method", "energy_J"):
+                     "lower_bound_s", "gap", "gap_s", "method", "energy_J"):
             claim.eq(name, getattr(s, name), None)
         claim.eq("robots", s.robots, [])
     if s.feasible and s.reason:
@@ -416,11 +417,10 @@ def _check_entry(claim, where: str, e, epoch_s: float, trt: int) -> None:
         claim.errors.append(f"summary.{where}.gap: a gap is given exactly when there are a plan and a bound")
     if e.meets_trt and (not has_plan or e.mission_epochs > trt):
         claim.errors.append(f"summary.{where}.meets_trt: true, but the fleet size has no plan within TRT")
+    _check_seconds(claim, f"{where}.", e, epoch_s)
     if has_plan:
         claim.eq(f"{where}.mission_time_s", e.mission_time_s, e.mission_epochs * epoch_s,
                  tol=1e-9 * max(1.0, e.mission_epochs * epoch_s))
-        if e.lower_bound_epochs is not None:
-            claim.eq(f"{where}.gap", e.gap, _gap(e.mission_epochs, e.lower_bound_epochs), tol=FRACTION_TOL)
         if e.status in ("skipped", "time_limit"):
             claim.errors.append(f"summary.{where}.status: {e.status!r} for a fleet size with a plan")
     elif e.status in ("optimal", "feasible"):
@@ -428,6 +428,17 @@ def _check_entry(claim, where: str, e, epoch_s: float, trt: int) -> None:
     if (e.status == "skipped") != (e.method == "bound") or (e.status == "skipped" and e.lower_bound_epochs is not None):
         claim.errors.append(f"summary.{where}: a fleet size skipped by the bound has method 'bound' and no "
                             f"bound in epochs (found {e.method!r}, {e.lower_bound_epochs})")
+
+
+def _check_seconds(claim, where: str, e, step_s: float) -> None:
+    """The bound and gap of a record in seconds, and its relative gap, agree with its steps."""
+    lb, M = e.lower_bound_epochs, e.mission_epochs
+    claim.eq(f"{where}lower_bound_s", e.lower_bound_s, None if lb is None else lb * step_s,
+             tol=1e-9 * max(1.0, (lb or 0) * step_s))
+    has_gap = lb is not None and M is not None
+    claim.eq(f"{where}gap", e.gap, _gap(M, lb) if has_gap else None, tol=FRACTION_TOL)
+    claim.eq(f"{where}gap_s", e.gap_s, max(0, M - lb) * step_s if has_gap else None,
+             tol=1e-9 * max(1.0, (M or 0) * step_s))
 
 
 def _gap(M: int, lb: int) -> float:

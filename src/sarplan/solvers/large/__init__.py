@@ -85,7 +85,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     runs = stale = 0
     max_runs, patience = budget.loop_steps(MAX_CANDIDATES), PATIENCE
     configs = _configs()
-    fails = _Failures(problem.required_cells)
+    fails = _Failures(problem.required_cells, problem.span)
     # multi-start: until the bound is met, or (once a plan exists) patience runs out; while no
     # plan exists it keeps trying, with ever more diverse configurations, until the time limit
     while not budget.over(runs, margin_s=0.05):
@@ -134,10 +134,10 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
         best = improve_plan(problem, best, lb, budget, rng, progress=tick)
     elapsed = time.perf_counter() - t0
     if best is None:
-        reason = f"no plan found in {elapsed:.1f} s ({runs} candidates; {fails.why()}); mission time is at least {lb} epochs"
+        reason = f"no plan found in {elapsed:.1f} s ({runs} candidates; {fails.why()}); mission time is at least {problem.span(lb)}"
         return SolveOutcome(Status.TIME_LIMIT, None, lb, elapsed, reason, METHOD)
     status = Status.OPTIMAL if best.mission_epochs <= lb else Status.FEASIBLE
-    reason = "" if status is Status.OPTIMAL else f"heuristic plan; mission time proven >= {lb} epochs"
+    reason = "" if status is Status.OPTIMAL else f"heuristic plan; mission time proven >= {problem.span(lb)}"
     info = SolveInfo(status, METHOD, lb, elapsed, reason, "heuristic")
     return SolveOutcome(status, replace(best, info=info), lb, elapsed, reason, METHOD)
 
@@ -145,8 +145,9 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
 class _Failures:
     """Why the candidates failed, for a precise reason when no plan is found."""
 
-    def __init__(self, need: int):
+    def __init__(self, need: int, span=lambda steps: f"{steps:g} epochs"):
         self.need = need
+        self.span = span  # steps as the user reads them (``Problem.span``)
         self.most = -1  # most cells explored by a failed walk
         self.most_T = 0
         self.stuck = 0  # failed walks in which some robot ran out of its battery budget
@@ -172,9 +173,9 @@ class _Failures:
         if self.stuck:
             parts.append(
                 f"battery: in {self.stuck} walks robots ran out of battery before ERR; the best explored "
-                f"{self.most} of {self.need} cells (batteries budgeted for a {self.most_T}-epoch mission)")
+                f"{self.most} of {self.need} cells (batteries budgeted for a {self.span(self.most_T)} mission)")
         if self.short:
-            parts.append(f"time: {self.short} walks did not reach ERR within {self.horizon} epochs")
+            parts.append(f"time: {self.short} walks did not reach ERR within {self.span(self.horizon)}")
         if self.over:
             parts.append(f"battery: {self.over} walks met ERR only after the batteries fell below the reserve")
         return "; ".join(parts) or "time limit"

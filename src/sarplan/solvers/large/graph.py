@@ -25,6 +25,7 @@ class Adjacency:
     base: float  # base energy per epoch (J)
     explore: list[float]  # exploring energy per cell (J)
     move_min: float  # cheapest moving arc (J)
+    quick: int = 1  # steps of the quickest moving arc (a straight move on the flat)
 
     @classmethod
     def of(cls, costs: ArcCosts, n_cells: int) -> "Adjacency":
@@ -36,7 +37,8 @@ class Adjacency:
             out[s].append((d, e, en))
         moving = costs.src != costs.dst
         move_min = float(costs.energy_J[moving].min()) if moving.any() else 0.0
-        return cls(out, float(costs.base_epoch_J), costs.explore_J.tolist(), move_min)
+        quick = int(costs.epochs[moving].min()) if moving.any() else 1
+        return cls(out, float(costs.base_epoch_J), costs.explore_J.tolist(), move_min, quick)
 
 
 def _matrix(costs: ArcCosts, n_cells: int, weight: np.ndarray, reverse: bool = False) -> csr_matrix:

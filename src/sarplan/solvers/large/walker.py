@@ -38,6 +38,7 @@ from sarplan.solvers.timeline import RawLeg, explored_at_start
 from sarplan.types import Problem
 
 INF = math.inf
+STRAIGHT_SLACK = 1.2  # moves up to this times the quickest count as straight (diagonals take sqrt(2) times)
 
 
 def walk(
@@ -103,9 +104,10 @@ def walk(
         return explorable[c] and not explored[c] and claim_at[c] < 0
 
     stuck = [False] * k
-    t = 0
+    t = rounds = 0
     while t < horizon and n_explored < need:
-        if (t & 31) == 0 and time.perf_counter() > deadline:
+        rounds += 1
+        if (rounds & 31) == 0 and time.perf_counter() > deadline:
             return None
         for i in range(k):
             if free_at[i] == t and pending[i] >= 0:
@@ -129,6 +131,7 @@ def walk(
             sp = spare[i]
             ex = g.explore
             out = g.out
+            straight = g.quick * STRAIGHT_SLACK  # a neighbour this quick is a straight move, not a diagonal
 
             def ok(d: int, ep: int, en: float, new: bool) -> bool:
                 if not new and claim_at[d] >= 0 and claim_at[d] >= t + ep:
@@ -170,7 +173,7 @@ def walk(
                     deg = 0.0
                     for d2, e2, _ in out[d]:
                         if d2 != d and d2 != here and (own[d2] == o if o >= 0 else is_target[d2]) and fresh(d2):
-                            deg += 1.0 if e2 == 1 else diag_w
+                            deg += 1.0 if e2 <= straight else diag_w
                     key = (ep, 0 if o >= 0 else 1, deg + noise * rand(), en)
                     if best is None or key < best[0]:
                         best = (key, d, ep, en)
@@ -219,7 +222,7 @@ def walk(
             legs[i].append((here, d, ep))
             cell[i] = d
             free_at[i] = t + ep
-        t += 1
+        t = min(free_at)  # the next arrival: nothing happens in between
     if stats is not None:
         stats.update(explored=n_explored, epochs=t, battery_stuck=sum(stuck))
     return legs
