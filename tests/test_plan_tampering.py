@@ -38,12 +38,29 @@ def _mission(tmp, stem, src, **replace):
     return path
 
 
+# the paper's 50 m area in continuous timing: a wheeled and a quadruped robot type, real travel times
+CONTINUOUS = """name: continuous-mixed
+area: {width_m: 50, height_m: 50, cell_size_m: 10}
+epoch_s: 10
+err_percent: 75
+trt_s: 240
+tfs: 3
+fleet:
+  - {profile: wheeled, count: 2, speed_mps: 0.4}
+  - {profile: quadruped, count: 1, speed_mps: 0.7}
+battery: {reserve_percent: 10}
+"""
+
+
 @pytest.fixture(scope="module")
 def plans(tmp_path_factory):
     """name -> (mission file, plan document, exit code of validating it untouched)."""
     tmp = tmp_path_factory.mktemp("plans")
+    continuous = tmp / "continuous.yaml"
+    continuous.write_text(CONTINUOUS)
     cases = {
         "paper": (EXAMPLES / "paper-50m-wheeled.yaml", VALID, 0),
+        "continuous": (continuous, VALID, 0),
         "battery": (EXAMPLES / "battery-binds-wheeled.yaml", VALID, 0),
         "late": (_mission(tmp, "late", "paper-50m-wheeled.yaml", name="late-best-effort", tfs=2), VALID, NOT_MET),
         "short": (_mission(tmp, "short", "battery-binds-wheeled.yaml", name="short-best-effort", tfs=2,
@@ -156,7 +173,7 @@ def check_all(plans, tmp_path, name, mutations, expect):
     assert mutations  # the walk found something to mutate
 
 
-CASES = ["paper", "battery", "late", "short"]
+CASES = ["paper", "continuous", "battery", "late", "short"]
 
 
 @pytest.mark.parametrize("name", CASES)

@@ -1,7 +1,8 @@
 """The independent validator: re-checks a plan against its problem, knowing no solver.
 
 It recomputes everything from the routes alone: legal moves (multi-epoch ones
-included), one position per robot at every epoch (contiguous legs from its start),
+included; in continuous timing each move's duration is its travel time rounded up to the
+planning step), one position per robot at every epoch (contiguous legs from its start),
 who explores what and when (the paper's rule: sensors on when entering a cell nobody
 explored before), coverage per epoch, the epoch ERR is met, and every robot's battery
 (base energy every epoch, motion energy of each move spread over its epochs,
@@ -102,12 +103,28 @@ def _check_routes(problem: Problem, plan: Plan, err) -> list:
             if a is None:
                 err(f"{where}: {leg.src} -> {leg.dst} is not a legal move")
             elif int(costs.epochs[a]) != leg.epochs:
-                err(f"{where}: {leg.src} -> {leg.dst} takes {int(costs.epochs[a])} epochs, plan says {leg.epochs}")
+                err(f"{where}: {leg.src} -> {leg.dst} takes {_span(problem, int(costs.epochs[a]))}, plan says "
+                    f"{_span(problem, leg.epochs)}")
+            elif problem.continuous and costs.travel_s is not None and not _rounds_up(leg, costs, a, problem.epoch_s):
+                err(f"{where}: {leg.src} -> {leg.dst} takes {leg.epochs * problem.epoch_s:.3f} s in the plan, its travel "
+                    f"time {float(costs.travel_s[a]):.3f} s rounded up to the {problem.epoch_s:g} s step is not that")
             t, here = leg.start_epoch + leg.epochs, leg.dst
             arrivals.append((t, ri, li, leg.dst, leg.explores))
         if t != M:
             err(f"{at}.legs: {name}: route ends at epoch {t}, plan.mission_epochs is {M}")
     return arrivals
+
+
+def _span(problem: Problem, steps: int) -> str:
+    return f"{steps} steps ({steps * problem.epoch_s:.3f} s)" if problem.continuous else f"{steps} epochs"
+
+
+def _rounds_up(leg, costs, a: int, step_s: float) -> bool:
+    """Continuous timing: a moving leg lasts its travel time rounded up to the step (a wait, one step)."""
+    if leg.src == leg.dst:
+        return leg.epochs == 1
+    travel = float(costs.travel_s[a])
+    return travel - 1e-6 <= leg.epochs * step_s < travel + step_s + 1e-6
 
 
 def _check_exploration(problem: Problem, plan: Plan, arrivals: list, rep: ValidationReport) -> None:
