@@ -53,8 +53,9 @@ MAX_WORK_LIMIT = 1_000_000  # solver.work_limit / --work-limit (steps per search
 # quickest move and about half that on average; halving the step halves it.
 STEPS_PER_QUICKEST_MOVE = 40
 # the TRT is at most this many planning steps: a longer TRT gets a coarser step (which the
-# summary reports as ``step_s``); the best effort's 4 x TRT stays below MAX_HORIZON_EPOCHS
-MAX_TRT_STEPS = 10_000
+# summary reports as ``step_s``): 40,000 steps of 0.25 s (10 m cells at 1 m/s) are 2.8 h
+MAX_TRT_STEPS = 40_000
+MAX_PLAN_STEPS = 4 * MAX_TRT_STEPS  # the longest horizon planned in continuous timing (the best effort's 4 x TRT)
 DEFAULT_CELL_SIZE_M = 10.0  # continuous timing's cell when area.cell_size_m is not given (docs/timing.md)
 MAX_DWELL_S = 3_600.0  # a profile's scan stop per cell (dwell_s)
 

@@ -35,7 +35,7 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from sarplan.limits import MAX_HORIZON_EPOCHS
+from sarplan.limits import MAX_HORIZON_EPOCHS, MAX_PLAN_STEPS
 from sarplan.profiles import RobotProfile
 from sarplan.types import ArcCosts, Grid
 
@@ -234,11 +234,12 @@ def _durations(travel_s: np.ndarray, step_s: float, moves: str, continuous: bool
         one = np.ones(travel_s.size, dtype=np.int64)
         return one, one
     ratio = travel_s / step_s
-    # capped at the longest horizon planned: a move that long is never taken
-    up = np.clip(np.ceil(ratio - 1e-9), 1, MAX_HORIZON_EPOCHS + 1).astype(np.int64)
+    # capped beyond the longest horizon planned: a move that long is never taken
+    cap = max(MAX_HORIZON_EPOCHS, MAX_PLAN_STEPS) + 1
+    up = np.clip(np.ceil(ratio - 1e-9), 1, cap).astype(np.int64)
     if not continuous:
         return up, up
-    down = np.clip(np.floor(ratio + 1e-9), 1, MAX_HORIZON_EPOCHS + 1).astype(np.int64)
+    down = np.clip(np.floor(ratio + 1e-9), 1, cap).astype(np.int64)
     return up, np.minimum(up, down)
 
 

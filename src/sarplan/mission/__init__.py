@@ -88,8 +88,10 @@ class Mission:
         (epochs of epoch_s) or max(4 TRT, TRT + 50 epochs)."""
         per_epoch = self.spec.epoch_s / self.step_s
         if self.spec.max_horizon_epochs:
-            return int(math.floor(self.spec.max_horizon_epochs * per_epoch + 1e-9))
-        return max(4 * self.trt_epochs, self.trt_epochs + int(math.ceil(50 * per_epoch)))
+            steps = int(math.floor(self.spec.max_horizon_epochs * per_epoch + 1e-9))
+        else:
+            steps = max(4 * self.trt_epochs, self.trt_epochs + int(math.ceil(50 * per_epoch)))
+        return min(steps, L.MAX_PLAN_STEPS) if self.continuous else steps
 
     @property
     def cost_tables(self) -> int:

@@ -102,7 +102,7 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
                         dst = None
                         paths[i].clear()
                 if dst is None:
-                    dst, ep, en = here, 1, 0.0
+                    dst, ep, en = here, idle_steps(free_at, i, t, horizon), 0.0
                 move = (dst, ep, en)
             else:
                 _, d, ep, en = best
@@ -119,6 +119,15 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
             free_at[i] = t + ep
         t = min(free_at)  # the next arrival: nothing happens in between
     return legs
+
+
+def idle_steps(free_at: list[int], i: int, t: int, horizon: int) -> int:
+    """How long robot ``i``, with nothing to do at ``t``, waits: until another robot's next
+    arrival (nothing changes before it), one step if another still moves at ``t``."""
+    later = [f for j, f in enumerate(free_at) if j != i and f >= t]
+    if not later or min(later) == t:
+        return 1 if later else max(1, horizon - t)
+    return min(later) - t
 
 
 def _next_step(g: _Graph, here: int, path: list[int], fresh, rng: random.Random, noise: float) -> int | None:
@@ -187,8 +196,15 @@ def constructive_plan(
 
 
 def legs_of(plan: Plan) -> list[list[RawLeg]]:
-    """The raw legs of a plan's routes (for warm starts and re-assembly)."""
-    return [[(leg.src, leg.dst, leg.epochs) for leg in r.legs] for r in plan.routes]
+    """The raw legs of a plan's routes (for warm starts and re-assembly); a wait of several
+    steps becomes that many one-step waits (the MILP's wait arcs take one step)."""
+    out = []
+    for r in plan.routes:
+        legs = []
+        for leg in r.legs:
+            legs.extend([(leg.src, leg.dst, 1)] * leg.epochs if leg.src == leg.dst else [(leg.src, leg.dst, leg.epochs)])
+        out.append(legs)
+    return out
 
 
 __all__ = ["constructive_plan", "greedy_walks", "legs_of"]

@@ -88,9 +88,19 @@ def _fit(problem: Problem, raw_routes: list[list[RawLeg]], mission: int) -> list
                 break
             out.append((src, dst, ep))
             t, here = t + ep, dst
-        out.extend([(here, here, 1)] * (mission - t))
+        out.extend(_waits(here, mission - t, problem.continuous))
         fitted.append(out)
     return fitted
+
+
+def _waits(cell: int, steps: int, long: bool) -> list[RawLeg]:
+    """``steps`` of waiting in ``cell``: one-step waits, or (``long``, continuous timing) a
+    one-step wait (which explores an unexplored start as before) and one wait for the rest."""
+    if steps <= 0:
+        return []
+    if not long:
+        return [(cell, cell, 1)] * steps
+    return [(cell, cell, 1)] + ([(cell, cell, steps - 1)] if steps > 1 else [])
 
 
 def _settle(problem: Problem, raw_routes: list[list[RawLeg]], mission: int) -> "_Pass":

@@ -102,6 +102,8 @@ def _check_routes(problem: Problem, plan: Plan, err) -> list:
             a = arcs.get((leg.src, leg.dst))
             if a is None:
                 err(f"{where}: {leg.src} -> {leg.dst} is not a legal move")
+            elif leg.src == leg.dst and leg.epochs >= 1:
+                pass  # a wait: any whole number of steps
             elif int(costs.epochs[a]) != leg.epochs:
                 err(f"{where}: {leg.src} -> {leg.dst} takes {_span(problem, int(costs.epochs[a]))}, plan says "
                     f"{_span(problem, leg.epochs)}")
@@ -120,9 +122,7 @@ def _span(problem: Problem, steps: int) -> str:
 
 
 def _rounds_up(leg, costs, a: int, step_s: float) -> bool:
-    """Continuous timing: a moving leg lasts its travel time rounded up to the step (a wait, one step)."""
-    if leg.src == leg.dst:
-        return leg.epochs == 1
+    """Continuous timing: a moving leg lasts its travel time rounded up to the step."""
     travel = float(costs.travel_s[a])
     return travel - 1e-6 <= leg.epochs * step_s < travel + step_s + 1e-6
 

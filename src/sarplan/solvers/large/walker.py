@@ -33,6 +33,7 @@ import time
 import numpy as np
 
 from sarplan.problem import return_energy
+from sarplan.solvers.constructive import idle_steps
 from sarplan.solvers.large.graph import Adjacency, epochs_field
 from sarplan.solvers.timeline import RawLeg, explored_at_start
 from sarplan.types import Problem
@@ -203,7 +204,7 @@ def walk(
                         paths[i] = []
                         stuck[i] = True
             if move is None:
-                move = (here, 1, 0.0)
+                move = (here, 1 if fresh(here) else idle_steps(free_at, i, t, horizon), 0.0)
                 if fresh(here) and not ok(here, 1, 0.0, True):
                     # cannot even pay to explore where it stands: any affordable explored neighbour
                     for d, ep, en in out[here]:
