@@ -18,7 +18,7 @@ from sarplan.solvers.backend import solve_milp
 from sarplan.solvers.bounds import bound_or_infeasible
 from sarplan.solvers.budget import Budget
 from sarplan.solvers.constructive import constructive_plan, legs_of
-from sarplan.solvers.large import exact_is_practical, solve_large
+from sarplan.solvers.large import exact_is_practical, plan_kind, solve_large, stop_bound
 from sarplan.solvers.milp import build_cover_model
 from sarplan.solvers.timeline import assemble_plan, battery_ok, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
@@ -108,13 +108,16 @@ def solve(
     if infeasible is not None:
         return infeasible
     greedy_s = budget.clock_budget_s(min(0.02 + 0.001 * problem.grid.n_cells, 0.2 * options.time_limit_s))
+    stop = stop_bound(problem, horizon, lb)
     best = constructive_plan(problem, horizon, time_budget_s=greedy_s, max_runs=budget.loop_steps(CONSTRUCTIVE_RUNS),
-                             stop_at=lb, seed=options.seed)
+                             stop_at=stop, seed=options.seed)
     method = "bound+constructive"
     upper = best.mission_epochs if best is not None else horizon + 1
     proven = lb
     timed_out = heuristic_only = recheck_failed = False
-    if proven < upper and options.method == "auto" and (problem.continuous or not exact_is_practical(problem, horizon)):
+    if problem.continuous and upper <= stop:
+        heuristic_only = True  # the least time the rounded-up model allows: nothing to search for
+    elif proven < upper and options.method == "auto" and (problem.continuous or not exact_is_practical(problem, horizon)):
         # the MILP would not finish, or (continuous timing) would prove only the rounded-up
         # model's infeasibility, not the real one's: improve with the large-area planner instead
         heuristic_only = True
@@ -161,7 +164,7 @@ def solve(
     elapsed = time.perf_counter() - t0
     reason = ""
     if status is not Status.OPTIMAL:
-        why = ("time limit" if timed_out else "heuristic plan" if heuristic_only
+        why = ("time limit" if timed_out else plan_kind(problem, best, stop) if heuristic_only
                else f"the MILP's plan for {proven} epochs failed the battery re-check" if recheck_failed
                else "not proven")
         reason = f"{why}: mission time proven >= {problem.span(proven)}"

@@ -36,10 +36,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from sarplan.solvers.bounds import bound_or_infeasible
+from sarplan.solvers.bounds import bound_or_infeasible, planning_bound
 from sarplan.solvers.budget import Budget
 from sarplan.solvers.large.graph import adjacency_cache
-from sarplan.solvers.large.partition import capacities, partition, robot_fields, target_cells
+from sarplan.solvers.large.partition import capacities, partition, quickest_steps, robot_fields, target_cells
 from sarplan.solvers.large.improve import improve_plan
 from sarplan.solvers.large.walker import walk
 from sarplan.solvers.timeline import assemble_plan, battery_ok, plan_energy
@@ -48,6 +48,9 @@ from sarplan.types import Plan, Problem, SolveInfo, Status
 METHOD = "large:partition+walks"
 MAX_CANDIDATES = 200  # multi-start candidates at most
 PATIENCE = 12  # candidates without a better plan before the multi-start stops
+# a better plan resets the patience only when it gains at least this many quickest moves
+# (one epoch in epoch timing; in continuous timing gains of a few steps do not keep it going)
+PATIENCE_GAIN_MOVES = 0.5
 
 
 def exact_is_practical(problem: Problem, horizon: int | None = None) -> bool:
@@ -74,6 +77,8 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     lb, infeasible = bound_or_infeasible(problem, horizon, t0)
     if infeasible is not None:
         return infeasible
+    stop = stop_bound(problem, horizon, lb)
+    gain = max(1, int(PATIENCE_GAIN_MOVES * quickest_move_steps(problem)))
     adj = adjacency_cache(problem)
     fields = robot_fields(problem)
     rng = random.Random(options.seed)
@@ -89,7 +94,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     # multi-start: until the bound is met, or (once a plan exists) patience runs out; while no
     # plan exists it keeps trying, with ever more diverse configurations, until the time limit
     while not budget.over(runs, margin_s=0.05):
-        if best is not None and (best.mission_epochs <= lb or stale >= patience or runs >= max_runs):
+        if best is not None and (best.mission_epochs <= stop or stale >= patience or runs >= max_runs):
             break
         if runs < len(configs):
             mode, slack, noise, order, diag_w = configs[runs]
@@ -122,24 +127,46 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
         else:
             key = (plan.mission_epochs, plan_energy(plan))
             if best_key is None or key < best_key:
-                if best_key is None or key[0] < best_key[0]:
+                if best_key is None or key[0] <= best_key[0] - gain:
                     stale = 0
                 best, best_key = plan, key
                 T_plan = max(lb, best.mission_epochs - 1)
             weights_adj = _retune(problem, plan, owner, weights_adj)
         if progress:
             progress(time.perf_counter() - t0, best.mission_epochs if best else None, lb)
-    if best is not None and best.mission_epochs > lb and not budget.over(margin_s=0.1):
+    if best is not None and best.mission_epochs > stop and not budget.over(margin_s=0.1):
         tick = (lambda m: progress(time.perf_counter() - t0, m, lb)) if progress else None
-        best = improve_plan(problem, best, lb, budget, rng, progress=tick)
+        best = improve_plan(problem, best, stop, budget, rng, progress=tick)
     elapsed = time.perf_counter() - t0
     if best is None:
         reason = f"no plan found in {elapsed:.1f} s ({runs} candidates; {fails.why()}); mission time is at least {problem.span(lb)}"
         return SolveOutcome(Status.TIME_LIMIT, None, lb, elapsed, reason, METHOD)
     status = Status.OPTIMAL if best.mission_epochs <= lb else Status.FEASIBLE
-    reason = "" if status is Status.OPTIMAL else f"heuristic plan; mission time proven >= {problem.span(lb)}"
+    reason = "" if status is Status.OPTIMAL else f"{plan_kind(problem, best, stop)}; mission time proven >= {problem.span(lb)}"
     info = SolveInfo(status, METHOD, lb, elapsed, reason, "heuristic")
     return SolveOutcome(status, replace(best, info=info), lb, elapsed, reason, METHOD)
+
+
+def quickest_move_steps(problem: Problem) -> int:
+    """Steps of the quickest move of any robot (1 in the paper's epochs)."""
+    return min(quickest_steps(problem.costs[r.profile]) for r in problem.robots)
+
+
+def stop_bound(problem: Problem, horizon: int, lb: int) -> int:
+    """Where a search stops: the bound, or in continuous timing the bound on the rounded-up
+    model the planners plan in (``bounds.planning_bound``; no plan of theirs is quicker)."""
+    if not problem.continuous:
+        return lb
+    planned = planning_bound(problem, horizon)
+    return lb if planned is None else max(lb, planned)
+
+
+def plan_kind(problem: Problem, plan: Plan, stop: int) -> str:
+    """How good a plan that is not proven optimal is known to be (for its reason)."""
+    if problem.continuous and plan.mission_epochs <= stop:
+        return (f"the least mission time with every move rounded up to the {problem.epoch_s:.3g} s planning step "
+                "(rounding may cost up to a step per move)")
+    return "heuristic plan"
 
 
 class _Failures:
