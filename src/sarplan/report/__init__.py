@@ -400,7 +400,7 @@ def _write_set(result: MissionResult, stage: Path, names: list[str], figure) -> 
     if grid.crs is not None:
         from sarplan.terrain.export import cells_geojson
 
-        texts["cells.geojson"] = json.dumps(cells_geojson(grid, plan.explored_epoch if plan else None),
+        texts["cells.geojson"] = json.dumps(cells_geojson(grid, plan.explored_epoch if plan else None, epoch_s),
                                             allow_nan=False)
         if plan is not None:
             texts["paths.geojson"] = json.dumps(paths_geojson(plan, grid, epoch_s), allow_nan=False)

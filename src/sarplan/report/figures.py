@@ -47,8 +47,10 @@ def plan_figure(result, path: Path) -> Path | None:
 
     when = plan.explored_epoch.reshape(grid.rows, grid.cols).astype(float)
     when[when < 0] = np.nan
+    if result.mission.continuous:
+        when *= result.mission.step_s
     im = ax.imshow(when, origin="lower", extent=extent, cmap="viridis", alpha=0.85)
-    fig.colorbar(im, ax=ax, label="epoch explored", shrink=0.8)
+    fig.colorbar(im, ax=ax, label="time explored (s)" if result.mission.continuous else "epoch explored", shrink=0.8)
     if grid.blocked.any():
         ax.imshow(np.where(grid.blocked, 1.0, np.nan), origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=1.3)
     _shade_unreachable(ax, result, chosen, extent)

@@ -58,10 +58,11 @@ def write_terrain_geotiffs(grid: Grid, out_dir: Path) -> list[Path]:
     return paths
 
 
-def cells_geojson(grid: Grid, explored_epoch: np.ndarray | None = None) -> dict:
+def cells_geojson(grid: Grid, explored_epoch: np.ndarray | None = None, step_s: float | None = None) -> dict:
     """FeatureCollection (WGS84) with one Polygon per cell and its terrain attributes.
 
-    ``explored_epoch`` ((n_cells,) or (rows, cols), -1 = never) becomes null when never.
+    ``explored_epoch`` ((n_cells,) or (rows, cols), planning steps, -1 = never) becomes null
+    when never; with ``step_s`` each cell also gets ``explored_s``, the time in seconds.
     """
     crs = _placed(grid, "cells GeoJSON")
     rows, cols, cell = grid.rows, grid.cols, grid.cell_size_m
@@ -87,6 +88,7 @@ def cells_geojson(grid: Grid, explored_epoch: np.ndarray | None = None) -> dict:
                     "elevation_m": round(float(elev[r, c]), 3), "slope_deg": round(float(slope[r, c]), 3),
                     "blocked": bool(grid.blocked[r, c]), "block_reason": REASONS.get(int(reason[r, c]), "blocked"),
                     "explored_epoch": e,
+                    **({} if step_s is None else {"explored_s": None if e is None else round(e * step_s, 6)}),
                 },
             })
     return {"type": "FeatureCollection", "features": feats}
