@@ -396,8 +396,11 @@ def _print_terrain(name: str, s: dict) -> None:
                   f"blocked cells, {m['too_steep_along_track']} steeper than {m['max_climb_deg']:g} deg along the track, "
                   f"{m['too_steep_sideways']} on ground steeper than {m['max_tilt_deg']:g} deg (sideways)")
     for key, mv in s["moves"].items():
-        out.print(f"{_u(key)}: {mv['arcs']} passable moves, {mv['multi_epoch_arcs']} take more than one epoch "
-                  f"(up to {mv['epochs_max']}), {_fmt(mv['motion_J_per_m_mean'], 2)} J/m on average")
+        steps = (f"{mv['multi_epoch_arcs']} take more than one epoch (up to {mv['epochs_max']})"
+                 if s.get("timing") == "epochs" else "")
+        times = f"travel {_fmt(mv['travel_s_min'], 1)} .. {_fmt(mv['travel_s_max'], 1)} s (mean {_fmt(mv['travel_s_mean'], 1)} s)"
+        out.print(f"{_u(key)}: {mv['arcs']} passable moves, {times}{', ' + steps if steps else ''}, "
+                  f"{_fmt(mv['motion_J_per_m_mean'], 2)} J/m on average")
     for t in s["datum_transformations"]:
         acc = "accuracy not stated" if t["accuracy_m"] is None else f"stated accuracy {t['accuracy_m']:g} m"
         out.print(f"{_u(t['input'])}: {_u(t['from'])} -> {_u(t['to'])}: {_u(t['description'])} ({acc})")

@@ -122,6 +122,7 @@ def preflight(mission, grid: Grid, report: TerrainReport | None, costs: dict | N
 
     report = report or TerrainReport()
     s = terrain_summary(grid, report)
+    s["timing"] = mission.spec.timing
     s["starts"] = check_starts(mission, grid)
     s["base_station"] = check_base_station(mission, grid)
     costs = fleet_costs(mission, grid) if costs is None else costs
@@ -136,6 +137,9 @@ def preflight(mission, grid: Grid, report: TerrainReport | None, costs: dict | N
             "arcs": int(moving.sum()),
             "epochs_max": int(c.epochs[moving].max(initial=0)),
             "multi_epoch_arcs": int((c.epochs[moving] > 1).sum()),
+            # unrounded travel time of a move (s): what continuous timing plans with
+            **{f"travel_s_{k}": round(float(f(c.travel_s[moving])), 3) if moving.any() else None
+               for k, f in (("min", np.min), ("mean", np.mean), ("max", np.max))},
             "motion_J_per_m_mean": round(float((c.energy_J[moving] / c.length_m[moving]).mean()), 3) if moving.any() else None,
         }
     s["impassable_moves"] = {}
