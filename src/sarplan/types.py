@@ -133,6 +133,9 @@ class RobotSpec:
     start_cell: int
     battery_J: float  # charge at epoch 0
     reserve_J: float  # never go below this
+    # busy (finishing a move) until this step: its route starts with a wait leg of this many
+    # steps in ``start_cell`` (the cell it is in, or will reach, when the problem starts)
+    free_from: int = 0
 
 
 @dataclass(frozen=True)
@@ -153,6 +156,21 @@ class Problem:
     # (``conventions.err_of``); None = every explorable cell
     err_basis_cells: int | None = None
     continuous: bool = False  # continuous timing: steps are a rounding of real travel times
+    # mission state at step 0 (replanning mid-mission): flat bool mask of the cells already
+    # explored; they count in the coverage from step 0 (like start cells under start_explored)
+    explored_before: np.ndarray | None = None
+
+    @cached_property
+    def explored_at_start(self) -> np.ndarray:
+        """Flat bool mask of the explorable cells explored at step 0: ``explored_before`` and,
+        under ``start_explored``, the robots' start cells. The one place every solver, bound
+        and the validator read the mission state from."""
+        mask = np.zeros(self.grid.n_cells, dtype=bool)
+        if self.explored_before is not None:
+            mask |= np.asarray(self.explored_before, dtype=bool).reshape(-1)
+        if self.start_explored:
+            mask[[r.start_cell for r in self.robots]] = True
+        return mask & self.grid.explorable
 
     @property
     def n_explorable(self) -> int:

@@ -133,24 +133,23 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
     grid = problem.grid
     explorable = grid.explorable
     T = np.arange(horizon + 1)
-    starts = {r.start_cell for r in problem.robots}
-    at0 = sum(1 for s in starts if explorable[s]) if problem.start_explored else 0
-    # earliest epoch at which any robot can be in each cell (a wait explores the start cell)
+    done = problem.explored_at_start
+    at0 = int(done.sum())
+    # earliest epoch at which any robot can be in each cell (a wait explores the start cell);
+    # a robot busy until f explores nothing before f (its start at f at the earliest)
     first = np.full(grid.n_cells, np.inf)
     for r in problem.robots:
         d = epochs_from(problem.costs[r.profile], grid.n_cells, r.start_cell, bound=True)
         d[r.start_cell] = 0 if problem.start_explored else 1
-        first = np.minimum(first, d)
-    if problem.start_explored:
-        first[list(starts)] = np.inf  # already counted in at0
+        first = np.minimum(first, d + _lag(r))
+    first[done] = np.inf  # already counted in at0
     first = first[explorable]
     reach = np.searchsorted(np.sort(first[np.isfinite(first)]), T, side="right")
     # min over t <= T of reach(t) + sum_r ceil((T - t) / e_r)
-    e_min = np.array([_quickest_move(problem.costs[r.profile]) for r in problem.robots], dtype=float)
     fan = np.full(horizon + 1, np.inf)
     slots = np.zeros(horizon + 1)
-    for e in e_min:
-        slots += np.ceil(T / e)
+    for r in problem.robots:  # moves in (t, T]: at most (T - t) / quickest move (busy or not)
+        slots += np.ceil(T / _quickest_move(problem.costs[r.profile]))
     # fan(T) = min_t reach(t) + slots(T - t), a min-plus over the t just before reach grows
     # (reach is a step function and slots grows with T - t) and t = T; any subset of t gives
     # a valid bound, so on long horizons at most FAN_POINTS of those t are kept
@@ -186,13 +185,15 @@ def _quickest_move(costs: ArcCosts) -> int:
     return int(costs.bound_durations[moving].min()) if moving.any() else 1
 
 
+def _lag(robot) -> int:
+    """Steps of a mission a robot busy until ``free_from`` cannot use (its leading wait explores
+    its start at ``free_from``, so one step of that wait is counted as the start's entry)."""
+    return max(0, robot.free_from - 1)
+
+
 def _counted(problem: Problem) -> np.ndarray:
-    """Cells whose exploration is counted in the capacities (explored at 0 ones are not)."""
-    mask = problem.grid.explorable.copy()
-    if problem.start_explored:
-        for r in problem.robots:
-            mask[r.start_cell] = False
-    return mask
+    """Cells whose exploration is counted in the capacities (those explored at 0 are not)."""
+    return problem.grid.explorable & ~problem.explored_at_start
 
 
 def _start_waits(problem: Problem, cells: np.ndarray) -> np.ndarray:
@@ -222,8 +223,8 @@ def _fleet_time_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
     ent = np.where(_start_waits(problem, cells), 1.0, ent)
     ent = np.sort(ent[np.isfinite(ent)])
     need = np.concatenate([[0.0], np.cumsum(ent)])
-    k = len(problem.robots)
-    return np.searchsorted(need, k * T + 1e-9, side="right") - 1.0
+    time_left = sum(np.maximum(T - _lag(r), 0) for r in problem.robots)
+    return np.searchsorted(need, time_left + 1e-9, side="right") - 1.0
 
 
 def _fleet_energy_capacity(problem: Problem, T: np.ndarray, pool: np.ndarray | None = None) -> np.ndarray:
@@ -314,7 +315,7 @@ def _robot_caps(problem: Problem, robot, T: np.ndarray):
     ent = np.sort(np.where(wait, 1.0, entry_ep[cells]))
     ent = ent[np.isfinite(ent)]
     need_t = np.concatenate([[0.0], np.cumsum(ent)])
-    cap = np.searchsorted(need_t, T + 1e-9, side="right") - 1.0
+    cap = np.searchsorted(need_t, np.maximum(T - _lag(robot), 0) + 1e-9, side="right") - 1.0
     avail = robot.battery_J - robot.reserve_J - T * costs.base_epoch_J
     by_energy = np.full(T.size, np.inf)
     for tab in tables:
@@ -385,7 +386,7 @@ def explain_unreachable(problem: Problem, horizon: int) -> str:
     for r in problem.robots:
         reachable |= np.isfinite(epochs_from(problem.costs[r.profile], grid.n_cells, r.start_cell))
         reachable[r.start_cell] = True
-    n_reach = int((reachable & grid.explorable).sum())
+    n_reach = int(((reachable & grid.explorable) | problem.explored_at_start).sum())
     if n_reach < need:
         return (
             f"blocked area: only {n_reach} of {problem.n_explorable} explorable cells can be "

@@ -20,7 +20,7 @@ import time
 
 
 from sarplan.problem import return_energy
-from sarplan.solvers.timeline import RawLeg, assemble_plan, battery_ok, explored_at_start, plan_energy
+from sarplan.solvers.timeline import RawLeg, assemble_plan, battery_ok, explored_at_start, leading_wait, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
 
 
@@ -48,15 +48,20 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
     claimed: set[int] = set()
     k = len(problem.robots)
     cell = [r.start_cell for r in problem.robots]
-    free_at = [0] * k
-    battery = [r.battery_J for r in problem.robots]
-    legs: list[list[RawLeg]] = [[] for _ in range(k)]
+    free_at = [r.free_from for r in problem.robots]  # a busy robot departs when it is free
+    battery = [r.battery_J - r.free_from * graphs[r.profile].base for r in problem.robots]
+    legs: list[list[RawLeg]] = [leading_wait(r) for r in problem.robots]
     pending: list[int | None] = [None] * k  # cell being explored on arrival
     paths: list[list[int]] = [[] for _ in range(k)]
     backs = [return_energy(problem, r) for r in problem.robots]
+    for i, r in enumerate(problem.robots):  # a busy robot's leading wait explores an unexplored start
+        if r.free_from > 0 and explorable[r.start_cell] and not explored[r.start_cell]:
+            pending[i] = r.start_cell
+            claimed.add(r.start_cell)
+            battery[i] -= graphs[r.profile].explore[r.start_cell]
     need = problem.required_cells
     order = list(range(k))
-    t = 0
+    t = min(free_at, default=0)
     while t < horizon and n_explored < need:
         for i in range(k):  # arrivals
             if free_at[i] == t and pending[i] is not None:

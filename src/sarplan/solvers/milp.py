@@ -44,6 +44,7 @@ class _Unit:
     first_var: np.ndarray  # per arc: index into unit vars of departure at earliest[src]
     count: np.ndarray  # per arc: number of departure epochs
     earliest: np.ndarray  # per cell: earliest epoch the unit can be there
+    dep: np.ndarray  # per arc: earliest departure epoch (a busy robot moves from ``free_from`` on)
     v: np.ndarray | None = None  # per cell: v variable or -1
 
 
@@ -93,7 +94,7 @@ class CoverModel:
                     src = cell if src is None else src
                     dst = cell if dst is None else dst
                     a = index.get((src, dst))
-                    off = t - u.earliest[src]
+                    off = t - u.dep[a] if a is not None else -1
                     if a is None or t + ep > self.T or not (0 <= off < u.count[a]):
                         return None
                     x[u.var[u.first_var[a] + off]] += 1
@@ -126,9 +127,11 @@ def add_flow_unit(m: MilpModel, problem: Problem, members: list[int], T: int, en
     n = problem.grid.n_cells
     robot = problem.robots[members[0]]
     costs = problem.costs[robot.profile]
-    earliest = epochs_from(costs, n, robot.start_cell)
+    earliest = epochs_from(costs, n, robot.start_cell) + robot.free_from  # busy until free_from
     earliest[robot.start_cell] = 0
     e_src = earliest[costs.src]
+    # a busy robot waits in its start cell until free_from: its moves out of it depart then at the earliest
+    e_src = np.where((costs.src == robot.start_cell) & (costs.src != costs.dst), np.maximum(e_src, robot.free_from), e_src)
     count = np.where(np.isfinite(e_src), T - costs.epochs - e_src + 1, 0)
     count = np.maximum(count, 0).astype(np.int64)
     arc = np.repeat(np.arange(costs.n_arcs), count)
@@ -141,6 +144,7 @@ def add_flow_unit(m: MilpModel, problem: Problem, members: list[int], T: int, en
     u = _Unit(
         members, costs, robot.start_cell, arc, t, var, first_var, count,
         np.nan_to_num(earliest, posinf=10**9).astype(np.int64),
+        np.nan_to_num(e_src, posinf=10**9).astype(np.int64),
     )
     # flow conservation at nodes (cell, epoch) with epoch < T
     arr_t = t + costs.epochs[arc]
@@ -174,14 +178,11 @@ def build_cover_model(problem: Problem, T: int, minimise_energy: bool, strict: b
 
     groups: dict[tuple[str, int], list[int]] = {}
     for i, r in enumerate(problem.robots):
-        key = (r.profile, r.start_cell) if aggregated else (r.profile, i)
+        key = (r.profile, r.start_cell, r.free_from) if aggregated else (r.profile, i, 0)
         groups.setdefault(key, []).append(i)
 
-    cover = grid.explorable.copy()
-    if problem.start_explored:
-        for r in problem.robots:
-            cover[r.start_cell] = False
-    at0 = int((grid.explorable & ~cover).sum()) if problem.start_explored else 0
+    cover = grid.explorable & ~problem.explored_at_start
+    at0 = int(problem.explored_at_start.sum())
 
     units: list[_Unit] = []
     arr_blocks = []  # (unit, var idx, arrival cell, arrival epoch)

@@ -20,13 +20,14 @@ RawLeg = tuple[int, int, int]  # (src, dst, epochs), consecutive from epoch 0
 
 
 def explored_at_start(problem: Problem) -> list[bool]:
-    """Per cell, explored at epoch 0: the robots' start cells under ``start_explored``."""
-    explored = [False] * problem.grid.n_cells
-    if problem.start_explored:
-        explorable = problem.grid.explorable
-        for r in problem.robots:
-            explored[r.start_cell] = bool(explorable[r.start_cell])
-    return explored
+    """Per cell, explored at step 0 (``Problem.explored_at_start``: cells explored before, start cells
+    under ``start_explored``)."""
+    return problem.explored_at_start.tolist()
+
+
+def leading_wait(robot) -> list[RawLeg]:
+    """The wait leg a robot busy until ``free_from`` starts its route with (empty when free at 0)."""
+    return [(robot.start_cell, robot.start_cell, robot.free_from)] if robot.free_from > 0 else []
 
 
 def assemble_plan(problem: Problem, raw_routes: list[list[RawLeg]], info: SolveInfo, trim: bool = True) -> Plan:
@@ -38,6 +39,7 @@ def assemble_plan(problem: Problem, raw_routes: list[list[RawLeg]], info: SolveI
     end and padding with waits), so a padded wait in an unexplored start cell, or a move
     dropped at the mission end, can never leave a cell entered but not explored.
     """
+    raw_routes = [_merge_lead(r, legs) for r, legs in zip(problem.robots, raw_routes)]
     first = _explore_pass(problem, raw_routes)
     final = _settle(problem, raw_routes, first.mission)
     if trim and final.meets and not problem.return_to_start:
@@ -61,6 +63,23 @@ def assemble_plan(problem: Problem, raw_routes: list[list[RawLeg]], info: SolveI
         info=info,
         meets_err=final.meets,
     )
+
+
+def _merge_lead(robot, legs: list[RawLeg]) -> list[RawLeg]:
+    """A busy robot's first ``free_from`` steps of waiting in its start cell as one leg (a solver
+    may give them as one-step waits, the MILP does): it explores nothing before it is free."""
+    f = robot.free_from
+    if f <= 0:
+        return list(legs)
+    steps = i = 0
+    while i < len(legs) and steps < f and legs[i][0] == legs[i][1] == robot.start_cell:
+        steps += legs[i][2]
+        i += 1
+    if steps < f:
+        return list(legs)  # not a route of this robot's state: the validator says why
+    head = [(robot.start_cell, robot.start_cell, f)]
+    rest = [(robot.start_cell, robot.start_cell, steps - f)] if steps > f else []
+    return head + rest + list(legs[i:])
 
 
 def _battery(costs, start_J: float, legs: tuple[Leg, ...], mission: int) -> tuple[np.ndarray, float]:

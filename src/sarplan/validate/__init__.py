@@ -95,6 +95,10 @@ def _check_routes(problem: Problem, plan: Plan, err) -> list:
             where = f"{at}.legs.{li}: {name} leg {li} (epoch {leg.start_epoch})"
             if leg.start_epoch != t:
                 err(f"{where}: starts at epoch {leg.start_epoch}, robot is free at {t}")
+            if leg.start_epoch < robot.free_from and not (leg.src == leg.dst and
+                                                          leg.start_epoch + leg.epochs >= robot.free_from):
+                err(f"{where}: the robot is busy until step {robot.free_from}: its route must start with a "
+                    f"wait of that long in cell {robot.start_cell}")
             if leg.src != here:
                 err(f"{where}: departs cell {leg.src} but the robot is in cell {here}")
             if not (0 <= leg.dst < n) or blocked[leg.dst]:
@@ -133,10 +137,7 @@ def _check_exploration(problem: Problem, plan: Plan, arrivals: list, rep: Valida
     n, M = problem.grid.n_cells, plan.mission_epochs
     explorable = problem.grid.explorable
     when = np.full(n, -1, dtype=np.int64)
-    if problem.start_explored:
-        for robot in problem.robots:
-            if explorable[robot.start_cell]:
-                when[robot.start_cell] = 0
+    when[problem.explored_at_start] = 0  # explored before the plan starts (and starts under start_explored)
     for t, ri, li, cell, flagged in sorted(arrivals):
         fresh = explorable[cell] and when[cell] < 0
         where = f"plan.robots.{ri}.legs.{li}.4: {problem.robots[ri].robot_id} leg {li}"

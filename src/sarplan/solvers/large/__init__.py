@@ -129,7 +129,9 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
             weights_adj = _retune(problem, plan, owner, weights_adj)
         if progress:
             progress(time.perf_counter() - t0, best.mission_epochs if best else None, lb)
-    if best is not None and best.mission_epochs > lb and not budget.over(margin_s=0.1):
+    # the local search rebuilds routes from the start cells at step 0: not for a mid-mission state
+    from_start = problem.explored_before is None and not any(r.free_from for r in problem.robots)
+    if best is not None and best.mission_epochs > lb and from_start and not budget.over(margin_s=0.1):
         tick = (lambda m: progress(time.perf_counter() - t0, m, lb)) if progress else None
         best = improve_plan(problem, best, lb, budget, rng, progress=tick)
     elapsed = time.perf_counter() - t0

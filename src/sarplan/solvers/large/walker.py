@@ -35,7 +35,7 @@ import numpy as np
 from sarplan.problem import return_energy
 from sarplan.solvers.constructive import idle_steps
 from sarplan.solvers.large.graph import Adjacency, epochs_field
-from sarplan.solvers.timeline import RawLeg, explored_at_start
+from sarplan.solvers.timeline import RawLeg, explored_at_start, leading_wait
 from sarplan.types import Problem
 
 INF = math.inf
@@ -92,9 +92,9 @@ def walk(
         b = return_energy(problem, r)
         backs.append(b.tolist() if b is not None else None)
     cell = [r.start_cell for r in problem.robots]
-    free_at = [0] * k
+    free_at = [r.free_from for r in problem.robots]  # a busy robot departs when it is free
     pending = [-1] * k
-    legs: list[list[RawLeg]] = [[] for _ in range(k)]
+    legs: list[list[RawLeg]] = [leading_wait(r) for r in problem.robots]
     paths: list[list[int]] = [[] for _ in range(k)]
     entered = [False] * k
     need = problem.required_cells
