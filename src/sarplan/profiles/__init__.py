@@ -100,6 +100,8 @@ class RobotProfile(_Strict):
     # continuous timing: a scan stop at every cell centre reached (s), sensors on (docs/timing.md)
     dwell_s: Real(ge=0, le=L.MAX_DWELL_S) = 0.0
     components_W: dict[StrictStr, Power] = Field(default_factory=dict, max_length=L.MAX_TABLE_ROWS)
+    # time (s) to lie down or to stand up (legged robots; execution: break-even of lying down when idle)
+    pose_transition_s: Real(ge=0, le=60) | None = None
 
     @model_validator(mode="after")
     def _speed_table_can_be_inverted(self) -> "RobotProfile":

@@ -47,3 +47,6 @@ components_W:              # paper, "Power consumption breakdown of the GO1 robo
   walking_0.5_mps: 53.26
   walking_1_mps: 142.95
   walking_2_mps: 211.22
+pose_transition_s: 1.0     # paper: "it takes about 1 s for the robot to transit from up to down,
+                           # and viceversa" (with idle_up/idle_down/flexing_* above this gives the
+                           # paper's 2.14 s break-even of lying down when idle; see docs/execution.md)

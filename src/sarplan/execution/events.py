@@ -1,0 +1,99 @@
+"""Field events and the event file (YAML), validated strictly.
+
+An event file::
+
+    events:
+      - {time_s: 30, kind: robot_lost, robot: wheeled-2}
+      - {time_s: 10, kind: link_lost, robot: wheeled-1, until_s: 40}
+      - {time_s: 20, kind: obstacle, cell: [2, 3], size_m: 1.0}
+      - {time_s: 25, kind: battery_drain, robot: wheeled-1, percent: 30}
+      - {time_s: 60, kind: robot_online, robot: wheeled-2}
+    variation: {speed_percent: 5, power_percent: 5, friction_percent: 10}
+
+Kinds: ``robot_lost``, ``battery_depleted``, ``battery_drain`` (its power is ``percent``
+higher from then on), ``link_lost`` (until ``until_s``: no upload, no commands),
+``obstacle`` (a cell; ``size_m`` at or above ``model.SMALL_OBSTACLE_M`` blocks it, below it
+is crossed slower), ``robot_online`` (a lost robot is available again where it stands).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal, Optional
+
+from pydantic import BaseModel, Field, ValidationError, model_validator
+
+from sarplan.errors import InputError, format_validation_error
+from sarplan.fields import STRICT_CONFIG, Name, Real, Whole
+from sarplan.io import load_yaml
+
+MAX_EVENTS = 10_000
+MAX_TIME_S = 10 * 24 * 3600.0
+
+
+class _Strict(BaseModel):
+    model_config = STRICT_CONFIG | {"frozen": True}
+
+
+Time = Real(ge=0, le=MAX_TIME_S)
+Percent = Real(ge=0, le=100)
+
+
+class Event(_Strict):
+    """One field event at ``time_s`` (seconds from the mission start)."""
+
+    time_s: Time
+    kind: Literal["robot_lost", "battery_depleted", "battery_drain", "link_lost", "obstacle", "robot_online"]
+    robot: Optional[Name] = None
+    until_s: Optional[Time] = None  # link_lost: when the link is back
+    cell: Optional[tuple[Whole(ge=0), Whole(ge=0)]] = None  # obstacle: [row, col]
+    size_m: Optional[Real(gt=0, le=1000)] = None  # obstacle size
+    percent: Optional[Real(gt=0, le=1000)] = None  # battery_drain: extra power, %
+
+    @model_validator(mode="after")
+    def _fields_of_kind(self) -> "Event":
+        need = {"robot_lost": ("robot",), "battery_depleted": ("robot",), "battery_drain": ("robot", "percent"),
+                "link_lost": ("robot", "until_s"), "obstacle": ("cell", "size_m"), "robot_online": ("robot",)}
+        for name in need[self.kind]:
+            if getattr(self, name) is None:
+                raise ValueError(f"a {self.kind} event needs '{name}'")
+        if self.kind == "link_lost" and self.until_s <= self.time_s:
+            raise ValueError(f"until_s ({self.until_s:g}) must be after time_s ({self.time_s:g})")
+        return self
+
+
+class Variation(_Strict):
+    """Run-to-run variation (+/- percent, uniform, seeded) of speed, power and ground friction."""
+
+    speed_percent: Percent = 0.0
+    power_percent: Percent = 0.0
+    friction_percent: Percent = 0.0
+
+
+class EventFile(_Strict):
+    events: list[Event] = Field(default_factory=list, max_length=MAX_EVENTS)
+    variation: Optional[Variation] = None
+
+
+def parse_events(data: dict, source: str = "events") -> EventFile:
+    """A validated event file; InputError naming the file and field otherwise."""
+    try:
+        return EventFile.model_validate(data)
+    except ValidationError as exc:
+        raise InputError(format_validation_error(source, exc)) from None
+
+
+def load_events(path: str | Path) -> EventFile:
+    """Read and validate an event file (YAML)."""
+    return parse_events(load_yaml(path, "event file"), str(path))
+
+
+def check_against(events: EventFile, robot_ids, rows: int, cols: int, source: str) -> None:
+    """InputError for an event naming a robot the fleet does not have or a cell outside the grid."""
+    ids = set(robot_ids)
+    for i, e in enumerate(events.events):
+        if e.robot is not None and e.robot not in ids:
+            raise InputError(f"{source}: field 'events.{i}.robot': robot {e.robot!r} is not in the plan's fleet "
+                             f"({', '.join(sorted(ids))})")
+        if e.cell is not None and not (0 <= e.cell[0] < rows and 0 <= e.cell[1] < cols):
+            raise InputError(f"{source}: field 'events.{i}.cell': cell {list(e.cell)} is outside the {rows} x {cols} grid")

@@ -1,0 +1,469 @@
+"""The executor: flies a plan in continuous time, takes field events, replans online.
+
+``Executor(problem, plan, mission)``: ``on_event(event)`` applies a field event now,
+``advance(to_time_s)`` moves the clock in ticks of ``dt_s``, ``state()`` tells where every
+robot is. Robots keep the plan's schedule: a move departs at its planned time (or on
+arrival, when late) and runs at the commanded speed within the motion limits of
+``model``; a cell counts for the mission when its data reached the base station.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from sarplan.costs import sample_elevation, transmit_factor
+from sarplan.execution import model as M
+from sarplan.execution.events import Event
+from sarplan.problem import base_station_xy, member_cost_keys
+from sarplan.types import Plan, Problem
+
+DT_S = 0.25  # simulation tick (s)
+BEST_EFFORT_TRT = 2.0  # a replan that cannot meet ERR within TRT plans the earliest end within this many TRTs more
+
+
+def BEST_EFFORT_STEPS(problem) -> int:  # noqa: N802 - a named tuning rule
+    return int(BEST_EFFORT_TRT * max(problem.trt_epochs + 1, 1))
+
+EPS = 1e-9
+TRACE_COLUMNS = ("time_s", "robot", "x_m", "y_m", "elevation_m", "speed_mps", "cell", "state", "P_rx_W", "P_tx_W",
+                 "P_sensing_W", "P_idle_W", "P_motion_W", "P_total_W", "battery_J")
+
+
+@dataclass
+class Task:
+    """One planned leg in absolute time: move to ``dst`` (or sense in place when src == dst)."""
+
+    src: int
+    dst: int
+    depart_s: float
+    planned_s: float
+
+
+@dataclass
+class Robot:
+    rid: str
+    key: str  # cost table
+    model: M.RobotModel
+    cell: int
+    x: float
+    y: float
+    battery_J: float
+    reserve_J: float
+    tasks: deque = field(default_factory=deque)
+    leg: Task | None = None
+    along_m: float = 0.0
+    length_m: float = 0.0
+    v: float = 0.0
+    v_cmd: float = 0.0
+    status: str = "available"  # available | lost | depleted
+    sensing: int = -1  # cell being sensed (data on its way or held)
+    sense_left_s: float = 0.0
+    explore_target: int = -1  # cell the current move will sense
+    held: list = field(default_factory=list)  # (cell, upload seconds) sensed with the link down
+    upload_left_s: float = 0.0
+    pose: str = "up"  # up | to_down | down | to_up
+    pose_left_s: float = 0.0
+    drain: float = 1.0
+    link_down_until: float = -1.0
+    link_was_down: bool = False
+    back_online_s: float = -1.0  # when it came back (robot_online), -1: never lost and back
+    cells_after_online: int = 0  # cells whose data it delivered after coming back
+
+    @property
+    def active(self) -> bool:
+        return self.status == "available"
+
+
+class Executor:
+    """Fly ``plan`` (made for ``problem`` of ``mission``) and keep it right with field events."""
+
+    def __init__(self, problem: Problem, plan: Plan, mission, variation: dict | None = None, seed: int = 0,
+                 dt_s: float = DT_S, replan_options=None, lie_down: bool = True, record: bool = True):
+        from sarplan.solvers import SolverOptions
+
+        self.problem, self.plan, self.mission = problem, plan, mission
+        self.grid = problem.grid
+        self.step_s = problem.epoch_s
+        self.dt = dt_s
+        self.t = 0.0
+        self.record = record
+        self.options = replan_options or SolverOptions(time_limit_s=2.0, energy_tiebreak=False)
+        self.rng = np.random.default_rng(seed)
+        self.centres = self.grid.centres_xy()
+        radio = mission.spec.radio
+        self.tx = transmit_factor(self.grid, base_station_xy(mission, self.grid), radio.reference_distance_m,
+                                  radio.path_loss_exponent, radio.radiated_share, radio.max_factor)
+        self.blocked = self.grid.blocked.reshape(-1).copy()
+        self.slow = np.zeros(self.grid.n_cells, dtype=bool)
+        self.uploaded = np.full(self.grid.n_cells, -1.0)  # time the cell's data reached the base, -1: not yet
+        self.uploaded_by: dict[int, str] = {}
+        self.sensed_at = np.full(self.grid.n_cells, -1.0)  # time it was sensed
+        self.required = problem.required_cells  # ERR's cells (fewer when obstacles block some)
+        self.claimed: dict[int, str] = {}  # cell -> robot sensing (or about to) it
+        self.events: list[dict] = []
+        self.replans: list[dict] = []
+        self.trace: dict[str, list] = {c: [] for c in TRACE_COLUMNS}
+        self.lost_cells: dict[str, list[int]] = {}
+        self.robots = self._robots(variation or {}, lie_down)
+        for robot, route in zip(self.robots, plan.routes):
+            robot.tasks.extend(self._tasks(route.legs, 0))
+
+    # --- set-up
+    def _robots(self, variation: dict, lie_down: bool) -> list[Robot]:
+        fleet = {m.robot_id: (m, key) for m, key in zip(self.mission.fleet, member_cost_keys(self.mission))}
+        out = []
+        for spec in self.problem.robots:
+            member, key = fleet[spec.robot_id]
+            f = {k: 1.0 + self.rng.uniform(-1, 1) * variation.get(f"{k}_percent", 0.0) / 100.0
+                 for k in ("speed", "power", "friction")}
+            model = M.RobotModel(M.varied_profile(member.profile, f["friction"]), member.speed_mps * f["speed"],
+                                 f["power"], lie_down)
+            x, y = self.centres[spec.start_cell]
+            out.append(Robot(spec.robot_id, key, model, spec.start_cell, float(x), float(y), spec.battery_J,
+                             spec.reserve_J))
+        return out
+
+    def _tasks(self, legs, offset_step: int) -> list[Task]:
+        """Plan legs as tasks: every move, and the waits that explore (sense in place)."""
+        out = []
+        for leg in legs:
+            if leg.src != leg.dst or leg.explores:
+                out.append(Task(leg.src, leg.dst, (offset_step + leg.start_epoch) * self.step_s, leg.epochs * self.step_s))
+        return out
+
+    # --- the online API
+    def state(self) -> dict:
+        """Where every robot is and what the mission has explored, now."""
+        return {
+            "time_s": self.t,
+            "explored_cells": int((self.uploaded >= 0).sum()),
+            "required_cells": self.required,
+            "robots": [{"robot": r.rid, "status": r.status, "cell": r.cell, "x_m": r.x, "y_m": r.y,
+                        "battery_J": r.battery_J, "speed_mps": r.v, "link": self.link_up(r),
+                        "held_cells": [c for c, _ in r.held], "tasks_left": len(r.tasks) + (r.leg is not None)}
+                       for r in self.robots],
+        }
+
+    def advance(self, to_time_s: float, scheduled: list[Event] | None = None) -> None:
+        """Run the clock to ``to_time_s``; ``scheduled`` events (sorted by time) are applied as their time comes."""
+        queue = deque(sorted(scheduled or [], key=lambda e: e.time_s))
+        while self.t < to_time_s - EPS:
+            while queue and queue[0].time_s <= self.t + EPS:
+                self.on_event(queue.popleft())
+            self._tick(min(self.dt, to_time_s - self.t))
+        while queue and queue[0].time_s <= self.t + EPS:
+            self.on_event(queue.popleft())
+
+    def on_event(self, e: Event) -> None:
+        """Apply a field event at the current time; replan when it makes the plan wrong."""
+        robot = next((r for r in self.robots if r.rid == e.robot), None) if e.robot else None
+        self.events.append({"time_s": self.t, "kind": e.kind, "robot": e.robot or "",
+                            "cell": list(e.cell) if e.cell else None})
+        if e.kind in ("robot_lost", "battery_depleted"):
+            self._lose(robot, "lost" if e.kind == "robot_lost" else "depleted")
+            self.replan(f"{e.kind} {robot.rid}")
+        elif e.kind == "battery_drain":
+            robot.drain *= 1.0 + e.percent / 100.0
+        elif e.kind == "link_lost":
+            robot.link_down_until = max(robot.link_down_until, e.until_s)
+            robot.link_was_down = True
+            self.replan(f"link_lost {robot.rid}")  # it finishes its leg, then holds until the link is back
+        elif e.kind == "robot_online":
+            if robot.status != "available":
+                robot.status, robot.back_online_s = "available", self.t
+                robot.x, robot.y = (float(c) for c in self.centres[robot.cell])  # found at its last cell
+                self.replan(f"robot_online {robot.rid}")
+        elif e.kind == "obstacle":
+            cell = self.grid.cell_of(*e.cell)
+            if e.size_m < M.SMALL_OBSTACLE_M:
+                self.slow[cell] = True
+            elif not self.blocked[cell]:
+                self.blocked[cell] = True
+                self.replan(f"obstacle at cell {list(e.cell)}")
+
+    def link_up(self, r: Robot) -> bool:
+        return self.t >= r.link_down_until - EPS
+
+    def commandable(self, r: Robot) -> bool:
+        """Available and reachable by the task planner (its link is up)."""
+        return r.active and self.link_up(r)
+
+    # --- simulation
+    def _tick(self, dt: float) -> None:
+        for r in self.robots:
+            if r.active:
+                self._step_robot(r, dt)
+        self.t += dt
+        for r in self.robots:
+            if r.active and r.link_was_down and self.link_up(r):
+                self.events.append({"time_s": self.t, "kind": "link_back", "robot": r.rid, "cell": None})
+                r.link_was_down = False
+                self.replan(f"link_back {r.rid}")
+
+    def _step_robot(self, r: Robot, dt: float) -> None:
+        if r.leg is None and r.sensing < 0 and r.tasks and self.commandable(r) and r.pose == "up":
+            if r.tasks[0].depart_s <= self.t + EPS:
+                self._start(r, r.tasks.popleft())
+        self._pose(r, dt)
+        grade = self._move(r, dt) if r.leg is not None and r.leg.src != r.leg.dst else 0.0
+        p = r.model.power_factor * r.drain
+        prof = r.model.profile.power_W
+        sensing = r.sensing >= 0 and (r.leg is None or r.leg.src == r.leg.dst or self._in_window(r))
+        uploading = (sensing or r.upload_left_s > 0) and self.link_up(r)
+        here = r.sensing if r.sensing >= 0 else r.cell
+        P = {
+            "P_rx_W": prof.reception * p,
+            "P_tx_W": prof.transmission * float(self.tx[here]) * p if uploading else 0.0,
+            "P_sensing_W": prof.sensing * p if sensing else 0.0,
+            "P_idle_W": self._idle_W(r) * p,
+            "P_motion_W": r.model.motion_W(grade, r.v) * r.drain,
+        }
+        total = sum(P.values())
+        if self.record:
+            self._record(r, P, total)
+        r.battery_J -= total * dt
+        if sensing:
+            self._sense(r, dt)
+        elif r.upload_left_s > 0 and self.link_up(r):
+            self._upload(r, dt)
+        if r.battery_J <= 0.0:
+            r.battery_J = max(r.battery_J, 0.0)
+            self.events.append({"time_s": self.t + dt, "kind": "battery_depleted", "robot": r.rid, "cell": None})
+            self._lose(r, "depleted")
+            self.replan(f"battery_depleted {r.rid}")
+
+    def _record(self, r: Robot, P: dict, total: float) -> None:
+        tr = self.trace
+        elev = float(sample_elevation(self.grid, np.array([[r.x, r.y]]))[0])
+        for k, v in (("time_s", self.t), ("robot", r.rid), ("x_m", r.x), ("y_m", r.y), ("elevation_m", elev),
+                     ("speed_mps", r.v), ("cell", r.cell), ("state", self._state_name(r)), ("P_total_W", total),
+                     ("battery_J", r.battery_J)):
+            tr[k].append(v)
+        for k, v in P.items():
+            tr[k].append(v)
+
+    def _state_name(self, r: Robot) -> str:
+        if r.leg is not None and r.leg.src != r.leg.dst:
+            return "moving"
+        if r.sensing >= 0:
+            return "sensing"
+        if r.pose != "up":
+            return f"pose:{r.pose}"
+        return "idle" if self.link_up(r) else "no_link"
+
+    def _start(self, r: Robot, task: Task) -> None:
+        """Begin a task: decide (now) whether it senses its cell: only one nobody explored or claimed."""
+        r.leg = task
+        target = task.dst
+        fresh = (self.grid.explorable[target] and not self.blocked[target] and self.uploaded[target] < 0
+                 and target not in self.claimed and self.sensed_at[target] < 0)
+        r.explore_target = target if fresh else -1
+        if fresh:
+            self.claimed[target] = r.rid
+            r.sensing, r.sense_left_s = target, self._sense_s(r, target)
+        if task.src == task.dst:
+            r.leg = None if not fresh else task
+            return
+        r.length_m = float(np.hypot(*(self.centres[task.dst] - self.centres[task.src])))
+        r.along_m = 0.0
+        r.v_cmd = max(r.model.speed_mps, r.length_m / max(task.planned_s, EPS) * r.model.speed_mps
+                      / self._nominal_speed(r)) if not self.problem.continuous else r.model.speed_mps
+        if self.slow[task.dst]:
+            r.v_cmd *= M.SMALL_OBSTACLE_SLOWDOWN
+
+    def _nominal_speed(self, r: Robot) -> float:
+        member = next(m for m in self.mission.fleet if m.robot_id == r.rid)
+        return member.speed_mps
+
+    def _sense_s(self, r: Robot, cell: int) -> float:
+        """Sensing time of a cell: as planned (the planner's exploring energy over its powers)."""
+        p = r.model.profile.power_W
+        return float(self.problem.costs[r.key].explore_J[cell] / (p.sensing + p.transmission * self.tx[cell]))
+
+    def _in_window(self, r: Robot) -> bool:
+        """Moving into a cell it explores: sensors on for the last ``sense_s`` of the move at cruise speed."""
+        return (r.length_m - r.along_m) / max(r.v_cmd, EPS) <= r.sense_left_s + EPS
+
+    def _move(self, r: Robot, dt: float) -> float:
+        """Advance along the leg; returns the grade (rad) under the robot."""
+        leg = r.leg
+        d = (self.centres[leg.dst] - self.centres[leg.src]) / max(r.length_m, EPS)
+        here = np.array([r.x, r.y])
+        z = sample_elevation(self.grid, np.array([here, here + d * M.GRADE_LOOKAHEAD_M]))
+        grade = math.atan2(float(z[1] - z[0]), M.GRADE_LOOKAHEAD_M)
+        v_max = r.model.speed_limit(grade, r.v_cmd)
+        left = r.length_m - r.along_m
+        nxt = r.tasks[0] if r.tasks else None
+        goes_on = nxt is not None and nxt.src != nxt.dst and nxt.depart_s <= self.t + left / max(r.v, r.v_cmd) + EPS
+        if not goes_on:
+            v_max = min(v_max, math.sqrt(2 * M.ACCEL_MPS2 * max(left, 0.0)))
+        r.v = max(min(v_max, r.v + M.ACCEL_MPS2 * dt), r.v - M.ACCEL_MPS2 * dt, M.MIN_CREEP_MPS)
+        r.along_m += r.v * dt
+        if r.along_m >= r.length_m - EPS:
+            r.x, r.y = (float(c) for c in self.centres[leg.dst])
+            r.cell = leg.dst
+            r.leg = None
+            if not goes_on:
+                r.v = 0.0
+        else:
+            r.x, r.y = (float(c) for c in self.centres[leg.src] + d * r.along_m)
+        return grade
+
+    def _sense(self, r: Robot, dt: float) -> None:
+        r.sense_left_s -= dt
+        if r.sense_left_s > EPS:
+            return
+        cell = r.sensing
+        r.sensing = -1
+        self.sensed_at[cell] = self.t + dt
+        if r.leg is not None and r.leg.src == r.leg.dst:
+            r.leg = None
+        if self.link_up(r):
+            self._count(r, cell, self.t + dt)
+        else:
+            r.held.append((cell, self._sense_s(r, cell)))  # the same data, sent when the link is back
+            if len(r.held) == 1:
+                r.upload_left_s = r.held[0][1]
+
+    def _upload(self, r: Robot, dt: float) -> None:
+        r.upload_left_s -= dt
+        if r.upload_left_s > EPS:
+            return
+        cell, _ = r.held.pop(0)
+        self._count(r, cell, self.t + dt)
+        r.upload_left_s = r.held[0][1] if r.held else 0.0
+
+    def _count(self, r: Robot, cell: int, when: float) -> None:
+        """The cell's data reached the base station: it counts for the mission (once)."""
+        if self.claimed.get(cell) == r.rid:
+            del self.claimed[cell]
+        if self.uploaded[cell] < 0:
+            self.uploaded[cell] = when
+            self.uploaded_by[cell] = r.rid
+            if r.back_online_s >= 0:
+                r.cells_after_online += 1
+
+    def _idle_W(self, r: Robot) -> float:
+        pose = r.model.pose
+        if pose is None or r.pose == "up":
+            return r.model.profile.power_W.idle
+        return {"to_down": pose.flex_down_W, "down": pose.idle_down_W, "to_up": pose.flex_up_W}[r.pose]
+
+    def _pose(self, r: Robot, dt: float) -> None:
+        """A legged robot lies down for an idle time longer than its break-even and stands up in time."""
+        pose = r.model.pose
+        if pose is None:
+            return
+        idle = r.leg is None and r.sensing < 0 and r.upload_left_s <= 0
+        nxt = r.tasks[0].depart_s if (r.tasks and self.commandable(r)) else math.inf
+        if r.pose == "up" and idle and nxt - self.t >= pose.break_even_s:
+            r.pose, r.pose_left_s = "to_down", pose.transition_s
+        elif r.pose == "down" and nxt - self.t <= pose.transition_s + EPS:
+            r.pose, r.pose_left_s = "to_up", pose.transition_s
+        elif r.pose in ("to_down", "to_up"):
+            r.pose_left_s -= dt
+            if r.pose_left_s <= EPS:
+                r.pose = "down" if r.pose == "to_down" else "up"
+
+    def _lose(self, r: Robot, status: str) -> None:
+        """The robot is out: its claims are released and data it still held is lost."""
+        r.status = status
+        r.v = 0.0
+        r.leg, r.sensing, r.explore_target, r.upload_left_s = None, -1, -1, 0.0
+        r.held.clear()
+        for c in [c for c, who in self.claimed.items() if who == r.rid]:
+            del self.claimed[c]
+        self.lost_cells[r.rid] = [t.dst for t in r.tasks if self.uploaded[t.dst] < 0 and self.grid.explorable[t.dst]]
+        r.tasks.clear()
+
+    # --- online task planner
+    def replan(self, trigger: str) -> dict:
+        """Replan the required cells still unexplored for the robots still available (see ``state.py``)."""
+        from sarplan.execution.state import apply_replan, replan_problem
+        from sarplan.solvers import solve
+        from sarplan.solvers.bounds import lower_bound
+
+        t0 = time.perf_counter()
+        pending = self._pending_cells()
+        built = replan_problem(self)
+        entry = {"time_s": self.t, "trigger": trigger, "robots": [], "status": "", "solve_time_s": 0.0,
+                 "owners": {}, "unassigned": {}, "message": ""}
+        if built is None:
+            entry["status"], entry["message"] = "not needed", "ERR is already met (or about to be) with the data in hand"
+            self.replans.append(entry)
+            return entry
+        problem, now_step, members = built
+        self.required = problem.required_cells
+        entry["robots"] = [self.robots[i].rid for i in members]
+        if not members:
+            out = None
+            entry["status"], entry["message"] = "no robots", "no robot is available: ERR cannot be met"
+        else:
+            bound = lower_bound(problem)
+            if bound.lower_bound_epochs is None:
+                entry["message"] = (f"ERR can no longer be met within TRT: {bound.reason} "
+                                    f"({problem.span(problem.horizon_epochs)} left)")
+            out = solve(problem, self.options)
+            if out.plan is None:  # ERR not within TRT: say so, and still plan the earliest completion
+                if not entry["message"]:
+                    entry["message"] = f"ERR can no longer be met within TRT: {out.reason}"
+                longer = replace(problem, horizon_epochs=problem.horizon_epochs + BEST_EFFORT_STEPS(problem))
+                late = solve(longer, self.options)
+                if late.plan is not None:
+                    out, problem = late, longer
+                    entry["best_effort"] = True
+            entry["status"] = out.status.value
+            entry["bound_s"] = None if out.lower_bound_epochs is None else (now_step + out.lower_bound_epochs) * self.step_s
+            if out.plan is not None:
+                apply_replan(self, problem, out.plan, now_step, members)
+                entry["planned_end_s"] = (now_step + out.plan.mission_epochs) * self.step_s
+            elif not entry["message"]:
+                entry["message"] = f"ERR can no longer be met within TRT: {out.reason}"
+        entry["solve_time_s"] = time.perf_counter() - t0
+        self._account(entry, pending, out)
+        self.replans.append(entry)
+        return entry
+
+    def _pending_cells(self) -> set[int]:
+        """Cells some plan still means to explore (lost robots' included) and nobody has yet."""
+        cells = {t.dst for r in self.robots for t in r.tasks}
+        for lost in self.lost_cells.values():
+            cells |= set(lost)
+        return {c for c in cells if self.grid.explorable[c] and self.uploaded[c] < 0 and self.sensed_at[c] < 0}
+
+    def _account(self, entry: dict, pending: set[int], out) -> None:
+        """Every pending cell: owned by an available robot, or why not (the replan never drops a cell silently)."""
+        owner = {c: who for c, who in self.claimed.items()}
+        for r in self.robots:
+            if r.active:
+                for t in r.tasks:
+                    owner.setdefault(t.dst, r.rid)
+        for c in sorted(pending):
+            if c in owner and not self.blocked[c]:
+                entry["owners"][int(c)] = owner[c]
+            elif self.blocked[c]:
+                entry["unassigned"][int(c)] = "unreachable: blocked by an obstacle"
+            elif out is None or out.plan is None:
+                entry["unassigned"][int(c)] = "unreachable: " + (entry["message"] or "no plan")
+            else:
+                entry["unassigned"][int(c)] = "not needed: the new plan meets ERR with other cells"
+
+    # --- results
+    def done(self) -> bool:
+        """Nothing left to do: no robot has a task, a move, a cell to sense or data to send."""
+        return not any(r.active and (r.tasks or r.leg or r.sensing >= 0 or r.held) for r in self.robots)
+
+    def coverage_times(self) -> np.ndarray:
+        """Sorted times (s) at which cells reached the base station."""
+        return np.sort(self.uploaded[self.uploaded >= 0])
+
+    def completion_s(self) -> float | None:
+        """When ERR was met (data at the base), or None."""
+        times = self.coverage_times()
+        need = self.required
+        return float(times[need - 1]) if need <= times.size and need > 0 else (0.0 if need <= 0 else None)

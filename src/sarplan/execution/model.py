@@ -1,0 +1,102 @@
+"""The kinematic and power models the executor flies a plan with (SI units).
+
+Every tuning figure of execution is named here, with where it comes from. Motion:
+the speed on the ground under the robot is the commanded speed, less uphill where the
+profile's motor power cannot carry it (``RobotProfile.speed_on_grade``, the planner's own
+rule), more downhill up to ``DOWNHILL_SPEED_LIMIT`` times the commanded speed (the paper's
+wheeled robot passes its 0.4 m/s when descending); it changes at most ``ACCEL_MPS2``.
+Power: reception always, idle always (a legged robot lying down pays ``idle_down``
+instead, and ``flexing_*`` while changing pose), motion power of the profile's model at the
+actual speed and grade, sensing and transmission only while a cell not yet explored is
+sensed (transmission grows with the distance to the base station as the planner's
+``costs.transmit_factor``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sarplan.profiles import RobotProfile, WheeledPhysics
+
+ACCEL_MPS2 = 0.5  # assumption: acceleration and braking limit of both robot types (m/s^2)
+DOWNHILL_SPEED_LIMIT = 1.25  # stated safety limit: at most this times the commanded speed downhill
+DOWNHILL_GAIN = 2.0  # downhill speed-up per unit of sin(grade) below the limit (assumption)
+GRADE_LOOKAHEAD_M = 0.5  # grade under the robot: elevation difference over this distance ahead
+MIN_CREEP_MPS = 0.02  # a robot braking to a stop still creeps this fast (it always arrives)
+SMALL_OBSTACLE_M = 0.3  # obstacles below this size are crossed (slower), larger ones block the cell
+SMALL_OBSTACLE_SLOWDOWN = 0.5  # speed factor while crossing a cell with a small obstacle
+DEFAULT_VARIATION = {"speed_percent": 5.0, "power_percent": 5.0, "friction_percent": 10.0}  # +/- uniform
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A legged robot's idle poses (W, s): standing, lying and the transitions between them."""
+
+    idle_up_W: float
+    idle_down_W: float
+    flex_down_W: float
+    flex_up_W: float
+    transition_s: float
+
+    @property
+    def break_even_s(self) -> float:
+        """Shortest idle time for which lying down (down, lie, up) spends less than standing.
+
+        Standing for ``w`` costs ``idle_up w``; lying costs ``flex_down t + idle_down (w - 2t) +
+        flex_up t``: equal at ``w = (flex_down + flex_up - 2 idle_down) t / (idle_up - idle_down)``.
+        """
+        t = self.transition_s
+        return (self.flex_down_W + self.flex_up_W - 2.0 * self.idle_down_W) * t / (self.idle_up_W - self.idle_down_W)
+
+
+def pose_of(profile: RobotProfile) -> Pose | None:
+    """The profile's idle poses, or None when it does not give every figure (it never lies down)."""
+    c = profile.components_W
+    names = ("idle_up", "idle_down", "flexing_down", "flexing_up")
+    if profile.pose_transition_s is None or any(n not in c for n in names) or c["idle_up"] <= c["idle_down"]:
+        return None
+    return Pose(c["idle_up"], c["idle_down"], c["flexing_down"], c["flexing_up"], float(profile.pose_transition_s))
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """One robot as flown: its (possibly varied) profile, commanded speed and power factor."""
+
+    profile: RobotProfile
+    speed_mps: float  # commanded cruise speed
+    power_factor: float = 1.0  # every component's power times this (seeded variation, drain)
+    lie_down: bool = True
+
+    @property
+    def pose(self) -> Pose | None:
+        return pose_of(self.profile) if self.lie_down else None
+
+    def speed_limit(self, grade_rad: float, v_cmd: float) -> float:
+        """Highest speed on ``grade_rad``: motor-limited uphill, faster downhill up to the safety limit."""
+        if grade_rad >= 0:
+            return float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd)[0])
+        return min(v_cmd * (1.0 + DOWNHILL_GAIN * np.sin(-grade_rad)), DOWNHILL_SPEED_LIMIT * v_cmd)
+
+    def motion_W(self, grade_rad: float, v: float) -> float:
+        """Motion power at speed ``v`` on ``grade_rad`` (no regeneration unless the profile has it)."""
+        if v <= 0:
+            return 0.0
+        p = float(self.profile.motion_power_W(np.array([grade_rad]), np.array([v]))[0])
+        if p < 0:
+            m = self.profile.motion
+            p = m.regen_efficiency * p if isinstance(m, WheeledPhysics) else 0.0
+        return p * self.power_factor
+
+
+def varied_profile(profile: RobotProfile, friction_factor: float) -> RobotProfile:
+    """The profile with its ground friction scaled: rolling resistance (wheeled) or the slope
+    table's powers (legged: the closest figure the profile has)."""
+    m = profile.motion
+    if friction_factor == 1.0:
+        return profile
+    if isinstance(m, WheeledPhysics):
+        return profile.model_copy(update={"motion": m.model_copy(update={"mu": m.mu * friction_factor})})
+    table = [(s, p * friction_factor) for s, p in m.slope_table_deg_W]
+    return profile.model_copy(update={"motion": m.model_copy(update={"slope_table_deg_W": table})})
