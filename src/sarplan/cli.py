@@ -437,6 +437,79 @@ def profiles(
     out.print(t)
 
 
+@app.command()
+def simulate(
+    mission_file: Path = typer.Argument(..., help="mission YAML file"),
+    plan_file: Optional[Path] = typer.Option(None, "--plan", help="plan.json to fly (default: plan the mission first)"),
+    events_file: Optional[Path] = typer.Option(None, "--events", help="event file (YAML): faults, obstacles, variation"),
+    runs: int = typer.Option(1, "--runs", help="number of seeded runs (Monte Carlo)"),
+    seed: int = typer.Option(0, "--seed", help="seed of the first run (run i uses seed + i)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for traces (Parquet, CSV) and summary.json"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout, nothing else"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a Dask scheduler to run on"),
+    nominal: bool = typer.Option(False, "--nominal", help="no run-to-run variation of speed, power and friction"),
+) -> None:
+    """Fly a plan in a simulated mission with faults, replanning online; planned against executed."""
+    from sarplan.execution.batch import SimJob, aggregate, load_inputs, run_many, summary_json
+    from sarplan.io import load_yaml, read_text_file
+
+    if not 1 <= runs <= 100_000:
+        raise InputError(f"--runs: {runs} is not a number of runs from 1 to 100,000")
+    events = load_yaml(events_file, "event file") if events_file is not None else None
+    if plan_file is not None:
+        plan_json = read_text_file(plan_file, "plan file")
+    else:
+        from sarplan.fleet import options_of, plan_mission
+        from sarplan.mission import load_mission
+        from sarplan.report import plan_document
+
+        plan_json = json.dumps(plan_document(plan_mission(load_mission(mission_file), options_of(load_mission(mission_file)))))
+    jobs = [SimJob(str(mission_file), plan_json, events, seed + i, i, nominal, str(out_dir) if out_dir else None)
+            for i in range(runs)]
+    try:
+        load_inputs(jobs[0])  # bad input is reported here, once, naming the file and field
+    except InputError as exc:
+        raise InputError(str(exc).replace("events:", f"{events_file}:", 1).replace("plan file:", f"{plan_file or 'plan'}:", 1)) from None
+    summaries = run_many(jobs, scheduler)
+    agg = aggregate(summaries)
+    text = summary_json(summaries, agg)
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "summary.json").write_text(text + "\n")
+    if as_json:
+        sys.stdout.write(json.dumps({"aggregate": agg, "runs": summaries}, sort_keys=True, default=str) + "\n")
+        return
+    _print_simulation(summaries, agg, out_dir)
+
+
+def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
+    for s in summaries:
+        if "error" in s:
+            out.print(f"run {s['run']} (seed {s['seed']}): failed: {_u(s['error'])}")
+            continue
+        done = "not met" if s["completion_s"] is None else f"{s['completion_s']:.1f} s"
+        out.print(f"run {s['run']} (seed {s['seed']}): ERR met at {done} (planned {s['planned_completion_s']:.1f} s, "
+                  f"TRT {s['trt_s']:.0f} s), {s['explored_cells']} cells explored ({s['required_cells']} required)")
+        out.print(f"  coverage per planned step, planned:  {s['coverage_planned']}")
+        out.print(f"  coverage per planned step, executed: {s['coverage_executed']}")
+        for r in s["robots"]:
+            out.print(f"  {_u(r['robot'])}: {r['status']}, energy {r['energy_J'] / 1000:.2f} kJ "
+                      f"(planned {r['planned_energy_J'] / 1000:.2f} kJ)")
+        if s["robots_lost"]:
+            out.print(f"  robots lost: {_u(', '.join(s['robots_lost']))}")
+        for rp, secs in zip(s["replans"], s["replan_solve_times_s"]):
+            out.print(f"  replan at {rp['time_s']:.1f} s ({_u(rp['trigger'])}): {rp['status']} in {secs:.2f} s, "
+                      f"{len(rp['owners'])} cells owned, {len(rp['unassigned'])} not"
+                      + (f"; {_u(rp['message'])}" if rp["message"] else ""))
+    if len(summaries) > 1:
+        c = agg["completion_s"]
+        out.print(f"{agg['runs']} runs: ERR met in {100 * agg['p_meets_err']:.0f} %, within TRT in "
+                  f"{100 * agg['p_meets_trt']:.0f} %" + (f"; completion {c['min']:.1f} / {c['mean']:.1f} / {c['max']:.1f} s "
+                                                         "(min / mean / max)" if c else ""))
+    if out_dir is not None:
+        out.print(f"wrote {_u(str(out_dir))}/summary.json and a trace per run (run_N.parquet, run_N.csv)")
+
+
 def main() -> None:
     """Entry point: exit codes 0 / 1 / 2 / 3 as the commands set them, 70 for a bug, 130 for Ctrl-C."""
     signal.signal(signal.SIGINT, _on_sigint)  # from here on Ctrl-C raises KeyboardInterrupt

@@ -71,6 +71,7 @@ class Robot:
     drain: float = 1.0
     link_down_until: float = -1.0
     link_was_down: bool = False
+    sense_scale: float = 1.0  # sensing power factor of a sense-in-place shorter than the sensing time
     back_online_s: float = -1.0  # when it came back (robot_online), -1: never lost and back
     cells_after_online: int = 0  # cells whose data it delivered after coming back
 
@@ -207,7 +208,9 @@ class Executor:
 
     def _step_robot(self, r: Robot, dt: float) -> None:
         if r.leg is None and r.sensing < 0 and r.tasks and self.commandable(r) and r.pose == "up":
-            if r.tasks[0].depart_s <= self.t + EPS:
+            nxt = r.tasks[0]
+            rolling = r.v > 0 and nxt.src != nxt.dst and nxt.depart_s <= self.t + r.v / M.ACCEL_MPS2
+            if nxt.depart_s <= self.t + EPS or rolling:  # a move due within a ramp's time: roll on, no stop
                 self._start(r, r.tasks.popleft())
         self._pose(r, dt)
         grade = self._move(r, dt) if r.leg is not None and r.leg.src != r.leg.dst else 0.0
@@ -218,8 +221,8 @@ class Executor:
         here = r.sensing if r.sensing >= 0 else r.cell
         P = {
             "P_rx_W": prof.reception * p,
-            "P_tx_W": prof.transmission * float(self.tx[here]) * p if uploading else 0.0,
-            "P_sensing_W": prof.sensing * p if sensing else 0.0,
+            "P_tx_W": prof.transmission * float(self.tx[here]) * p * (r.sense_scale if sensing else 1.0) if uploading else 0.0,
+            "P_sensing_W": prof.sensing * p * r.sense_scale if sensing else 0.0,
             "P_idle_W": self._idle_W(r) * p,
             "P_motion_W": r.model.motion_W(grade, r.v) * r.drain,
         }
@@ -263,10 +266,15 @@ class Executor:
         fresh = (self.grid.explorable[target] and not self.blocked[target] and self.uploaded[target] < 0
                  and target not in self.claimed and self.sensed_at[target] < 0)
         r.explore_target = target if fresh else -1
+        r.sense_scale = 1.0
         if fresh:
             self.claimed[target] = r.rid
             r.sensing, r.sense_left_s = target, self._sense_s(r, target)
         if task.src == task.dst:
+            if fresh and task.planned_s < r.sense_left_s:
+                # sensing in place (the start cell) takes the planned wait, as the planner models it,
+                # with the planned sensing energy: the sensors' power scaled to fit (a stated simplification)
+                r.sense_scale, r.sense_left_s = r.sense_left_s / task.planned_s, task.planned_s
             r.leg = None if not fresh else task
             return
         r.length_m = float(np.hypot(*(self.centres[task.dst] - self.centres[task.src])))
@@ -296,10 +304,13 @@ class Executor:
         here = np.array([r.x, r.y])
         z = sample_elevation(self.grid, np.array([here, here + d * M.GRADE_LOOKAHEAD_M]))
         grade = math.atan2(float(z[1] - z[0]), M.GRADE_LOOKAHEAD_M)
-        v_max = r.model.speed_limit(grade, r.v_cmd)
         left = r.length_m - r.along_m
+        due = leg.depart_s + leg.planned_s - self.t  # time left to arrive as planned
+        v_want = min(max(r.v_cmd, left / due) if due > EPS else math.inf, M.CATCH_UP_LIMIT * r.v_cmd)
+        v_max = r.model.speed_limit(grade, v_want)
         nxt = r.tasks[0] if r.tasks else None
-        goes_on = nxt is not None and nxt.src != nxt.dst and nxt.depart_s <= self.t + left / max(r.v, r.v_cmd) + EPS
+        arrive = self.t + left / max(r.v, r.v_cmd)
+        goes_on = nxt is not None and nxt.src != nxt.dst and nxt.depart_s <= arrive + r.v_cmd / M.ACCEL_MPS2 + EPS
         if not goes_on:
             v_max = min(v_max, math.sqrt(2 * M.ACCEL_MPS2 * max(left, 0.0)))
         r.v = max(min(v_max, r.v + M.ACCEL_MPS2 * dt), r.v - M.ACCEL_MPS2 * dt, M.MIN_CREEP_MPS)

@@ -24,6 +24,7 @@ ACCEL_MPS2 = 0.5  # assumption: acceleration and braking limit of both robot typ
 DOWNHILL_SPEED_LIMIT = 1.25  # stated safety limit: at most this times the commanded speed downhill
 DOWNHILL_GAIN = 2.0  # downhill speed-up per unit of sin(grade) below the limit (assumption)
 GRADE_LOOKAHEAD_M = 0.5  # grade under the robot: elevation difference over this distance ahead
+CATCH_UP_LIMIT = 1.25  # a robot behind its schedule may run this times its commanded speed (stated limit)
 MIN_CREEP_MPS = 0.02  # a robot braking to a stop still creeps this fast (it always arrives)
 SMALL_OBSTACLE_M = 0.3  # obstacles below this size are crossed (slower), larger ones block the cell
 SMALL_OBSTACLE_SLOWDOWN = 0.5  # speed factor while crossing a cell with a small obstacle

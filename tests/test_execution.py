@@ -1,0 +1,174 @@
+"""Mission Execution: the executor flies plans, takes faults and replans (the issue's checks)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sarplan.execution import Executor, parse_events, replan_problem
+from sarplan.execution.batch import SimJob, run_many
+from sarplan.execution.model import ACCEL_MPS2, pose_of
+from sarplan.profiles import load_profile
+from sarplan.solvers import SolverOptions, solve
+from sarplan.solvers.bounds import lower_bound
+
+from conftest import EXAMPLES, make_problem
+
+DET = SolverOptions(work_limit=2000, energy_tiebreak=False)
+ENERGY_TOL = 0.02  # executed energy within 2 % of the plan's (acceleration, no kinetic energy modelled)
+
+
+CONTINUOUS = {"timing": "continuous", "conventions": {"start_explored": False}}
+
+
+def _fly(k=3, events=(), until=300.0, continuous=False, **kw):
+    mission, problem = make_problem(k, **(CONTINUOUS if continuous else {}))
+    plan = solve(problem, DET).plan
+    ex = Executor(problem, plan, mission, replan_options=DET, **kw)
+    ex.advance(until, parse_events({"events": list(events)}).events)
+    return mission, problem, plan, ex
+
+
+def _series(ex, rid, col):
+    tr = ex.trace
+    mask = np.array(tr["robot"]) == rid
+    return np.array(tr[col])[mask]
+
+
+def test_no_faults_no_variation_matches_the_plan():
+    # continuous timing: the plan's travel times are the real ones (in the paper's epoch model a
+    # diagonal takes one epoch, faster than the wheeled robot's motor power allows)
+    _, problem, plan, ex = _fly(until=200.0, continuous=True)
+    step = problem.epoch_s
+    late = 2 * ex.robots[0].model.speed_mps / ACCEL_MPS2 + ex.dt  # the ramps, caught up within a leg or two
+    assert abs(ex.completion_s() - plan.mission_epochs * step) <= late
+    times = ex.coverage_times()
+    for s, planned in enumerate(plan.coverage):
+        assert np.searchsorted(times, s * step + late, side="right") >= planned  # on time within the ramps
+        assert np.searchsorted(times, s * step - late, side="right") <= planned  # not ahead of the plan either
+    for route, r in zip(plan.routes, ex.robots):
+        t, batt = _series(ex, r.rid, "time_s"), _series(ex, r.rid, "battery_J")
+        at_end = batt[np.searchsorted(t, plan.mission_epochs * step - 1e-9)]
+        spent = route.battery_J[0] - at_end
+        assert abs(spent - route.energy_J) <= ENERGY_TOL * route.energy_J
+
+
+def test_energy_from_the_power_series_equals_the_battery_drop():
+    _, problem, plan, ex = _fly(events=[{"time_s": 12, "kind": "link_lost", "robot": "wheeled-1", "until_s": 30}])
+    for spec, r in zip(problem.robots, ex.robots):
+        power = _series(ex, r.rid, "P_total_W")
+        parts = sum(_series(ex, r.rid, c) for c in ("P_rx_W", "P_tx_W", "P_sensing_W", "P_idle_W", "P_motion_W"))
+        assert np.allclose(power, parts)
+        assert np.isclose((power * ex.dt).sum(), spec.battery_J - r.battery_J, rtol=1e-9)
+
+
+def test_no_cell_lost_or_counted_twice():
+    _, problem, plan, ex = _fly(k=4, events=[{"time_s": 22, "kind": "robot_lost", "robot": "wheeled-2"}])
+    counted = np.flatnonzero(ex.uploaded >= 0)
+    assert len(ex.uploaded_by) == counted.size == ex.coverage_times().size  # each once
+    assert ex.completion_s() is not None
+    explored = {c for r in ex.robots for c in np.flatnonzero(ex.sensed_at >= 0)}
+    held = {c for r in ex.robots if r.status == "available" for c, _ in r.held}
+    assert set(counted) | held == explored  # sensed data either reached the base or is still held
+
+
+def test_lost_robot_cells_are_reassigned_or_reported_and_err_met_when_the_bound_allows():
+    mission, problem, plan, ex = _fly(k=4, events=[{"time_s": 22, "kind": "robot_lost", "robot": "wheeled-2"}])
+    lost = set(ex.lost_cells["wheeled-2"])
+    assert lost
+    rp = ex.replans[0]
+    assert all(c in rp["owners"] or rp["unassigned"].get(c) for c in lost)
+    assert all(rp["owners"][c] != "wheeled-2" for c in lost if c in rp["owners"])
+    # the bound on the replanned problem says the three left can make it: then they must
+    _, p4 = make_problem(4)
+    ex2 = Executor(p4, plan, mission, replan_options=DET)
+    ex2.advance(22.0)
+    ex2._lose(ex2.robots[1], "lost")
+    problem2, now, _ = replan_problem(ex2)
+    lb = lower_bound(problem2).lower_bound_epochs
+    assert lb is not None and now + lb <= problem.trt_epochs
+    assert ex.completion_s() <= problem.trt_epochs * problem.epoch_s
+
+
+def test_err_out_of_reach_is_said_at_once_with_the_bound():
+    _, problem, plan, ex = _fly(k=3, events=[{"time_s": 25, "kind": "robot_lost", "robot": "wheeled-2"}])
+    rp = ex.replans[0]
+    assert rp["time_s"] == 25.0 and "can no longer be met within TRT" in rp["message"]
+    assert rp["bound_s"] > problem.trt_epochs * problem.epoch_s or rp.get("best_effort")
+
+
+def test_robot_back_online_is_used_again():
+    _, _, _, ex = _fly(k=4, events=[{"time_s": 12, "kind": "robot_lost", "robot": "wheeled-1"},
+                                    {"time_s": 30, "kind": "robot_online", "robot": "wheeled-1"}])
+    r = ex.robots[0]
+    assert r.status == "available" and r.cells_after_online > 0
+    assert any(rp["trigger"] == "robot_online wheeled-1" and "wheeled-1" in rp["robots"] for rp in ex.replans)
+
+
+def test_data_held_during_a_link_loss_counts_when_uploaded_not_before():
+    until = 40.0
+    _, _, _, ex = _fly(k=3, events=[{"time_s": 5, "kind": "link_lost", "robot": "wheeled-1", "until_s": until}])
+    held = [c for c, who in ex.uploaded_by.items() if who == "wheeled-1" and 5 < ex.sensed_at[c] < until]
+    assert held, "the robot sensed cells during the link loss"
+    for c in held:
+        assert ex.uploaded[c] >= until  # counted when it reached the base station
+        assert ex.sensed_at[c] < until  # sensed before
+    tx = _series(ex, "wheeled-1", "P_tx_W")
+    t = _series(ex, "wheeled-1", "time_s")
+    assert not tx[(t > 5 + 1) & (t < until - 1)].any()  # the radio did not transmit while the link was down
+
+
+def test_quadruped_break_even_comes_from_the_profile_and_it_lies_down():
+    pose = pose_of(load_profile("quadruped"))
+    assert abs(pose.break_even_s - 2.14) < 0.005
+    mission, problem = make_problem(3, fleet=[{"profile": "quadruped", "overrides": {"max_speed_mps": 1.0}}])
+    plan = solve(problem, DET).plan
+    runs = {}
+    for lie in (True, False):
+        ex = Executor(problem, plan, mission, replan_options=DET, lie_down=lie)
+        ex.advance(plan.mission_epochs * problem.epoch_s + 30)
+        runs[lie] = ex
+    states = set(runs[True].trace["state"])
+    assert "pose:down" in states and "pose:down" not in set(runs[False].trace["state"])
+    assert all(a.battery_J > b.battery_J for a, b in zip(runs[True].robots, runs[False].robots))
+
+
+def test_blocking_obstacle_replans_and_small_one_slows():
+    _, problem, plan, ex = _fly(k=4, events=[{"time_s": 3, "kind": "obstacle", "cell": [2, 2], "size_m": 2.0}])
+    assert ex.uploaded[12] < 0 and ex.replans and ex.completion_s() is not None
+    _, _, plan, slow = _fly(k=4, events=[{"time_s": 0, "kind": "obstacle", "cell": [1, 1], "size_m": 0.1}])
+    assert not slow.replans
+
+
+def test_bad_event_file_is_input_error_exit_2(tmp_path):
+    bad = tmp_path / "events.yaml"
+    bad.write_text("events:\n  - {time_s: 5, kind: link_lost, robot: wheeled-1}\n")
+    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "simulate", str(EXAMPLES / "paper-50m-wheeled.yaml"),
+                        "--events", str(bad), "--nominal"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and str(bad) in r.stderr and "events.0" in r.stderr and "until_s" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+@pytest.fixture(scope="module")
+def plan_json(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plan")
+    subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(EXAMPLES / "paper-50m-wheeled.yaml"), "--out",
+                    str(out), "--quiet", "--work-limit", "2000"], check=True, capture_output=True, timeout=300)
+    return (out / "plan.json").read_text()
+
+
+def test_same_seeds_same_numbers_on_a_process_pool_and_on_dask(plan_json):
+    from distributed import LocalCluster
+
+    events = {"events": [{"time_s": 25, "kind": "robot_lost", "robot": "wheeled-2"}]}
+    jobs = [SimJob(str(EXAMPLES / "paper-50m-wheeled.yaml"), plan_json, events, seed=s, run=s) for s in (1, 2)]
+    pool = run_many(jobs, workers=2)
+    with LocalCluster(n_workers=1, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
+        dask = run_many(jobs, cluster=cluster)
+    strip = lambda s: json.dumps({k: v for k, v in s.items() if k != "replan_solve_times_s"}, sort_keys=True)  # noqa: E731
+    assert [strip(s) for s in pool] == [strip(s) for s in dask]
+    assert pool[0]["trace_sha256"] != pool[1]["trace_sha256"]  # the seed matters (variation)
