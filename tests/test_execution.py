@@ -69,7 +69,9 @@ def test_energy_from_the_power_series_equals_the_battery_drop():
 def test_no_cell_lost_or_counted_twice():
     _, problem, plan, ex = _fly(k=4, events=[{"time_s": 22, "kind": "robot_lost", "robot": "wheeled-2"}])
     counted = np.flatnonzero(ex.uploaded >= 0)
-    assert len(ex.uploaded_by) == counted.size == ex.coverage_times().size  # each once
+    assert len(ex.uploaded_by) == counted.size == ex.coverage_times().size
+    delivered = [c for c, _, _ in ex.deliveries]
+    assert len(delivered) == len(set(delivered)) == counted.size  # nobody sensed a cell already explored
     assert ex.completion_s() is not None
     explored = {c for r in ex.robots for c in np.flatnonzero(ex.sensed_at >= 0)}
     held = {c for r in ex.robots if r.status == "available" for c, _ in r.held}

@@ -103,6 +103,7 @@ class Executor:
         self.slow = np.zeros(self.grid.n_cells, dtype=bool)
         self.uploaded = np.full(self.grid.n_cells, -1.0)  # time the cell's data reached the base, -1: not yet
         self.uploaded_by: dict[int, str] = {}
+        self.deliveries: list[tuple[int, str, float]] = []
         self.sensed_at = np.full(self.grid.n_cells, -1.0)  # time it was sensed
         self.required = problem.required_cells  # ERR's cells (fewer when obstacles block some)
         self.claimed: dict[int, str] = {}  # cell -> robot sensing (or about to) it
@@ -353,6 +354,7 @@ class Executor:
         """The cell's data reached the base station: it counts for the mission (once)."""
         if self.claimed.get(cell) == r.rid:
             del self.claimed[cell]
+        self.deliveries.append((cell, r.rid, when))  # every delivery, to check none is of a counted cell
         if self.uploaded[cell] < 0:
             self.uploaded[cell] = when
             self.uploaded_by[cell] = r.rid

@@ -1,0 +1,47 @@
+"""Execution speed: simulated seconds per wall second, and replan time after a robot loss.
+
+    PYTHONPATH=src python benchmarks/execution.py [--side-m 500] [--robots 10] [--sim-s 600]
+
+Plans the area with ``--robots`` wheeled robots (continuous timing), flies it for
+``--sim-s`` simulated seconds with a robot lost halfway, and prints simulated s per wall s
+and the replan's solve time. Target (issue): >= 1000x real time, a replan within 5 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from sarplan.execution import Executor, parse_events
+from sarplan.grid import build_grid
+from sarplan.mission import parse_mission
+from sarplan.problem import build_problem
+from sarplan.solvers import SolverOptions, solve
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--side-m", type=float, default=500.0)
+    ap.add_argument("--robots", type=int, default=10)
+    ap.add_argument("--sim-s", type=float, default=600.0)
+    a = ap.parse_args()
+    mission = parse_mission({
+        "timing": "continuous", "area": {"width_m": a.side_m, "height_m": a.side_m, "cell_size_m": 10},
+        "err_percent": 75, "trt_s": 7200, "tfs": a.robots, "fleet": [{"profile": "wheeled"}],
+        "battery": {"reserve_percent": 0}, "speed_mps": 0.4,
+    })
+    grid, _ = build_grid(mission)
+    problem = build_problem(mission, a.robots, grid)
+    plan = solve(problem, SolverOptions(time_limit_s=30, energy_tiebreak=False)).plan
+    ex = Executor(problem, plan, mission, replan_options=SolverOptions(time_limit_s=5, energy_tiebreak=False))
+    lost = parse_events({"events": [{"time_s": a.sim_s / 2, "kind": "robot_lost", "robot": problem.robots[0].robot_id}]})
+    t0 = time.perf_counter()
+    ex.advance(a.sim_s, lost.events)
+    wall = time.perf_counter() - t0
+    solve_s = sum(r["solve_time_s"] for r in ex.replans)
+    print(f"{grid.n_cells} cells, {a.robots} robots: {a.sim_s:.0f} simulated s in {wall:.2f} s wall "
+          f"({a.sim_s / max(wall - solve_s, 1e-9):.0f}x real time without the replan); replan {solve_s:.2f} s")
+
+
+if __name__ == "__main__":
+    main()
