@@ -16,14 +16,13 @@ Run:  .venv/bin/python benchmarks/timing_comparison.py [--quick]
 from __future__ import annotations
 
 import argparse
-import copy
 import time
 from pathlib import Path
 
 import yaml
 
 from sarplan.fleet import plan_mission
-from sarplan.mission import parse_mission
+from sarplan.mission import as_continuous, parse_mission
 from sarplan.validate import validate_plan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,17 +45,8 @@ def load(name: str, timing: str, step_factor: float | None = None):
 
 
 def continuous_variant(data: dict) -> dict:
-    """The same mission in continuous timing: TRT in seconds, the cell size kept, no move rule."""
-    d = copy.deepcopy(data)
-    d["timing"] = "continuous"
-    if "trt_epochs" in d:
-        d["trt_s"] = d.pop("trt_epochs") * d.get("epoch_s", 10.0)
-    d.setdefault("area", {})
-    d["area"].setdefault("cell_size_m", d.get("speed_mps", 1.0) * d.get("epoch_s", 10.0))
-    d.get("conventions", {}).pop("moves", None)
-    if d.get("solver", {}).get("method") in ("milp", "rp"):
-        d["solver"]["method"] = "auto"
-    return d
+    """The same mission in continuous timing (``sarplan.mission.as_continuous``)."""
+    return as_continuous(data)
 
 
 def run(m) -> dict:

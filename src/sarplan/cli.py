@@ -493,8 +493,10 @@ def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
         done = "not met" if s["completion_s"] is None else f"{s['completion_s']:.1f} s"
         out.print(f"run {s['run']} (seed {s['seed']}): ERR met at {done} (planned {s['planned_completion_s']:.1f} s, "
                   f"TRT {s['trt_s']:.0f} s), {s['explored_cells']} cells explored ({s['required_cells']} required)")
-        out.print(f"  coverage per planned step, planned:  {s['coverage_planned']}")
-        out.print(f"  coverage per planned step, executed: {s['coverage_executed']}")
+        at = s["coverage_at_s"]
+        every = f"every {at[1] - at[0]:g} s" if len(at) > 2 else "at the start and end"
+        out.print(f"  cells explored {every} to the planned end, planned:  {s['coverage_planned']}")
+        out.print(f"  cells explored {every} to the planned end, executed: {s['coverage_executed']}")
         for r in s["robots"]:
             out.print(f"  {_u(r['robot'])}: {r['status']}, energy {r['energy_J'] / 1000:.2f} kJ "
                       f"(planned {r['planned_energy_J'] / 1000:.2f} kJ)")
@@ -511,6 +513,36 @@ def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
                                                          "(min / mean / max)" if c else ""))
     if out_dir is not None:
         out.print(f"wrote {_u(str(out_dir))}/summary.json and a trace per run (run_N.parquet, run_N.csv)")
+
+
+@app.command()
+def reproduce(
+    out_file: Path = typer.Option(Path("docs/paper.md"), "--out", help="the page to write"),
+    only: Optional[str] = typer.Option(None, "--only", help="comma-separated experiments (default: all)"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress on stderr"),
+) -> None:
+    """Re-run the paper's evaluation that sarplan can run and write the comparison page (docs/paper.md)."""
+    from sarplan import reproduce as rep
+    from sarplan.report import write_atomic
+
+    names = [n.strip() for n in only.split(",") if n.strip()] if only else None
+    from rich.progress import Progress
+
+    with Progress(console=err, disable=quiet, transient=True) as bar:
+        task = bar.add_task("reproducing", total=len(names or rep.EXPERIMENTS))
+
+        def step(name: str, done: int) -> None:
+            bar.update(task, description=f"experiment {name}", completed=done)
+
+        result = rep.run(names, progress=step)
+        bar.update(task, completed=len(names or rep.EXPERIMENTS))
+    try:
+        write_atomic(out_file, rep.markdown(result))
+    except OSError as exc:
+        raise InputError(f"--out {out_file}: cannot write: {exc.strerror or exc}") from None
+    for r in result.rows:
+        out.print(f"{_u(r.experiment)}: paper {_u(r.paper)}; epochs {_u(r.epochs)}; continuous {_u(r.continuous)}")
+    out.print(f"wrote {out_file}")
 
 
 def main() -> None:

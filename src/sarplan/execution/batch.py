@@ -96,11 +96,16 @@ def _simulate(job: SimJob) -> dict:
     digest = hashlib.sha256(trace_csv(table).encode()).hexdigest()
     if job.out_dir:
         write_trace(table, Path(job.out_dir), job.run)
-    return summarise(ex, problem, plan, job, digest)
+    return summarise(ex, problem, plan, job, digest, mission.spec.epoch_s)
 
 
-def summarise(ex, problem, plan, job: SimJob, digest: str) -> dict:
-    """Planned against executed, and what happened (replan solve times apart: wall-clock)."""
+def summarise(ex, problem, plan, job: SimJob, digest: str, report_s: float | None = None) -> dict:
+    """Planned against executed, and what happened (replan solve times apart: wall-clock).
+
+    Coverage is given at every ``report_s`` (the mission's ``epoch_s``: the epoch in epoch
+    timing, the reporting step in continuous timing) and at the planned mission end."""
+    from sarplan.report import report_steps
+
     step = problem.epoch_s
     tr = ex.trace
     robots = []
@@ -109,7 +114,7 @@ def summarise(ex, problem, plan, job: SimJob, digest: str) -> dict:
                        "energy_J": round(float(spec.battery_J - r.battery_J), 3),
                        "cells_after_online": r.cells_after_online})
     times = ex.coverage_times()
-    steps = np.arange(plan.mission_epochs + 1)
+    steps = report_steps(plan, step, report_s or step)
     executed = np.searchsorted(times, steps * step + 1e-9, side="right")
     completion = ex.completion_s()
     return {
@@ -121,7 +126,8 @@ def summarise(ex, problem, plan, job: SimJob, digest: str) -> dict:
         "meets_trt": completion is not None and completion <= problem.trt_epochs * step + 1e-9,
         "required_cells": int(ex.required),
         "explored_cells": int(times.size),
-        "coverage_planned": [int(c) for c in plan.coverage],
+        "coverage_at_s": [round(float(t), 6) for t in steps * step],
+        "coverage_planned": [int(plan.coverage[t]) for t in steps],
         "coverage_executed": [int(c) for c in executed],
         "coverage_times_s": [round(float(t), 6) for t in times],
         "robots": robots,

@@ -14,7 +14,7 @@ from sarplan.io import load_yaml
 from sarplan.mission.schema import FleetGroup, MissionSpec, Point
 from sarplan.profiles import RobotProfile, load_profile, parse_profile
 
-__all__ = ["Mission", "FleetMember", "load_mission", "parse_mission", "MissionSpec", "Point", "rectangle_cells",
+__all__ = ["Mission", "FleetMember", "load_mission", "parse_mission", "as_continuous", "MissionSpec", "Point", "rectangle_cells",
            "check_cell_count", "check_rp_size", "area_fields"]
 
 _METRES_PER_DEGREE = 111_320.0  # along a meridian, and along the equator (scaled by cos(lat))
@@ -97,6 +97,25 @@ class Mission:
     def cost_tables(self) -> int:
         """Distinct (figures, speed) pairs of the fleet: one cost table each (``problem.member_cost_keys``)."""
         return len({(m.profile.model_dump_json(), m.speed_mps) for m in self.fleet})
+
+
+def as_continuous(data: dict) -> dict:
+    """An epoch-timing mission mapping as the same mission in continuous timing: TRT in
+    seconds, the cell size kept (speed x epoch when it was the default), no ``moves`` rule,
+    and an epoch-only solver method replaced by ``auto``. Used to compare the timings."""
+    import copy
+
+    d = copy.deepcopy(data)
+    d["timing"] = "continuous"
+    epoch = d.get("epoch_s", 10.0)
+    if "trt_epochs" in d:
+        d["trt_s"] = d.pop("trt_epochs") * epoch
+    d.setdefault("area", {})
+    d["area"].setdefault("cell_size_m", d.get("speed_mps", 1.0) * epoch)
+    d.get("conventions", {}).pop("moves", None)
+    if d.get("solver", {}).get("method") in ("milp", "rp"):
+        d["solver"]["method"] = "auto"
+    return d
 
 
 def load_mission(path: str | Path) -> Mission:
