@@ -25,6 +25,7 @@ import yaml
 
 from sarplan.fleet import plan_mission
 from sarplan.mission import parse_mission
+from sarplan.solvers.timeline import motion_energy
 from sarplan.validate import validate_plan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,14 +43,6 @@ def load(site: str, **changes):
     if TIMING == "continuous":
         data = continuous_variant(data)
     return parse_mission(data, source=str(path), base_dir=path.parent)
-
-
-def motion_J(problem, plan) -> float:
-    total = 0.0
-    for robot, route in zip(problem.robots, plan.routes):
-        c = problem.costs[robot.profile]
-        total += sum(float(c.energy_J[c.index[(leg.src, leg.dst)]]) for leg in route.legs)
-    return total
 
 
 def main() -> None:
@@ -89,7 +82,7 @@ def main() -> None:
                 print(f"| {robot} | {label} | - | - | no plan: {r.reason[:80]} | - |")
                 continue
             assert validate_plan(e.problem, plan).valid
-            mj = motion_J(e.problem, plan)
+            mj = motion_energy(e.problem, plan)
             flat = mj if flat is None else flat
             inc = "-" if site == "flat" else f"{100 * (mj / flat - 1):+.0f} % ({(mj - flat) / 1000:+.2f} kJ)"
             print(f"| {robot} | {label} | {plan.mission_epochs * m.step_s:.0f} s | {mj:,.0f} | {inc} | "

@@ -161,6 +161,8 @@ def _robots(result) -> int:
 
 def slope_energy() -> list[Row]:
     """One robot exploring 75 % of each site: motion energy on uneven ground over flat."""
+    from sarplan.solvers.timeline import motion_energy
+
     rows = []
     for robot, speed, paper in (("wheeled", 0.4, "+48 % (+1.4 kJ)"), ("quadruped", 0.7, "+100 % (+26.13 kJ)")):
         figures = {}
@@ -172,7 +174,7 @@ def slope_energy() -> list[Row]:
                              solver={"time_limit_s": 20})
                 _, r = _answer(m)
                 e = r.answer or r.best_effort or r.chosen
-                per_site[site] = _motion_J(e.problem, e.outcome.plan) if e and e.outcome.plan else None
+                per_site[site] = motion_energy(e.problem, e.outcome.plan) if e and e.outcome.plan else None
             flat = per_site["flat"]
             worst = max(v for k, v in per_site.items() if k != "flat" and v is not None)
             figures[timing] = f"+{100 * (worst / flat - 1):.0f} % (+{(worst - flat) / 1000:.2f} kJ)"
@@ -180,14 +182,6 @@ def slope_energy() -> list[Row]:
                         figures["continuous"], "75 % of each 50 m window; slope models of docs/profiles.md",
                         "the paper's sites are not published; ours are real DEM windows (site B the steeper)"))
     return rows
-
-
-def _motion_J(problem, plan) -> float:
-    total = 0.0
-    for robot, route in zip(problem.robots, plan.routes):
-        c = problem.costs[robot.profile]
-        total += sum(float(c.energy_J[c.index[(g.src, g.dst)]]) for g in route.legs)
-    return total
 
 
 def break_even() -> list[Row]:

@@ -141,6 +141,15 @@ def plan_energy(plan: Plan) -> float:
     return float(sum(r.energy_J for r in plan.routes))
 
 
+def motion_energy(problem: Problem, plan: Plan) -> float:
+    """Motion energy (J) of the fleet's moves, without base, sensing and transmission."""
+    total = 0.0
+    for robot, route in zip(problem.robots, plan.routes):
+        c = problem.costs[robot.profile]
+        total += sum(float(c.energy_J[c.index[(leg.src, leg.dst)]]) for leg in route.legs)
+    return total
+
+
 def battery_ok(problem: Problem, plan: Plan) -> bool:
     """True when every robot stays above its reserve (and keeps its return energy)."""
     from sarplan.problem import return_energy
