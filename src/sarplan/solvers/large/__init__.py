@@ -41,6 +41,7 @@ from sarplan.solvers.budget import Budget
 from sarplan.solvers.large.graph import adjacency_cache
 from sarplan.solvers.large.partition import capacities, partition, robot_fields, target_cells
 from sarplan.solvers.large.improve import improve_plan
+from sarplan.solvers.large.stc import darp_stc_routes
 from sarplan.solvers.large.walker import walk
 from sarplan.solvers.timeline import assemble_plan, battery_ok, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
@@ -106,9 +107,12 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
         runs += 1
         caps = capacities(problem, T_plan, fields) * weights_adj
         target = target_cells(problem, fields, slack)
-        owner = partition(problem, fields, target, caps)
         stats: dict = {}
-        raw = walk(problem, adj, owner, T_plan, horizon, rng, noise, deadline, order, mode == "shared", diag_w, stats)
+        if mode == "darp":  # balanced connected regions (DARP's method, by capacity) walked by STC
+            owner, raw = darp_stc_routes(problem, fields.epochs_from, target, caps, rng.randrange(2**31))
+        else:
+            owner = partition(problem, fields, target, caps)
+            raw = walk(problem, adj, owner, T_plan, horizon, rng, noise, deadline, order, mode == "shared", diag_w, stats)
         if raw is None:
             break
         plan = assemble_plan(problem, raw, SolveInfo(Status.FEASIBLE, METHOD, lb, 0.0))
@@ -184,6 +188,7 @@ class _Failures:
 def _configs():
     """First candidates: (mode, target slack, noise, robot order, diagonal weight in Warnsdorff's degree)."""
     return [
+        ("darp", 0.0, 0.0, "fixed", 0.0),
         ("shared", 1.0, 0.3, "shuffle", 0.25),
         ("region", 1.0, 0.3, "shuffle", 0.25),
         ("shared", 0.02, 0.3, "shuffle", 0.25),
