@@ -49,6 +49,7 @@ from sarplan.types import Plan, Problem, SolveInfo, Status
 METHOD = "large:partition+walks"
 MAX_CANDIDATES = 200  # multi-start candidates at most
 PATIENCE = 12  # candidates without a better plan before the multi-start stops
+CLOSE_GAP, CLOSE_PATIENCE = 0.01, 2  # within 1 % (+1 step) of the bound: stop after 2 candidates without a better plan
 
 
 def exact_is_practical(problem: Problem, horizon: int | None = None) -> bool:
@@ -91,6 +92,8 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     # plan exists it keeps trying, with ever more diverse configurations, until the time limit
     while not budget.over(runs, margin_s=0.05):
         if best is not None and (best.mission_epochs <= lb or stale >= patience or runs >= max_runs):
+            break
+        if best is not None and stale >= CLOSE_PATIENCE and best.mission_epochs <= lb * (1 + CLOSE_GAP) + 1:
             break
         if runs < len(configs):
             mode, slack, noise, order, diag_w = configs[runs]
