@@ -97,6 +97,8 @@ def walk_cycle(nb: np.ndarray, start: int, reverse: bool = False) -> list[int]:
     if here < 0:
         return seq
     while here != start:
+        if len(seq) >= nb.shape[0]:
+            raise ValueError("not a cycle: the spanning-tree splice left a fine cell without two neighbours")
         seq.append(here)
         a, b = nb[here]
         prev, here = here, int(b if a == prev else a)
