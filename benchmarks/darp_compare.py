@@ -1,0 +1,158 @@
+"""DARP's home ground: flat, energy-free grids, full coverage; sarplan against DARP-style baselines.
+
+    .venv/bin/python benchmarks/darp_compare.py            # 20x20, 50x50, 100x100
+    .venv/bin/python benchmarks/darp_compare.py --sizes 20 # one size (a quick check)
+
+Instances (issue 14): n x n cells (n = 20, 50, 100), k = 4 and 10 robots, starts "distinct"
+(k free cells drawn at random over the grid, seed 0) or "corner" (all in cell (0, 0)),
+without or with obstacles (random 1-4 x 1-4 blocks until 10 % of the cells are blocked;
+cells cut off from (0, 0) blocked too). ERR 100 %, start cells explored at epoch 0, wheeled
+profile at 1 m/s on 10 m cells in 10 s epochs, ``moves: physical`` (a straight move is one
+epoch, a diagonal two), battery 1 GJ (out of the way), reserve 0. The makespan is in epochs,
+which on these grids are moves (sarplan plans 8-connected; a diagonal counts two).
+
+Methods: **sarplan** (``solve_large`` as it is: the DARP-method partition + STC candidate
+among the others), **previous** (``solve_large`` without that candidate and without the
+early stop near the bound: the behaviour before), **darp+stc** (the DARP-style baseline of
+``benchmarks/large_area.py``), and **DARP (published)** when importable: the published
+implementation is not on PyPI (the PyPI name ``darp`` is an unrelated argument parser), so
+the column says "n/a" unless a module ``darp_published`` exposing
+``makespan(n_rows, n_cols, starts, blocked) -> int`` is on the path (a separate, optional
+environment; sarplan neither depends on it nor copies it).
+
+Columns: instance, lower bound (``bounds.lower_bound``), then per method makespan, gap
+(makespan / bound - 1) and wall time (s). Every plan is run through the validator.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from large_area import battery_cut, darp_stc  # noqa: E402
+
+import sarplan.solvers.large as large  # noqa: E402
+from sarplan.grid import build_grid  # noqa: E402
+from sarplan.mission import parse_mission  # noqa: E402
+from sarplan.problem import build_problem  # noqa: E402
+from sarplan.solvers import SolverOptions  # noqa: E402
+from sarplan.solvers.bounds import lower_bound  # noqa: E402
+from sarplan.types import Problem  # noqa: E402
+from sarplan.validate import validate_plan  # noqa: E402
+
+OBSTACLE_SHARE = 0.10
+
+
+def obstacles(n: int, rng: np.random.Generator) -> np.ndarray:
+    """Random 1-4 x 1-4 blocks until OBSTACLE_SHARE of the cells are blocked; cut-off cells blocked too."""
+    b = np.zeros((n, n), dtype=bool)
+    while b.mean() < OBSTACLE_SHARE:
+        h, w = rng.integers(1, 5, 2)
+        r, c = rng.integers(0, n - h + 1), rng.integers(0, n - w + 1)
+        b[r:r + h, c:c + w] = True
+    b[0, 0] = False
+    lab, _ = ndimage.label(~b)
+    return lab != lab[0, 0]
+
+
+def instance(n: int, k: int, starts: str, with_obstacles: bool, seed: int = 0) -> tuple[Problem, list, np.ndarray]:
+    """(problem, start cells (row, col), blocked mask) of one instance."""
+    rng = np.random.default_rng(seed)
+    blocked = obstacles(n, rng) if with_obstacles else np.zeros((n, n), dtype=bool)
+    free = np.argwhere(~blocked)
+    if starts == "corner":
+        st = [(0, 0)] * k
+    else:
+        st = [tuple(int(x) for x in free[i]) for i in rng.choice(len(free), k, replace=False)]
+    fleet = [{"profile": "wheeled", "count": 1, "start": {"cell": list(s)},
+              "overrides": {"max_speed_mps": 1.0, "battery_J": 1e9}} for s in st]
+    m = parse_mission({
+        "area": {"width_m": 10 * n, "height_m": 10 * n}, "err_percent": 100, "timing": "epochs",
+        "trt_epochs": 10_000, "tfs": k, "fleet": fleet, "battery": {"reserve_percent": 0},
+        "conventions": {"moves": "physical", "start_explored": True},
+    })
+    g, _ = build_grid(m)
+    g = replace(g, blocked=blocked)
+    need = int((~blocked).sum())
+    return build_problem(m, k, g, horizon_epochs=int(need / k * 2.5) + 100), st, blocked
+
+
+def previous(problem: Problem, options: SolverOptions):
+    """``solve_large`` as it was before the DARP-method candidate (and its early stop)."""
+    configs, patience = large._configs, large.CLOSE_PATIENCE
+    large._configs = lambda: [c for c in configs() if c[0] != "darp"]
+    large.CLOSE_PATIENCE = 10 ** 9
+    try:
+        return large.solve_large(problem, options)
+    finally:
+        large._configs, large.CLOSE_PATIENCE = configs, patience
+
+
+def published(n: int, starts, blocked) -> int | None:
+    """The published DARP's makespan, if an adapter module ``darp_published`` is importable."""
+    try:
+        import darp_published  # type: ignore[import-not-found]
+    except ImportError:
+        return None
+    return int(darp_published.makespan(n, n, starts, blocked))
+
+
+def run(n: int, k: int, starts: str, obst: bool, time_limit: float) -> list:
+    p, st, blocked = instance(n, k, starts, obst)
+    lb = lower_bound(p).lower_bound_epochs
+    row = [f"{n}x{n} k={k} {starts}{' obst' if obst else ''}", lb]
+    opts = SolverOptions(time_limit_s=time_limit)
+    for name in ("sarplan", "previous", "darp+stc"):
+        t0 = time.perf_counter()
+        if name == "darp+stc":
+            plan = battery_cut(p, darp_stc(p))
+        else:
+            plan = (large.solve_large(p, opts) if name == "sarplan" else previous(p, opts)).plan
+        dt = time.perf_counter() - t0
+        if plan is not None:
+            rep = validate_plan(p, plan)
+            assert rep.ok, (row[0], name, rep.errors[:3])
+        row.append((plan.mission_epochs if plan is not None else None, dt))
+    t0 = time.perf_counter()
+    row.append((published(n, st, blocked), time.perf_counter() - t0))
+    return row
+
+
+def _cell(lb: int, m_dt) -> str:
+    m, dt = m_dt
+    if m is None:
+        return f"{'n/a':>6} {'':>6} {'':>6}"
+    return f"{m:6d} {100 * (m / lb - 1):5.1f}% {dt:6.2f}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", type=int, nargs="+", default=[20, 50, 100])
+    ap.add_argument("--robots", type=int, nargs="+", default=[4, 10])
+    ap.add_argument("--time-limit", type=float, default=30.0)
+    args = ap.parse_args(argv)
+    methods = ("sarplan", "previous", "darp+stc", "DARP (published)")
+    print(f"{'instance':28} {'bound':>6} " + " ".join(f"{m[:20]:>20}" for m in methods))
+    print(f"{'':28} {'':>6} " + " ".join(f"{'moves   gap  time s':>20}" for _ in methods))
+    for n in args.sizes:
+        for k in args.robots:
+            for starts in ("distinct", "corner"):
+                for obst in (False, True):
+                    row = run(n, k, starts, obst, args.time_limit)
+                    lb = row[1]
+                    print(f"{row[0]:28} {lb:6d} " + " ".join(f"{_cell(lb, c):>20}" for c in row[2:]))
+                    sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
