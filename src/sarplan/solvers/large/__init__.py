@@ -41,6 +41,7 @@ from sarplan.solvers.budget import Budget
 from sarplan.solvers.large.graph import adjacency_cache
 from sarplan.solvers.large.partition import capacities, partition, quickest_steps, robot_fields, target_cells
 from sarplan.solvers.large.improve import improve_plan
+from sarplan.solvers.large.stc import darp_stc_routes
 from sarplan.solvers.large.walker import walk
 from sarplan.solvers.timeline import assemble_plan, battery_ok, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
@@ -51,6 +52,7 @@ PATIENCE = 12  # candidates without a better plan before the multi-start stops
 # a better plan resets the patience only when it gains at least this many quickest moves
 # (one epoch in epoch timing; in continuous timing gains of a few steps do not keep it going)
 PATIENCE_GAIN_MOVES = 0.5
+CLOSE_GAP, CLOSE_PATIENCE = 0.01, 2  # within 1 % (+1 step) of the bound: stop after 2 candidates without a better plan
 
 
 def exact_is_practical(problem: Problem, horizon: int | None = None) -> bool:
@@ -96,6 +98,8 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     while not budget.over(runs, margin_s=0.05):
         if best is not None and (best.mission_epochs <= stop or stale >= patience or runs >= max_runs):
             break
+        if best is not None and stale >= CLOSE_PATIENCE and best.mission_epochs <= stop * (1 + CLOSE_GAP) + 1:
+            break
         if runs < len(configs):
             mode, slack, noise, order, diag_w = configs[runs]
         else:
@@ -111,9 +115,12 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
         runs += 1
         caps = capacities(problem, T_plan, fields) * weights_adj
         target = target_cells(problem, fields, slack)
-        owner = partition(problem, fields, target, caps)
         stats: dict = {}
-        raw = walk(problem, adj, owner, T_plan, horizon, rng, noise, deadline, order, mode == "shared", diag_w, stats)
+        if mode == "darp":  # balanced connected regions (DARP's method, by capacity) walked by STC
+            owner, raw = darp_stc_routes(problem, fields.epochs_from, target, caps, rng.randrange(2**31))
+        else:
+            owner = partition(problem, fields, target, caps)
+            raw = walk(problem, adj, owner, T_plan, horizon, rng, noise, deadline, order, mode == "shared", diag_w, stats)
         if raw is None:
             break
         plan = assemble_plan(problem, raw, SolveInfo(Status.FEASIBLE, METHOD, lb, 0.0))
@@ -213,6 +220,7 @@ class _Failures:
 def _configs():
     """First candidates: (mode, target slack, noise, robot order, diagonal weight in Warnsdorff's degree)."""
     return [
+        ("darp", 0.0, 0.0, "fixed", 0.0),
         ("shared", 1.0, 0.3, "shuffle", 0.25),
         ("region", 1.0, 0.3, "shuffle", 0.25),
         ("shared", 0.02, 0.3, "shuffle", 0.25),
