@@ -1,0 +1,453 @@
+"""The physics engine run: robots follow their legs over the MuJoCo terrain.
+
+Each robot drives its legs in order, departing each at the plan's scheduled time or on
+arrival from the previous one, whichever is later (as an executor would). A waypoint
+controller turns towards the next cell centre, then drives at the profile's speed.
+
+Wheeled robot (rigid bodies and contacts): two driven wheels with motors (torque limit
+per wheel, electrical power limit for both, a drive efficiency) and two ball casters.
+Rolling resistance, which MuJoCo does not have, is an explicit torque ``c_rr * N * r``
+against the spin of every wheel and caster, ``N`` the contact normal force the engine
+measures at that wheel: it is where rolling resistance acts on a real tyre, it follows
+the load on each wheel (``cos(theta)`` on a slope, load transfer, bumps), and the motors
+must pay it. Electrical power = sum over the motors of max(torque x speed, 0) /
+efficiency (no regeneration): integrated over time into the battery.
+
+Quadruped: no gait is simulated. A rigid body on four frictionless feet is pushed along
+its track; the engine gives its speed and the slope under it (the body's pitch on its
+feet); its power is the profile's slope-table power at that slope and speed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from sarplan.physics.config import ControllerConfig, EngineConfig
+from sarplan.physics.world import CASTER_RADIUS_M, Terrain, body_xml, set_heights, terrain_of, wheeled_xml, world_xml
+from sarplan.profiles import RobotProfile, WheeledPhysics
+from sarplan.types import Grid
+
+LOG_EVERY_S = 0.1  # trace sample period
+
+
+@dataclass(frozen=True)
+class DriveLeg:
+    """One leg to drive: from cell ``src`` to ``dst`` (a wait when equal)."""
+
+    src: int
+    dst: int
+    depart_s: float  # scheduled departure
+    duration_s: float  # scheduled duration (a wait lasts this long)
+    explores: bool
+    explore_J: float = 0.0  # sensing + transmission energy paid on arrival (planner's figure)
+
+
+@dataclass(frozen=True)
+class RobotRun:
+    """A robot to drive: its profile, speed, start cell and legs."""
+
+    robot_id: str
+    profile: RobotProfile
+    speed_mps: float
+    start_cell: int
+    legs: tuple[DriveLeg, ...]
+    battery_J: float
+
+
+@dataclass
+class LegResult:
+    """What the engine measured on one leg."""
+
+    index: int
+    start_s: float
+    end_s: float
+    motion_J: float
+    status: str = "done"  # done | timeout | stopped: ... | not driven
+    max_tilt_deg: float = 0.0
+    max_speed_mps: float = 0.0
+
+    @property
+    def duration_s(self) -> float:
+        return self.end_s - self.start_s
+
+
+@dataclass
+class Trace:
+    """One robot's time series (sampled every ``LOG_EVERY_S``)."""
+
+    t: list = field(default_factory=list)
+    x: list = field(default_factory=list)
+    y: list = field(default_factory=list)
+    z: list = field(default_factory=list)
+    speed: list = field(default_factory=list)
+    motion_J: list = field(default_factory=list)  # cumulative
+    battery_J: list = field(default_factory=list)
+    explored: list = field(default_factory=list)  # (time, cell) of each arrival that explores
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(getattr(self, k)) for k in ("t", "x", "y", "z", "speed", "motion_J", "battery_J")}
+
+
+@dataclass
+class RobotOutcome:
+    robot_id: str
+    legs: list[LegResult]
+    trace: Trace
+    motion_J: float
+    battery_J: float
+
+
+class _Robot:
+    """Controller state and bookkeeping of one robot in the engine."""
+
+    def __init__(self, run: RobotRun, model, grid: Grid, engine: EngineConfig, ctl: ControllerConfig):
+        self.run, self.engine, self.ctl = run, engine, ctl
+        self.wheeled = isinstance(run.profile.motion, WheeledPhysics)
+        self.body = model.body(run.robot_id).id
+        self.centres = grid.centres_xy()
+        name = run.robot_id
+        if self.wheeled:
+            self.wq = [model.joint(f"{name}_wheel{i}").qposadr[0] for i in (0, 1)]
+            self.wv = [model.joint(f"{name}_wheel{i}").dofadr[0] for i in (0, 1)]
+            self.cv = [model.joint(f"{name}_caster{i}").dofadr[0] for i in (0, 1)]
+            self.act = [model.actuator(f"{name}_m{i}").id for i in (0, 1)]
+            self.integral = np.zeros(2)
+        else:
+            self.act = [model.actuator(f"{name}_{a}").id for a in ("fx", "fy", "tz")]
+            self.integral = np.zeros(2)
+        p = run.profile
+        self.power_limit = engine.power_limit_W if engine.power_limit_W is not None else p.motor_power_W
+        self.leg = 0
+        self.leg_start = None  # time the current leg began (None: not yet)
+        self.arrived_at = None  # dwell: time it reached the centre
+        self.tilt_since = None
+        self.results: list[LegResult] = []
+        self.cur: LegResult | None = None
+        self.motion_J = 0.0
+        self.battery_J = run.battery_J
+        self.trace = Trace()
+        self.done = not run.legs
+        self.stopped = ""
+
+    # ---- state ----
+    def pose(self, data):
+        xpos = data.xpos[self.body]
+        R = data.xmat[self.body].reshape(3, 3)
+        return xpos, R
+
+    def tilt_deg(self, data) -> float:
+        R = data.xmat[self.body].reshape(3, 3)
+        return math.degrees(math.acos(max(-1.0, min(1.0, R[2, 2]))))
+
+    def speed(self, data) -> float:
+        v = data.cvel[self.body]  # (rot, lin) at the subtree com; use the body's linear velocity
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(self._m, data, mujoco.mjtObj.mjOBJ_BODY, self.body, vel, 0)
+        del v
+        return float(np.hypot(vel[3], vel[4]))
+
+    def target(self):
+        leg = self.run.legs[self.leg]
+        return self.centres[leg.dst]
+
+
+class Engine:
+    """A MuJoCo world of one grid and the robots to drive on it."""
+
+    def __init__(self, grid: Grid, runs: list[RobotRun], engine: EngineConfig | None = None,
+                 controller: ControllerConfig | None = None, seed: int = 0, terrain: Terrain | None = None):
+        self.cfg = engine or EngineConfig()
+        self.ctl = controller or ControllerConfig()
+        self.grid = grid
+        self.terrain = terrain or terrain_of(grid, self.cfg, seed)
+        self.rng = np.random.default_rng(seed)
+        parts = []
+        for run in runs:
+            xy = grid.centres_xy()[run.start_cell]
+            z = float(self.terrain.height_at(xy[None, :])[0])
+            yaw = self._first_heading(grid, run)
+            if isinstance(run.profile.motion, WheeledPhysics):
+                parts.append(wheeled_xml(run.robot_id, run.profile, self.cfg, (xy[0], xy[1], z), yaw))
+            else:
+                parts.append(body_xml(run.robot_id, run.profile, (xy[0], xy[1], z), yaw))
+        self.xml = world_xml(grid, self.terrain, parts, self.cfg)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        set_heights(self.model, self.terrain)
+        self.data = mujoco.MjData(self.model)
+        self.robots = [_Robot(r, self.model, grid, self.cfg, self.ctl) for r in runs]
+        for rb in self.robots:
+            rb._m = self.model
+        self._wheel_of_geom = self._contact_map()
+        mujoco.mj_forward(self.model, self.data)
+        self.settle()
+
+    def _first_heading(self, grid: Grid, run: RobotRun) -> float:
+        """Start facing the first move (seeded jitter of a few degrees)."""
+        c = grid.centres_xy()
+        for leg in run.legs:
+            if leg.dst != leg.src:
+                d = c[leg.dst] - c[leg.src]
+                return float(math.atan2(d[1], d[0]))
+        return 0.0
+
+    def _contact_map(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per geom id: the first dof of its wheel or caster joint (-1: none), the joint's dof
+        count and the rolling radius (rolling resistance)."""
+        n = self.model.ngeom
+        dof, ndof, radius = np.full(n, -1), np.zeros(n, dtype=int), np.zeros(n)
+        for rb in self.robots:
+            if not rb.wheeled:
+                continue
+            name = rb.run.robot_id
+            for k in (0, 1):
+                for part, adr, nd, rad in (("wheel", rb.wv[k], 1, self.cfg.wheel_radius_m),
+                                           ("caster", rb.cv[k], 3, CASTER_RADIUS_M)):
+                    g = self.model.geom(f"{name}_{part}{k}").id
+                    dof[g], ndof[g], radius[g] = adr, nd, rad
+        return dof, ndof, radius
+
+    def settle(self, seconds: float = 0.5) -> None:
+        """Let the robots come to rest on the ground before the clock starts."""
+        for _ in range(int(seconds / self.cfg.timestep_s)):
+            mujoco.mj_step(self.model, self.data)
+        self.data.time = 0.0
+
+    # ---- forces ----
+    def _rolling_resistance(self) -> None:
+        """qfrc_applied on every wheel and caster: c_rr * N * r against its spin.
+
+        N is the contact's normal force of the last step (elliptic cones: the first
+        constraint row of a contact is its normal force)."""
+        d = self.data
+        d.qfrc_applied[:] = 0.0
+        if d.ncon == 0:
+            return
+        dof_of, ndof_of, rad_of = self._wheel_of_geom
+        geoms = d.contact.geom[: d.ncon]
+        g = np.where(dof_of[geoms[:, 0]] >= 0, geoms[:, 0], geoms[:, 1])
+        hit = dof_of[g] >= 0
+        if not hit.any():
+            return
+        normal = np.maximum(d.efc_force[d.contact.efc_address[: d.ncon][hit]], 0.0)
+        torque = self.cfg.c_rr * normal * rad_of[g[hit]]
+        w0 = self.cfg.rr_smoothing_radps
+        for dof, n, tau in zip(dof_of[g[hit]].tolist(), ndof_of[g[hit]].tolist(), torque.tolist()):
+            w = d.qvel[dof:dof + n]
+            d.qfrc_applied[dof:dof + n] -= tau * w / max(math.sqrt(float(w @ w)), w0)
+
+    # ---- control ----
+    def _command(self, rb: _Robot, t: float) -> tuple[float, float, float]:
+        """(forward speed, yaw rate, distance left) the waypoint follower asks for now."""
+        xpos, R = rb.pose(self.data)
+        tgt = rb.target()
+        dx, dy = tgt[0] - xpos[0], tgt[1] - xpos[1]
+        dist = math.hypot(dx, dy)
+        heading = math.atan2(R[1, 0], R[0, 0])
+        err = (math.atan2(dy, dx) - heading + math.pi) % (2 * math.pi) - math.pi
+        c = self.ctl
+        yaw_rate = max(-c.max_yaw_rate, min(c.max_yaw_rate, c.yaw_gain * err))
+        v = rb.run.speed_mps
+        if not rb.wheeled:  # the profile's motor model caps the quadruped's speed on the slope under it
+            v = float(rb.run.profile.speed_on_grade(self._pitch(R), v))
+        if abs(err) > c.turn_in_place_rad:
+            v = 0.0
+        else:
+            v *= math.cos(err)
+            if dist < c.slow_down_m and not self._keeps_going(rb, t):
+                v = min(v, max(c.min_approach_mps, v * dist / c.slow_down_m))
+        return v, yaw_rate, dist
+
+    def _keeps_going(self, rb: _Robot, t: float) -> bool:
+        """True when the next leg goes on in nearly the same direction at once (no need to slow)."""
+        i = rb.leg + 1
+        if i >= len(rb.run.legs):
+            return False
+        cur, nxt = rb.run.legs[rb.leg], rb.run.legs[i]
+        if nxt.src == nxt.dst or nxt.depart_s > t + self.ctl.slow_down_m / max(rb.run.speed_mps, 1e-3) \
+                or rb.run.profile.dwell_s > 0:
+            return False
+        a, b = self.grid.centres_xy()[[cur.src, cur.dst, nxt.dst]][:2], self.grid.centres_xy()[[cur.dst, nxt.dst]]
+        u, w = a[1] - a[0], b[1] - b[0]
+        turn = math.atan2(u[0] * w[1] - u[1] * w[0], float(u @ w))
+        return abs(turn) < self.ctl.turn_in_place_rad
+
+    @staticmethod
+    def _pitch(R) -> float:
+        """Grade (rad) of the body's heading: the slope under it along its track."""
+        return math.atan2(R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+
+    def _drive_wheels(self, rb: _Robot, v: float, yaw_rate: float, dt: float) -> None:
+        d, e, c = self.data, self.cfg, self.ctl
+        r = e.wheel_radius_m
+        # wheel0 is the left one (+y): a positive (counter-clockwise) yaw rate slows it
+        want = np.array([v - yaw_rate * e.track_m / 2, v + yaw_rate * e.track_m / 2]) / r
+        have = np.array([d.qvel[a] for a in rb.wv])
+        err = want - have
+        rb.integral += err * dt
+        tau = c.speed_kp * err + c.speed_ki * rb.integral
+        lim = e.torque_limit_Nm
+        clipped = np.clip(tau, -lim, lim)
+        power = np.maximum(clipped * have, 0.0).sum() / e.efficiency
+        if rb.power_limit is not None and power > rb.power_limit:
+            scale = rb.power_limit / power
+            clipped = np.where(clipped * have > 0, clipped * scale, clipped)
+        saturated = np.abs(clipped - tau) > 1e-9
+        rb.integral[saturated] -= err[saturated] * dt  # anti-windup
+        for a, u in zip(rb.act, clipped):
+            d.ctrl[a] = u
+
+    def _drive_body(self, rb: _Robot, v: float, yaw_rate: float, dt: float) -> None:
+        d, c = self.data, self.ctl
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_BODY, rb.body, vel, 1)  # local frame
+        err = np.array([v - vel[3], -vel[4]])
+        rb.integral += err * dt
+        fx, fy = c.body_kp * err + c.body_ki * rb.integral
+        d.ctrl[rb.act[0]], d.ctrl[rb.act[1]] = fx, fy
+        d.ctrl[rb.act[2]] = c.body_yaw_kp * (yaw_rate - vel[2]) * rb.run.profile.total_mass_kg * 0.05
+
+    def _hold(self, rb: _Robot, dt: float) -> None:
+        (self._drive_wheels if rb.wheeled else self._drive_body)(rb, 0.0, 0.0, dt)
+
+    # ---- the run ----
+    def run(self, max_time_s: float | None = None) -> list[RobotOutcome]:
+        """Drive every robot through its legs; returns what was measured."""
+        dt = self.cfg.timestep_s * self.cfg.substeps
+        horizon = max_time_s if max_time_s is not None else self._horizon()
+        next_log = 0.0
+        prev_q = self._wheel_angles()
+        while self.data.time < horizon and not all(rb.done for rb in self.robots):
+            t = self.data.time
+            for rb in self.robots:
+                self._control(rb, t, dt)
+            self._rolling_resistance()
+            mujoco.mj_step(self.model, self.data, nstep=self.cfg.substeps)
+            q = self._wheel_angles()
+            for i, rb in enumerate(self.robots):
+                self._account(rb, dt, q[i] - prev_q[i])
+            prev_q = q
+            if self.data.time >= next_log:
+                self._log()
+                next_log += LOG_EVERY_S
+        for rb in self.robots:
+            self._finish(rb, "not driven (engine horizon reached)")
+        self._log()
+        return [RobotOutcome(rb.run.robot_id, rb.results, rb.trace, rb.motion_J, rb.battery_J) for rb in self.robots]
+
+    def _horizon(self) -> float:
+        end = 0.0
+        for rb in self.robots:
+            for leg in rb.run.legs:
+                end = max(end, leg.depart_s + leg.duration_s)
+        return self.ctl.leg_timeout_factor * end + 10 * self.ctl.leg_timeout_extra_s
+
+    def _wheel_angles(self) -> list[np.ndarray]:
+        q = self.data.qpos
+        return [np.array([q[a] for a in rb.wq]) if rb.wheeled else np.zeros(2) for rb in self.robots]
+
+    def _control(self, rb: _Robot, t: float, dt: float) -> None:
+        if rb.done:
+            self._hold(rb, dt)
+            return
+        leg = rb.run.legs[rb.leg]
+        if rb.leg_start is None:
+            if t + 1e-9 < leg.depart_s:
+                self._hold(rb, dt)
+                return
+            self._begin(rb, t)
+        if leg.src == leg.dst:
+            self._hold(rb, dt)
+            if t >= rb.leg_start + leg.duration_s - 1e-9:
+                self._end_leg(rb, t, "done")
+            return
+        if rb.arrived_at is not None:  # dwelling at the centre, sensors on
+            self._hold(rb, dt)
+            if t >= rb.arrived_at + rb.run.profile.dwell_s - 1e-9:
+                self._end_leg(rb, t, "done")
+            return
+        v, w, dist = self._command(rb, t)
+        if dist < self.ctl.arrive_m:
+            rb.arrived_at = t
+            self._hold(rb, dt)
+            if rb.run.profile.dwell_s <= 0:
+                self._end_leg(rb, t, "done")
+            return
+        if t - rb.leg_start > self.ctl.leg_timeout_factor * max(leg.duration_s, 1.0) + self.ctl.leg_timeout_extra_s:
+            self._end_leg(rb, t, "timeout")
+            self._finish(rb, "not driven (a leg before timed out)")
+            return
+        (self._drive_wheels if rb.wheeled else self._drive_body)(rb, v, w, dt)
+
+    def _begin(self, rb: _Robot, t: float) -> None:
+        rb.leg_start = t
+        rb.arrived_at = None
+        rb.cur = LegResult(rb.leg, t, t, 0.0)
+        rb.integral[:] = 0.0 if rb.run.legs[rb.leg].src == rb.run.legs[rb.leg].dst else rb.integral
+
+    def _end_leg(self, rb: _Robot, t: float, status: str) -> None:
+        leg = rb.run.legs[rb.leg]
+        rb.cur.end_s, rb.cur.status = t, status
+        rb.results.append(rb.cur)
+        if status == "done" and leg.explores:
+            rb.trace.explored.append((t, leg.dst))
+            rb.battery_J -= leg.explore_J
+        rb.leg += 1
+        rb.leg_start, rb.cur, rb.arrived_at = None, None, None
+        if rb.leg >= len(rb.run.legs):
+            rb.done = True
+
+    def _finish(self, rb: _Robot, status: str) -> None:
+        """Mark every leg not yet driven (the robot stops where it is)."""
+        if rb.cur is not None:
+            rb.cur.end_s, rb.cur.status = self.data.time, status
+            rb.results.append(rb.cur)
+            rb.cur = None
+            rb.leg += 1
+        for i in range(rb.leg, len(rb.run.legs)):
+            rb.results.append(LegResult(i, self.data.time, self.data.time, 0.0, status))
+        rb.leg = len(rb.run.legs)
+        rb.done = True
+
+    def _account(self, rb: _Robot, dt: float, dq: np.ndarray) -> None:
+        """Energy of the last control step into the robot's totals and battery; tilt and speed checks."""
+        p = rb.run.profile
+        moving = rb.cur is not None and rb.run.legs[rb.cur.index].src != rb.run.legs[rb.cur.index].dst
+        if rb.wheeled:
+            work = np.array([self.data.ctrl[a] for a in rb.act]) * dq
+            joules = (work if self.cfg.regen else np.maximum(work, 0.0)).sum() / self.cfg.efficiency
+        elif moving:
+            R = self.data.xmat[rb.body].reshape(3, 3)
+            joules = float(p.motion_power_W(self._pitch(R), rb.speed(self.data))) * dt
+        else:
+            joules = 0.0
+        rb.motion_J += joules
+        rb.battery_J -= joules + (p.power_W.reception + p.power_W.idle) * dt
+        if rb.cur is None:
+            return
+        rb.cur.motion_J += joules
+        tilt = rb.tilt_deg(self.data)
+        rb.cur.max_tilt_deg = max(rb.cur.max_tilt_deg, tilt)
+        rb.cur.max_speed_mps = max(rb.cur.max_speed_mps, rb.speed(self.data))
+        if tilt > p.tilt_limit_deg:
+            rb.tilt_since = self.data.time if rb.tilt_since is None else rb.tilt_since
+            if self.data.time - rb.tilt_since >= self.cfg.tilt_check_s:
+                self._finish(rb, f"stopped: tilt {tilt:.1f} deg > limit {p.tilt_limit_deg:g} deg")
+        else:
+            rb.tilt_since = None
+
+    def _log(self) -> None:
+        t = self.data.time
+        for rb in self.robots:
+            x, _ = rb.pose(self.data)
+            tr = rb.trace
+            tr.t.append(t)
+            tr.x.append(float(x[0]))
+            tr.y.append(float(x[1]))
+            tr.z.append(float(x[2]))
+            tr.speed.append(rb.speed(self.data))
+            tr.motion_J.append(rb.motion_J)
+            tr.battery_J.append(rb.battery_J)
