@@ -437,6 +437,90 @@ def profiles(
     out.print(t)
 
 
+# ---- physics: drive plans in the MuJoCo engine (docs/physics.md) ----
+@app.command()
+def physics(
+    target: str = typer.Argument(..., help="mission YAML file (with --calibrate: a robot profile, name or YAML file)"),
+    plan_file: Optional[Path] = typer.Option(None, "--plan", help="plan.json to drive (default: plan the mission first)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for physics.json and physics_legs.csv "
+                                           "(with --calibrate: the profile YAML file to write)"),
+    as_json: bool = typer.Option(False, "--json", help="print the mission totals as one JSON object"),
+    seed: int = typer.Option(0, "--seed", min=0, help="seed of the terrain's random bumps (with --roughness)"),
+    roughness: float = typer.Option(0.0, "--roughness", min=0.0, max=0.5, help="std (m) of seeded bumps added to the DEM"),
+    calibrate: bool = typer.Option(False, "--calibrate", help="fit the profile's motion constants to reference runs"),
+) -> None:
+    """Drive the plan in the MuJoCo engine: predicted against measured time and motion energy, per leg and mission."""
+    from sarplan.physics import EngineConfig
+
+    engine = EngineConfig(roughness_m=roughness)
+    if calibrate:
+        _physics_calibrate(target, out_dir, engine, as_json)
+        return
+    from sarplan.physics import run_mission, write_result
+
+    if plan_file is not None and not plan_file.is_file():
+        raise InputError(f"--plan: no such plan file: {plan_file}")
+    res = run_mission(target, plan_file, seed=seed, engine=engine).result
+    written = write_result(res, out_dir) if out_dir is not None else []
+    tot = res.totals()
+    if as_json:
+        sys.stdout.write(json.dumps(tot, default=float) + "\n")
+    else:
+        _print_physics(res, tot, written)
+    if res.refused:
+        raise typer.Exit(EXIT_NOT_MET)
+
+
+def _print_physics(res, tot: dict, written: list[Path]) -> None:
+    pct = lambda x: "-" if x is None else f"{100 * x:+.1f} %"  # noqa: E731
+    t = Table(title="planner against the MuJoCo engine")
+    for col in ("robot", "legs", "time predicted (s)", "measured (s)", "error", "energy predicted (J)", "measured (J)",
+                "error"):
+        t.add_column(col)
+    for rid in dict.fromkeys(r.robot_id for r in res.legs):
+        rows = [r for r in res.legs if r.robot_id == rid and r.src != r.dst and r.status == "done"]
+        ps, ms = sum(r.predicted_s for r in rows), sum(r.measured_s for r in rows)
+        pj, mj = sum(r.predicted_J for r in rows), sum(r.measured_J for r in rows)
+        t.add_row(_u(rid), str(len(rows)), f"{ps:.1f}", f"{ms:.1f}", pct((ms - ps) / ps if ps else None),
+                  f"{pj:.0f}", f"{mj:.0f}", pct((mj - pj) / pj if pj else None))
+    t.add_row("all", str(tot["moves"]), f"{tot['predicted_moving_s']:.1f}", f"{tot['measured_moving_s']:.1f}",
+              pct(tot["moving_time_error"]), f"{tot['predicted_motion_J']:.0f}", f"{tot['measured_motion_J']:.0f}",
+              pct(tot["motion_energy_error"]))
+    out.print(t)
+    m = tot["measured_mission_s"]
+    out.print(f"ERR met: planned at {tot['predicted_mission_s']:.1f} s, in the engine at "
+              f"{'never' if m is None else f'{m:.1f} s'} ({pct(tot['mission_time_error'])})")
+    for line in res.refused:
+        err.print(f"refused: {line}", markup=False)
+    for p in written:
+        out.print(f"wrote {_u(p)}")
+
+
+def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: bool) -> None:
+    from sarplan.physics.calibrate import calibrate, write_calibrated
+    from sarplan.profiles import load_profile
+
+    profile = load_profile(target)
+    try:
+        fit = calibrate(profile, engine=engine)
+    except ValueError as exc:
+        raise InputError(f"{target}: {exc}") from None
+    path = out_file or Path(f"{profile.name}-calibrated.yaml")
+    write_calibrated(profile, fit, engine, target, path)
+    if as_json:
+        sys.stdout.write(json.dumps({"profile": str(path), "mu": fit.mu, "mass_scale": fit.mass_scale,
+                                     "flat_J_per_m": fit.rolling_J_per_m, "motor_power_W": fit.motor_power_W,
+                                     "max_error": fit.max_error}) + "\n")
+        return
+    for r in fit.runs:
+        out.print(f"{r.slope_deg:5.1f} deg: {r.speed_mps:.3f} m/s, {r.energy_per_m:.2f} J/m, {r.power_W:.2f} W")
+    out.print(f"fit: flat {fit.rolling_J_per_m:.3f} J/m, 1/efficiency {fit.mass_scale:.3f}, motor power "
+              f"{'-' if fit.motor_power_W is None else f'{fit.motor_power_W:.2f} W'}, largest error "
+              f"{100 * fit.max_error:.2f} %")
+    out.print(f"wrote {_u(path)}")
+# ---- end physics ----
+
+
 def main() -> None:
     """Entry point: exit codes 0 / 1 / 2 / 3 as the commands set them, 70 for a bug, 130 for Ctrl-C."""
     signal.signal(signal.SIGINT, _on_sigint)  # from here on Ctrl-C raises KeyboardInterrupt

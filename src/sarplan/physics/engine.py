@@ -108,6 +108,7 @@ class _Robot:
         self.run, self.engine, self.ctl = run, engine, ctl
         self.wheeled = isinstance(run.profile.motion, WheeledPhysics)
         self.body = model.body(run.robot_id).id
+        self.root = model.joint(f"{run.robot_id}_root").dofadr[0]
         self.centres = grid.centres_xy()
         name = run.robot_id
         if self.wheeled:
@@ -144,11 +145,9 @@ class _Robot:
         return math.degrees(math.acos(max(-1.0, min(1.0, R[2, 2]))))
 
     def speed(self, data) -> float:
-        v = data.cvel[self.body]  # (rot, lin) at the subtree com; use the body's linear velocity
-        vel = np.zeros(6)
-        mujoco.mj_objectVelocity(self._m, data, mujoco.mjtObj.mjOBJ_BODY, self.body, vel, 0)
-        del v
-        return float(np.hypot(vel[3], vel[4]))
+        """Horizontal speed (m/s) of the body (free joint: world-frame linear velocity)."""
+        v = data.qvel[self.root:self.root + 2]
+        return float(math.hypot(v[0], v[1]))
 
     def target(self):
         leg = self.run.legs[self.leg]
@@ -179,8 +178,6 @@ class Engine:
         set_heights(self.model, self.terrain)
         self.data = mujoco.MjData(self.model)
         self.robots = [_Robot(r, self.model, grid, self.cfg, self.ctl) for r in runs]
-        for rb in self.robots:
-            rb._m = self.model
         self._wheel_of_geom = self._contact_map()
         mujoco.mj_forward(self.model, self.data)
         self.settle()
@@ -302,13 +299,14 @@ class Engine:
 
     def _drive_body(self, rb: _Robot, v: float, yaw_rate: float, dt: float) -> None:
         d, c = self.data, self.ctl
-        vel = np.zeros(6)
-        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_BODY, rb.body, vel, 1)  # local frame
-        err = np.array([v - vel[3], -vel[4]])
+        R = d.xmat[rb.body].reshape(3, 3)
+        lin = d.qvel[rb.root:rb.root + 3]  # world frame
+        yaw_now = float((R @ d.qvel[rb.root + 3:rb.root + 6])[2])  # free joint: angular velocity in the body frame
+        err = np.array([v - float(R[:, 0] @ lin), -float(R[:, 1] @ lin)])
         rb.integral += err * dt
         fx, fy = c.body_kp * err + c.body_ki * rb.integral
         d.ctrl[rb.act[0]], d.ctrl[rb.act[1]] = fx, fy
-        d.ctrl[rb.act[2]] = c.body_yaw_kp * (yaw_rate - vel[2]) * rb.run.profile.total_mass_kg * 0.05
+        d.ctrl[rb.act[2]] = c.body_yaw_kp * (yaw_rate - yaw_now)
 
     def _hold(self, rb: _Robot, dt: float) -> None:
         (self._drive_wheels if rb.wheeled else self._drive_body)(rb, 0.0, 0.0, dt)

@@ -142,7 +142,8 @@ def wheeled_xml(name: str, profile: RobotProfile, config: EngineConfig, pos, yaw
 def body_xml(name: str, profile: RobotProfile, pos, yaw: float) -> tuple[str, str]:
     """(body, actuators) of a terrain-following legged body: no legs, no gait.
 
-    A rigid box on four frictionless feet, pushed by a force along its heading and a
+    A rigid box on four frictionless feet (``priority`` 1: their condim 1 wins over the
+    ground's), pushed at foot level by a force along its heading and a
     sideways force and yaw torque that keep it on its track; the feet follow the ground,
     gravity acts on the profile's whole mass. Its power comes from the profile's slope
     table (``sarplan.physics.engine``), not from these forces.
@@ -150,7 +151,7 @@ def body_xml(name: str, profile: RobotProfile, pos, yaw: float) -> tuple[str, st
     hx, hy, hz = QUAD_HALF_M
     feet = "".join(
         f'<geom name="{name}_foot{i}" type="sphere" size="{FOOT_RADIUS_M}" pos="{sx * hx} {sy * hy} {-QUAD_STANCE_M}" '
-        f'mass="0.01" contype="{GROUND_BIT}" conaffinity="0" condim="1"/>'
+        f'mass="0.01" contype="{GROUND_BIT}" conaffinity="0" condim="1" priority="1"/>'
         for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1)))
     )
     z = pos[2] + QUAD_STANCE_M + FOOT_RADIUS_M + 0.01
@@ -158,7 +159,7 @@ def body_xml(name: str, profile: RobotProfile, pos, yaw: float) -> tuple[str, st
             f'<freejoint name="{name}_root"/>'
             f'<geom name="{name}_chassis" type="box" size="{hx} {hy} {hz}" mass="{profile.total_mass_kg - 0.04}" '
             f'contype="{GROUND_BIT}" conaffinity="0" rgba=".2 .4 .9 1"/>'
-            f'<site name="{name}_site"/>{feet}</body>')
+            f'<site name="{name}_site" pos="0 0 {-QUAD_STANCE_M}"/>{feet}</body>')  # pushed where the feet push
     act = (f'<motor name="{name}_fx" site="{name}_site" gear="1 0 0 0 0 0" ctrllimited="false"/>'
            f'<motor name="{name}_fy" site="{name}_site" gear="0 1 0 0 0 0" ctrllimited="false"/>'
            f'<motor name="{name}_tz" site="{name}_site" gear="0 0 0 0 0 1" ctrllimited="false"/>')

@@ -1,0 +1,149 @@
+"""Fit the planner's wheeled-motion constants to the engine's reference runs.
+
+Reference runs: one robot driving a straight leg up uniform inclines (``REFERENCE_DEG``)
+on synthetic height fields. On the steady middle stretch of each the engine measures the
+electrical motion energy per metre ``e(theta)`` and the speed ``v(theta)``. Fitted:
+
+- ``e(theta) = m g (a cos theta + b sin theta)`` by least squares of the relative error: ``a`` is the rolling
+  resistance the battery sees (tyres and contact losses, over the efficiency) and ``b`` is
+  ``1 / efficiency`` (climbing is paid through the motors);
+- the motor power limit: the mean electrical power of the runs where the motors could not
+  hold the nominal speed.
+
+The profile schema's wheeled equation has no efficiency, ``E = (mu m' g cos + m' g sin) d``,
+so the fit is written exactly into it: ``m' = b m`` (the robot's "energy mass"; the
+mass and payload are both scaled, so the profile's motion energy and its uphill speed cap
+are both the engine's) and ``mu = a / b``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sarplan.physics.config import ControllerConfig, EngineConfig
+from sarplan.physics.engine import DriveLeg, Engine, RobotRun
+from sarplan.profiles import G, RobotProfile, WheeledPhysics
+from sarplan.types import Grid
+
+REFERENCE_DEG = (0.0, 5.0, 10.0, 15.0, 20.0)
+CELL_M = 2.0
+LEG_CELLS = 10  # the reference leg: 20 m
+STEADY_SKIP_M = 4.0  # left out at either end of the leg (start-up, approach)
+SLOW_SHARE = 0.97  # a run slower than this share of the nominal speed is power limited
+
+
+@dataclass(frozen=True)
+class ReferenceRun:
+    """One steady stretch on an incline."""
+
+    slope_deg: float
+    speed_mps: float
+    energy_per_m: float  # electrical motion energy (J/m)
+    power_W: float  # electrical motion power
+
+
+@dataclass(frozen=True)
+class Fit:
+    mu: float  # written to the profile (after the mass scaling)
+    mass_scale: float  # b = 1 / efficiency
+    rolling_J_per_m: float  # a m g: flat ground (J/m)
+    motor_power_W: float | None
+    runs: tuple[ReferenceRun, ...]
+    max_error: float  # largest relative error of the fitted equation on the runs
+
+
+def incline_grid(slope_deg: float, cells: int = LEG_CELLS + 2, rows: int = 3, cell_m: float = CELL_M) -> Grid:
+    """A uniform incline rising along +x (east): elevation x tan(slope)."""
+    x = (np.arange(cells) + 0.5) * cell_m
+    z = np.tile(x * np.tan(np.radians(slope_deg)), (rows, 1))
+    return Grid(rows, cells, cell_m, z, np.zeros((rows, cells), bool))
+
+
+def reference_run(profile: RobotProfile, speed_mps: float, slope_deg: float, engine: EngineConfig | None = None,
+                  controller: ControllerConfig | None = None, seed: int = 0) -> ReferenceRun:
+    """Drive one straight leg up ``slope_deg`` and measure its steady stretch."""
+    grid = incline_grid(slope_deg)
+    row = grid.rows // 2
+    start, end = grid.cell_of(row, 1), grid.cell_of(row, LEG_CELLS + 1)
+    length = LEG_CELLS * grid.cell_size_m
+    run = RobotRun("ref", profile, speed_mps, start, (DriveLeg(start, end, 0.0, length / speed_mps, False),),
+                   profile.battery_J)
+    out = Engine(grid, [run], engine, controller, seed).run()[0]
+    tr = out.trace.arrays()
+    x0 = grid.centres_xy()[start][0]
+    s = tr["x"] - x0
+    sel = (s >= STEADY_SKIP_M) & (s <= length - STEADY_SKIP_M)
+    if sel.sum() < 5:
+        raise RuntimeError(f"reference run on {slope_deg:g} deg: the robot did not cover the leg")
+    t, e, xs = tr["t"][sel], tr["motion_J"][sel], s[sel]
+    cos = np.cos(np.radians(slope_deg))
+    dist = (xs[-1] - xs[0]) / cos  # along the slope
+    return ReferenceRun(slope_deg, dist / (t[-1] - t[0]), (e[-1] - e[0]) / dist, (e[-1] - e[0]) / (t[-1] - t[0]))
+
+
+def fit(profile: RobotProfile, runs: list[ReferenceRun], speed_mps: float) -> Fit:
+    """The planner's constants that reproduce ``runs`` (see the module docstring)."""
+    th = np.radians([r.slope_deg for r in runs])
+    mg = profile.total_mass_kg * G
+    A = np.column_stack((mg * np.cos(th), mg * np.sin(th)))
+    y = np.array([r.energy_per_m for r in runs])
+    (a, b), *_ = np.linalg.lstsq(A / y[:, None], np.ones_like(y), rcond=None)  # least relative error
+    slow = [r.power_W for r in runs if r.speed_mps < SLOW_SHARE * speed_mps]
+    power = float(np.mean(slow)) if slow else None
+    pred = A @ np.array([a, b])
+    return Fit(float(a / b), float(b), float(a * mg), power, tuple(runs), float(np.max(np.abs(pred / y - 1))))
+
+
+def calibrate(profile: RobotProfile, speed_mps: float | None = None, engine: EngineConfig | None = None,
+              slopes=REFERENCE_DEG) -> Fit:
+    """Reference runs on ``slopes`` and the fit of the planner's constants to them."""
+    if not isinstance(profile.motion, WheeledPhysics):
+        raise ValueError(f"profile {profile.name!r}: only a wheeled profile (motion model wheeled_physics) has "
+                         "physical constants to fit; a quadruped's power is its slope table")
+    v = speed_mps or profile.max_speed_mps
+    return fit(profile, [reference_run(profile, v, s, engine) for s in slopes], v)
+
+
+def calibrated_yaml(profile: RobotProfile, f: Fit, engine: EngineConfig, source: str) -> str:
+    """The profile with the fitted constants, as YAML with provenance comments."""
+    import yaml
+
+    data = profile.model_dump(mode="json", exclude_none=True)
+    data["name"] = f"{profile.name}-calibrated"
+    data["description"] = f"{profile.description} (motion constants fitted to the MuJoCo engine)".strip()
+    data["mass_kg"] = round(profile.mass_kg * f.mass_scale, 4)
+    data["payload_kg"] = round(profile.payload_kg * f.mass_scale, 4)
+    data["motion"]["mu"] = round(f.mu, 5)
+    if f.motor_power_W is not None:
+        data["motor_power_W"] = round(f.motor_power_W, 3)
+    runs = "\n".join(f"#   {r.slope_deg:4.1f} deg: {r.speed_mps:.3f} m/s, {r.energy_per_m:.3f} J/m, {r.power_W:.2f} W"
+                     for r in f.runs)
+    head = f"""# {data['name']}: the '{profile.name}' profile ({source}) with its motion constants fitted to
+# reference runs in sarplan's MuJoCo engine (`sarplan physics {profile.name} --calibrate`,
+# docs/physics.md). Engine: drive efficiency {engine.efficiency:g} (an assumption), tyre rolling
+# resistance {engine.c_rr:.4f}, wheel torque limit {engine.torque_limit_Nm:g} N m, electrical power limit
+# {engine.power_limit_W if engine.power_limit_W is not None else profile.motor_power_W:g} W.
+# Steady stretches measured (speed, electrical motion energy per metre, power):
+{runs}
+# Fit: e(theta) = m g (a cos + b sin), m = {profile.total_mass_kg:g} kg: flat ground {f.rolling_J_per_m:.3f} J/m,
+# b = {f.mass_scale:.4f} (1 / efficiency); largest error of the fit on the runs {100 * f.max_error:.2f} %.
+# The profile schema has no efficiency, so b is folded into the masses: mass_kg and payload_kg
+# below are the "energy masses" b * {profile.mass_kg:g} and b * {profile.payload_kg:g} kg (not the robot's weight),
+# mu = a / b; the planner's E = (mu m g cos + m g sin) d is then the engine's e(theta) exactly.
+# motor_power_W: mean electrical motion power of the runs the power limit slowed
+# ({'none slowed: kept from the profile' if f.motor_power_W is None else 'measured'}).
+"""
+    return head + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+
+
+def write_calibrated(profile: RobotProfile, f: Fit, engine: EngineConfig, source: str, path: Path) -> Path:
+    """Write the calibrated profile; it loads back through the profile schema."""
+    from sarplan.profiles import load_profile
+    from sarplan.report import write_atomic
+
+    write_atomic(path, calibrated_yaml(profile, f, engine, source))
+    load_profile(path)  # the file must be a valid profile
+    return path
