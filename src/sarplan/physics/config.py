@@ -39,6 +39,10 @@ class EngineConfig:
     # electrical power available to the two drive motors together; None: the profile's
     # motor_power_W (the planner caps its motion power, which is electrical, at it)
     power_limit_W: float | None = None
+    # the rover's physical mass; None: the profile's mass + payload. A calibrated profile
+    # (``sarplan physics --calibrate``) carries an "energy mass" (mass / efficiency), not its
+    # weight: drive it with mass_kg set to the robot's real mass (benchmarks/physics.py does)
+    mass_kg: float | None = None
     regen: bool = False  # a braking motor returns nothing to the battery (profile regen 0)
     roughness_m: float = 0.0  # std of seeded random bumps added to the terrain (0: none)
     roughness_len_m: float = 1.0  # correlation length of the bumps

@@ -1,0 +1,139 @@
+"""The planner against the MuJoCo engine on the paper's three 50 m sites (docs/physics.md).
+
+  table:   predicted vs measured moving time and motion energy, flat / A Tibidabo /
+           B Montserrat, wheeled (bundled and calibrated profile) and quadruped
+  figures: docs/img/physics-one-robot.png (speed, elevation, cumulative energy over time,
+           flat against uneven, one wheeled robot) and docs/img/physics-boxplots.png
+           (motion energy over explored %, SEEDS seeded runs per terrain)
+  rtf:     the engine's real-time factor for 5 wheeled robots on a 50 m site
+
+Montserrat is not reachable for the wheeled fleet at its 30 deg tilt limit: its runs use
+``max_tilt_deg: 35`` and ``max_climb_deg: 35`` (docs/terrain-experiment.md).
+
+Run:  .venv/bin/python benchmarks/physics.py [table] [figures] [rtf] [--tiny]
+(--tiny: one seed, fewer runs: a smoke run, not a measurement)
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from sarplan.mission import parse_mission
+from sarplan.physics import EngineConfig, run_mission
+from sarplan.physics.compare import motion_by_explored
+from sarplan.profiles import bundled_profile_path
+
+ROOT = Path(__file__).resolve().parents[1]
+SITES = (("flat", "flat"), ("A: Tibidabo", "tibidabo"), ("B: Montserrat", "montserrat"))
+STEEP_SITE = {"max_tilt_deg": 35.0, "max_climb_deg": 35.0}  # Montserrat: reachable only so
+SEEDS = 5
+ROUGHNESS_M = 0.02  # the seeded runs: 2 cm bumps on the DEM (the seed's only effect)
+CALIBRATED = str(bundled_profile_path("wheeled-calibrated"))
+
+
+def mission(site: str, profile: str = "wheeled", speed: float = 0.4, single: bool = False, tfs: int | None = None):
+    path = ROOT / "examples" / f"paper-terrain-{site}-wheeled.yaml"
+    data = yaml.safe_load(path.read_text())
+    member = {"profile": profile, "speed_mps": speed}
+    if site == "montserrat":
+        member["overrides"] = dict(STEEP_SITE)
+    data["fleet"] = [member]
+    data["speed_mps"] = speed
+    if single:  # one robot exploring 75 %, no TRT cap (the paper's one-robot runs)
+        data.update(tfs=1, trt_epochs=200, solver={"time_limit_s": 20})
+    if tfs is not None:
+        data["tfs"] = tfs
+    return parse_mission(data, source=str(path), base_dir=path.parent)
+
+
+def table(tiny: bool) -> None:
+    pct = lambda x: "-" if x is None else f"{100 * x:+.1f} %"  # noqa: E731
+    print("| robot | terrain | moves | time predicted (s) | measured (s) | error | motion energy predicted (J) | "
+          "measured (J) | error | refused |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    robots = (("wheeled", "wheeled", 0.4), ("wheeled, calibrated", CALIBRATED, 0.4), ("quadruped", "quadruped", 0.7))
+    for label, profile, speed in robots[1:2] if tiny else robots:
+        for site_label, site in SITES[:1] if tiny else SITES:
+            m = mission(site, profile, speed, single=True)
+            engine = EngineConfig(mass_kg=7.51)  # the calibrated profile's masses are energy masses
+            t = run_mission(m.source, mission=m, engine=engine).result.totals()
+            print(f"| {label} | {site_label} | {t['moves']} | {t['predicted_moving_s']:.0f} | {t['measured_moving_s']:.0f} | "
+                  f"{pct(t['moving_time_error'])} | {t['predicted_motion_J']:,.0f} | {t['measured_motion_J']:,.0f} | "
+                  f"{pct(t['motion_energy_error'])} | {len(t['refused'])}: {'; '.join(t['refused'])[:160]} |", flush=True)
+
+
+def figures(tiny: bool) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    img = ROOT / "docs" / "img"
+    img.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for site, colour in (("flat", "tab:red"), ("tibidabo", "tab:blue")):
+        m = mission(site, single=True)
+        res = run_mission(m.source, mission=m).result
+        tr = res.outcomes[0].trace.arrays()
+        axes[0].plot(tr["t"], tr["speed"], colour, lw=0.8, label=site)
+        axes[1].plot(tr["t"], tr["z"], colour, lw=0.8)
+        axes[2].plot(tr["t"], tr["motion_J"] / 1000, colour, lw=1.2)
+        for t_, _ in res.outcomes[0].trace.explored:
+            axes[2].plot(t_, np.interp(t_, tr["t"], tr["motion_J"]) / 1000, "|", color=colour, ms=8)
+    axes[0].axhline(0.4, color="grey", ls=":", lw=0.8)
+    axes[0].set_ylabel("speed (m/s)")
+    axes[1].set_ylabel("chassis height (m)")
+    axes[2].set_ylabel("motion energy (kJ)")
+    axes[2].set_xlabel("time (s)")
+    axes[0].legend(["flat", "A: Tibidabo"])
+    axes[0].set_title("One wheeled robot in the MuJoCo engine: flat against uneven (marks: cells explored)")
+    fig.tight_layout()
+    fig.savefig(img / "physics-one-robot.png", dpi=110)
+    plt.close(fig)
+
+    bins = np.arange(10, 80, 10)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for ax, (label, profile, speed) in zip(axes, (("wheeled", "wheeled", 0.4), ("quadruped", "quadruped", 0.7))):
+        for k, (site_label, site) in enumerate(SITES):
+            m = mission(site, profile, speed, single=True)
+            per_bin = [[] for _ in bins]
+            for seed in range(1 if tiny else SEEDS):
+                res = run_mission(m.source, mission=m, seed=seed, engine=EngineConfig(roughness_m=ROUGHNESS_M)).result
+                pts = np.array(motion_by_explored(res, res.required_cells / 0.75))
+                for i, b in enumerate(bins):
+                    if pts.size and (pts[:, 0] >= b).any():
+                        per_bin[i].append(float(pts[pts[:, 0] >= b][0, 1]) / 1000)
+            pos = np.arange(len(bins)) * 4 + k
+            ax.boxplot([v or [np.nan] for v in per_bin], positions=pos, widths=0.8, patch_artist=True,
+                       boxprops={"facecolor": ("tab:green", "tab:blue", "tab:red")[k], "alpha": 0.6})
+            ax.plot([], [], color=("tab:green", "tab:blue", "tab:red")[k], lw=6, alpha=0.6, label=site_label)
+        ax.set_xticks(np.arange(len(bins)) * 4 + 1, [f"{b}" for b in bins])
+        ax.set_xlabel("explored area (%)")
+        ax.set_ylabel("motion energy (kJ)")
+        ax.set_title(f"{label}: {1 if tiny else SEEDS} seeded runs per terrain (engine)")
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(img / "physics-boxplots.png", dpi=110)
+    plt.close(fig)
+
+
+def rtf(tiny: bool) -> None:
+    m = mission("tibidabo", tfs=5)
+    t0 = time.perf_counter()
+    res = run_mission(m.source, mission=m).result
+    wall = time.perf_counter() - t0
+    sim = max(o.trace.t[-1] for o in res.outcomes)
+    print(f"{len(res.outcomes)} robots, {sim:.0f} s simulated in {wall:.1f} s (plan included): "
+          f"real-time factor {sim / wall:.0f}x{' (tiny run: not a measurement)' if tiny else ''}")
+
+
+if __name__ == "__main__":
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    tiny = "--tiny" in sys.argv
+    for name in args or ("table", "figures", "rtf"):
+        {"table": table, "figures": figures, "rtf": rtf}[name](tiny)
