@@ -1,0 +1,207 @@
+"""Plots of a run (matplotlib, PNG and SVG), all drawn from a ``RunView``.
+
+- ``coverage``: explored share (% of the cells ERR is a share of) over time for every fleet
+  size with a plan, ERR and TRT marked;
+- ``map``: the paths on the map in the planning CRS: hillshade of the elevation where there
+  is any, blocked cells, start and base station, one colour per robot, arrows along each
+  path and numbered waypoints, a scale bar and a north arrow (grid north);
+- ``robot_curves``: per robot speed, elevation, energy spent and battery (reserve marked)
+  over time.
+
+``write_plots(view, folder)`` writes every picture (``PLOT_FILES``) and returns their names.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+import matplotlib.colors
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import LightSource  # noqa: E402
+
+PLOTS = ("coverage", "map", "robot_curves")
+FORMATS = ("png", "svg")
+PLOT_FILES = tuple(f"{p}.{f}" for p in PLOTS for f in FORMATS)
+DPI = 100
+COVERAGE_SIZE_IN = (8.0, 4.5)  # 800 x 450 px
+MAP_SIZE_IN = (8.0, 8.0)  # 800 x 800 px
+CURVES_WIDTH_IN, CURVES_PANEL_IN = 8.0, 2.2
+MAX_LABELS = 12  # numbered waypoints per robot on the map (every n-th when there are more)
+BLOCKED_COLOUR = "#5b3a29"  # buildings and other blocked cells
+BLOCKED_CMAP = matplotlib.colors.ListedColormap([BLOCKED_COLOUR])
+SVG_META = {"Date": None}  # reproducible SVGs: no creation date
+
+
+def colours(n: int) -> np.ndarray:
+    """One colour per robot (tab10, then tab20)."""
+    cmap = plt.cm.tab10 if n <= 10 else plt.cm.tab20
+    return cmap(np.arange(n) % cmap.N)
+
+
+def _save(fig, folder: Path, stem: str) -> list[str]:
+    names = []
+    for fmt in FORMATS:
+        fig.savefig(folder / f"{stem}.{fmt}", dpi=DPI, metadata=SVG_META if fmt == "svg" else None)
+        names.append(f"{stem}.{fmt}")
+    plt.close(fig)
+    return names
+
+
+def coverage_figure(view):
+    """Explored share over time, one line per fleet size with a plan; ERR and TRT marked."""
+    s = view.summary
+    fig, ax = plt.subplots(figsize=COVERAGE_SIZE_IN)
+    for c in sorted(view.curves, key=lambda c: c.fleet_size):
+        ax.step(c.time_s, c.percent, where="post", lw=2.2 if c.chosen else 1.2,
+                label=f"{c.fleet_size} robot{'s' if c.fleet_size > 1 else ''}" + (" (shown plan)" if c.chosen else ""))
+    ax.axhline(100 * s["err_fraction"], color="tab:red", ls="--", lw=1, label=f"ERR {100 * s['err_fraction']:g} %")
+    ax.axvline(s["trt_s"], color="black", ls=":", lw=1, label=f"TRT {s['trt_s']:g} s")
+    ax.set_xlim(0, max([s["trt_s"]] + [float(c.time_s[-1]) for c in view.curves]) * 1.03)
+    ax.set_ylim(0, 100)
+    ax.set_xlabel("time from the mission start (s)")
+    basis = "reachable" if s["conventions"]["err_of"] == "reachable" else "explorable"
+    ax.set_ylabel(f"explored (% of {basis} cells)")
+    ax.set_title(f"{view.name}: explored area over time", fontsize=11)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _extent(grid) -> tuple[float, float, float, float]:
+    x0, y0 = grid.origin_xy
+    return (x0, x0 + grid.cols * grid.cell_size_m, y0, y0 + grid.rows * grid.cell_size_m)
+
+
+def _background(ax, grid) -> None:
+    """Hillshade of the elevation (where it varies), blocked cells dark grey."""
+    ext = _extent(grid)
+    elev = grid.elevation_fine_m if grid.elevation_fine_m is not None else grid.elevation_m
+    if np.ptp(elev) > 0:
+        fine = elev.shape[0] / grid.rows
+        shade = LightSource(azdeg=315, altdeg=45).hillshade(elev, vert_exag=1.0, dx=grid.cell_size_m / fine,
+                                                            dy=grid.cell_size_m / fine)
+        ax.imshow(shade, origin="lower", extent=ext, cmap="gray", vmin=-0.8, vmax=1.1, interpolation="bilinear")
+        xs = np.linspace(ext[0], ext[1], elev.shape[1])
+        ys = np.linspace(ext[2], ext[3], elev.shape[0])
+        cs = ax.contour(xs, ys, elev, colors="sienna", linewidths=0.5, alpha=0.7)
+        ax.clabel(cs, fontsize=6, fmt="%.0f m")
+    else:
+        ax.imshow(np.ones((1, 1)), extent=ext, cmap="gray", vmin=0, vmax=1.1)
+    if grid.blocked.any():
+        ax.imshow(np.where(grid.blocked, 1.0, np.nan), origin="lower", extent=ext, cmap=BLOCKED_CMAP, vmin=0, vmax=1,
+                  interpolation="nearest", alpha=0.9)
+
+
+def _path(ax, rs, colour) -> None:
+    """A robot's path: a line, an arrow on every move, every n-th waypoint numbered."""
+    ax.plot(rs.x_m, rs.y_m, "-", color=colour, lw=1.6, alpha=0.9, label=rs.robot_id)
+    moved = np.flatnonzero((np.diff(rs.x_m) != 0) | (np.diff(rs.y_m) != 0))
+    if moved.size:
+        mx = (rs.x_m[moved] + rs.x_m[moved + 1]) / 2
+        my = (rs.y_m[moved] + rs.y_m[moved + 1]) / 2
+        ax.quiver(mx, my, np.cos(rs.heading_rad[moved + 1]), np.sin(rs.heading_rad[moved + 1]), color=colour,
+                  angles="xy", pivot="middle", scale=40, width=0.004, headwidth=4, headlength=4)
+    places = np.concatenate(([0], moved + 1))
+    every = max(1, int(np.ceil(places.size / MAX_LABELS)))
+    for n, k in enumerate(places[::every]):
+        ax.annotate(str(n * every), (rs.x_m[k], rs.y_m[k]), fontsize=6, color="white", ha="center", va="center",
+                    bbox={"boxstyle": "circle,pad=0.15", "fc": colour, "ec": "none", "alpha": 0.9})
+
+
+def _scale_bar(ax, grid) -> None:
+    x0, x1, y0, y1 = _extent(grid)
+    width = x1 - x0
+    raw = width / 4
+    bar = 10 ** np.floor(np.log10(raw))
+    bar = max(b for b in (bar, 2 * bar, 5 * bar) if b <= raw)
+    bx, by = x1 - 0.05 * width - bar, y0 + 0.04 * (y1 - y0)
+    ax.plot([bx, bx + bar], [by, by], color="black", lw=4, solid_capstyle="butt")
+    ax.plot([bx, bx + bar], [by, by], color="white", lw=1.5, solid_capstyle="butt")
+    ax.text(bx + bar / 2, by + 0.02 * (y1 - y0), f"{bar:g} m", ha="center", va="bottom", fontsize=8,
+            bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
+
+
+def _north_arrow(ax) -> None:
+    ax.annotate("N", xy=(0.94, 0.95), xytext=(0.94, 0.83), xycoords="axes fraction", ha="center", va="center",
+                fontsize=11, fontweight="bold", arrowprops={"arrowstyle": "-|>", "color": "black", "lw": 1.5},
+                bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
+
+
+def map_figure(view):
+    """The paths over the terrain in the planning CRS."""
+    grid, s = view.grid, view.summary
+    fig, ax = plt.subplots(figsize=MAP_SIZE_IN)
+    _background(ax, grid)
+    if view.samples is not None:
+        for rs, colour in zip(view.samples.robots, colours(len(view.samples.robots))):
+            _path(ax, rs, colour)
+    x0, y0 = grid.origin_xy
+    starts = np.array(sorted(set(view.start_xy))) if view.start_xy else np.empty((0, 2))
+    if starts.size:
+        ax.plot(starts[:, 0] + x0, starts[:, 1] + y0, "*", ms=16, mfc="gold", mec="black", label="start", zorder=5)
+    ax.plot(view.base_xy[0] + x0, view.base_xy[1] + y0, "^", ms=11, mfc="red", mec="black", label="base station",
+            zorder=5)
+    if grid.blocked.any():
+        ax.plot([], [], "s", color=BLOCKED_COLOUR, ms=8, label="blocked")
+    ext = _extent(grid)
+    ax.set_xlim(ext[0], ext[1])
+    ax.set_ylim(ext[2], ext[3])
+    ax.set_aspect("equal")
+    crs = grid.crs or "local frame (abstract area)"
+    ax.set_xlabel(f"x / easting (m), {crs}")
+    ax.set_ylabel("y / northing (m)")
+    ax.ticklabel_format(useOffset=False, style="plain")
+    ax.tick_params(labelsize=7)
+    _scale_bar(ax, grid)
+    _north_arrow(ax)
+    ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
+    answer = f"{s['fleet_size']} robots" if s["feasible"] else "best effort (goal not met)"
+    ax.set_title(f"{view.name}: {answer}\nnumbered markers: order of the places each robot visits", fontsize=10)
+    if grid.crs is not None:
+        fig.text(0.01, 0.005, "Terrain and obstacles: see data/README.md (© OpenStreetMap contributors; DEM "
+                 "producers). North arrow: grid north of the planning CRS.", fontsize=6, color="grey")
+    fig.tight_layout()
+    return fig
+
+
+def curves_figure(view):
+    """Per robot: speed, elevation, energy spent and battery over time (reserve marked)."""
+    fig, axes = plt.subplots(4, 1, sharex=True, figsize=(CURVES_WIDTH_IN, 4 * CURVES_PANEL_IN))
+    robots = view.samples.robots if view.samples else ()
+    for rs, colour in zip(robots, colours(len(robots))):
+        axes[0].step(rs.time_s, rs.speed_mps, where="pre", color=colour, label=rs.robot_id)
+        axes[1].plot(rs.time_s, rs.elevation_m, "-", color=colour)
+        axes[2].plot(rs.time_s, rs.energy_J / 1000, "-", color=colour)
+        info = view.robots.get(rs.robot_id)
+        cap = info.capacity_J if info else float(rs.battery_J[0])
+        axes[3].plot(rs.time_s, 100 * rs.battery_J / cap, "-", color=colour)
+        if info and info.reserve_J > 0:
+            axes[3].axhline(100 * info.reserve_J / cap, color=colour, ls="--", lw=0.8)
+    axes[3].plot([], [], "k--", lw=0.8, label="reserve")
+    for ax, label in zip(axes, ("speed (m/s)", "elevation (m)", "energy spent (kJ)", "battery (% of full)")):
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[3].set_ylim(bottom=0)
+    axes[3].set_xlabel("time from the mission start (s)")
+    if robots:
+        axes[0].legend(fontsize=7, loc="upper right", ncol=min(len(robots), 5))
+    axes[3].legend(fontsize=7, loc="lower left")
+    axes[0].set_title(f"{view.name}: per robot over time", fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
+def write_plots(view, folder: Path | str) -> list[str]:
+    """Every plot of a run with a plan into ``folder`` (PNG and SVG); their names."""
+    folder = Path(folder)
+    if view.samples is None:
+        return []
+    names = []
+    for stem, draw in (("coverage", coverage_figure), ("map", map_figure), ("robot_curves", curves_figure)):
+        names += _save(draw(view), folder, stem)
+    return names
