@@ -27,7 +27,7 @@ def robot_stems(robot_ids) -> list[str]:
     """A file-name stem per robot id: unsafe characters become '_', clashes get '-2', '-3'..."""
     stems: list[str] = []
     for rid in robot_ids:
-        base = SAFE.sub("_", rid).strip("._") or "robot"
+        base = SAFE.sub("_", rid).strip("._-") or "robot"
         stem, k = base, 1
         while stem in stems:
             k += 1

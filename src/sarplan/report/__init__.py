@@ -3,8 +3,8 @@
 The output files of a run are one set (``write_outputs``): they are all written into a
 staging folder inside the output folder and moved into place only when every one of them
 was written, plan.json last; files an earlier run left there that the new set does not
-have (GeoJSON and GeoTIFFs of a placed mission, paths.csv and plan.png of a run that had a
-plan) are removed, and plan.json lists the files of its set. A failed or interrupted run
+have (GeoJSON and GeoTIFFs of a placed mission, paths.csv, plots, report.html and the
+per-robot exports in robots/ of a run that had a plan) are removed, and plan.json lists the files of its set. A failed or interrupted run
 leaves the earlier set as it was. Files get the mode the umask gives (0644 typically).
 """
 
@@ -26,8 +26,11 @@ from sarplan.fleet import FleetSizeResult, MissionResult
 from sarplan.report.document import SCHEMA_VERSION, PlanDocument
 from sarplan.types import Leg, Plan, RobotRoute, SolveInfo, Status
 
-OUTPUT_FILES = ("plan.json", "paths.csv", "coverage.csv", "plan.png", "paths.geojson", "cells.geojson",
-                "elevation.tif", "slope.tif")  # every file sarplan writes into an output folder
+REPORT_FILES = ("coverage.png", "coverage.svg", "map.png", "map.svg", "robot_curves.png", "robot_curves.svg",
+                "report.html")  # plots and the HTML report of a run with a plan (sarplan.report.plots, .html)
+OUTPUT_FILES = ("plan.json", "paths.csv", "coverage.csv", "plan.png", *REPORT_FILES, "mission.kml", "paths.geojson",
+                "cells.geojson", "elevation.tif", "slope.tif")  # every fixed-name file sarplan writes into an output
+# folder; a run with a plan also writes per-robot exports into robots/ (sarplan.export.robot_files)
 STAGING_PREFIX = ".sarplan-staging-"
 
 
@@ -191,17 +194,21 @@ def plan_document(result: MissionResult) -> dict:
 def output_names(result: MissionResult) -> list[str]:
     """The files of a run's output set (``OUTPUT_FILES`` order)."""
     chosen = result.chosen
-    return expected_files(chosen is not None and chosen.outcome.plan is not None, result.grid.crs is not None)
+    plan = chosen.outcome.plan if chosen is not None else None
+    return expected_files(plan is not None, result.grid.crs is not None,
+                          [r.robot_id for r in plan.routes] if plan is not None else ())
 
 
-def expected_files(has_plan: bool, placed: bool) -> list[str]:
-    """The output set of a run with (or without) a plan, on a placed (or abstract) area."""
+def expected_files(has_plan: bool, placed: bool, robot_ids=()) -> list[str]:
+    """The output set of a run with (or without) a plan of these robots, on a placed (or abstract) area."""
+    from sarplan.export import robot_files
+
     names = ["plan.json"]
     if has_plan:
-        names += ["paths.csv", "coverage.csv", "plan.png"]
+        names += ["paths.csv", "coverage.csv", "plan.png", *REPORT_FILES]
     if placed:
-        names += (["paths.geojson"] if has_plan else []) + ["cells.geojson", "elevation.tif", "slope.tif"]
-    return [n for n in OUTPUT_FILES if n in names]
+        names += (["paths.geojson", "mission.kml"] if has_plan else []) + ["cells.geojson", "elevation.tif", "slope.tif"]
+    return [n for n in OUTPUT_FILES if n in names] + (robot_files(robot_ids) if has_plan else [])
 
 
 def plan_to_dict(plan: Plan, problem) -> dict:
@@ -348,9 +355,10 @@ def paths_geojson(plan: Plan, grid, epoch_s: float) -> dict:
 
 
 def write_outputs(result: MissionResult, out_dir: Path | str, figure=None) -> list[Path]:
-    """Write a run's output set into ``out_dir``: plan.json, paths.csv, coverage.csv and
-    plan.png; on a placed area also paths.geojson, cells.geojson (WGS84) and elevation.tif /
-    slope.tif (planning CRS). Returns the paths written.
+    """Write a run's output set into ``out_dir``: plan.json, paths.csv, coverage.csv,
+    plan.png, the plots (PNG and SVG), report.html and the per-robot exports (robots/); on a
+    placed area also paths.geojson, mission.kml, cells.geojson (WGS84) and elevation.tif /
+    slope.tif (planning CRS). Returns the paths written (docs/reports.md).
 
     All files are written into a staging folder inside ``out_dir`` first and moved into
     place only when all were written (plan.json last); sarplan's files from an earlier run
@@ -415,6 +423,10 @@ def _write_set(result: MissionResult, stage: Path, names: list[str], figure) -> 
         if figure is None:
             from sarplan.report.figures import plan_figure as figure
         figure(result, stage / "plan.png")
+        from sarplan.report.html import write_report
+        from sarplan.report.samples import run_view
+
+        write_report(run_view(result), stage)
     missing = [n for n in names if not (stage / n).is_file()]
     if missing:
         raise RuntimeError(f"output set incomplete: {', '.join(missing)} not written")
@@ -422,10 +434,20 @@ def _write_set(result: MissionResult, stage: Path, names: list[str], figure) -> 
 
 def _move_into_place(stage: Path, out_dir: Path, names: list[str]) -> None:
     """Rename the staged files over the old ones, remove stale ones, plan.json last."""
+    from sarplan.export import ROBOT_DIR, ROBOT_SUFFIXES
+
     for name in names:
         if name != "plan.json":
+            (out_dir / name).parent.mkdir(exist_ok=True)
             os.replace(stage / name, out_dir / name)
     for name in OUTPUT_FILES:
         if name not in names:
             (out_dir / name).unlink(missing_ok=True)
+    robots = out_dir / ROBOT_DIR
+    if robots.is_dir():  # per-robot exports of an earlier run (other robots) go too
+        for old in robots.iterdir():
+            if old.name.endswith(ROBOT_SUFFIXES) and f"{ROBOT_DIR}/{old.name}" not in names:
+                old.unlink(missing_ok=True)
+        if not any(robots.iterdir()):
+            robots.rmdir()
     os.replace(stage / "plan.json", out_dir / "plan.json")

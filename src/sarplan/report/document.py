@@ -13,7 +13,7 @@ written there and missing here makes every plan file invalid (the tests catch it
 from __future__ import annotations
 
 import json
-from typing import Annotated, Literal, Optional
+from typing import Annotated, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, StrictStr, ValidationError
 
@@ -175,8 +175,11 @@ class PlanDoc(_Doc):
     robots: list[RobotDoc]
 
 
-OutputName = Literal["plan.json", "paths.csv", "coverage.csv", "plan.png", "paths.geojson", "cells.geojson",
-                     "elevation.tif", "slope.tif"]
+FixedName = Literal["plan.json", "paths.csv", "coverage.csv", "plan.png", "coverage.png", "coverage.svg", "map.png",
+                    "map.svg", "robot_curves.png", "robot_curves.svg", "report.html", "mission.kml", "paths.geojson",
+                    "cells.geojson", "elevation.tif", "slope.tif"]
+RobotFile = Annotated[StrictStr, Field(pattern=r"^robots/[A-Za-z0-9][A-Za-z0-9._-]*\.(path\.json|path\.yaml|nav2\.yaml|waypoints\.csv)$")]
+OutputName = Union[FixedName, RobotFile]  # fixed names, and per-robot exports (sarplan.export.robot_files)
 
 
 class PlanDocument(_Doc):

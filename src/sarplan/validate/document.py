@@ -112,7 +112,8 @@ def check_document(doc, mission, problem: Problem | None, plan: Plan | None, pro
     s = doc.summary
     from sarplan.report import expected_files
 
-    files = expected_files(plan is not None, full.grid.crs is not None)
+    files = expected_files(plan is not None, full.grid.crs is not None,
+                           [r.robot_id for r in plan.routes] if plan is not None else ())
     if list(doc.files) != files:
         out.errors.append(f"files: plan file lists {list(doc.files)}, a run with this answer writes {files}")
     rep = None
