@@ -1,4 +1,4 @@
-"""The ``sarplan`` command line: plan, validate, profiles.
+"""The ``sarplan`` command line: plan, validate, report, terrain, profiles.
 
 Bad input (mission, profile, plan or terrain files) prints one clear message per
 problem, naming the file and the field, and exits with code 2; no traceback. Exit codes
@@ -343,6 +343,33 @@ def validate(
         f"{problem.span(pr.mission_epochs) if problem.continuous else f'epoch {pr.mission_epochs}'} "
         f"({pr.explored_cells} cells), {'within' if pr.meets_trt else 'beyond'} TRT"
     )
+
+
+@app.command()
+def report(
+    run_dir: Path = typer.Argument(..., help="output folder of a finished 'sarplan plan --out' run (holds plan.json)"),
+    mission_file: Path = typer.Option(..., "--mission", help="mission YAML file the run planned"),
+    as_json: bool = typer.Option(False, "--json", help="print what was written as one JSON object on stdout"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress on stderr"),
+) -> None:
+    """Re-render the plots, report.html and exports of a finished run from its plan.json (docs/reports.md)."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from sarplan.report.html import rerender
+
+    if quiet:
+        names = rerender(run_dir, mission_file)
+    else:
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=err,
+                      transient=not err.is_terminal) as bar:
+            task = bar.add_task("reading the run", total=None)
+            names = rerender(run_dir, mission_file, progress=lambda label: bar.update(task, description=label))
+    written = [str(run_dir / n) for n in names]
+    if as_json:
+        sys.stdout.write(json.dumps({"run": str(run_dir), "written": written}) + "\n")
+    else:
+        for p in written:
+            out.print(f"wrote {_u(p)}")
 
 
 def _print_lines(label: str, lines: list[str]) -> None:

@@ -268,3 +268,54 @@ def write_report(view, folder, progress=None) -> list[str]:
         with open(folder / name, "w", newline="", encoding="utf-8") as fh:
             fh.write(text)
     return names + list(texts)
+
+
+def rerender(run_dir, mission_file, progress=None) -> list[str]:
+    """Re-render plots, report.html and exports of the finished run in ``run_dir`` (its
+    plan.json) for the mission in ``mission_file``; the names written. Bad input (no
+    plan.json, a damaged one, another mission's) raises ``InputError`` naming file and field.
+
+    The files are written into a staging folder in ``run_dir`` and renamed into place."""
+    import os
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from sarplan.errors import InputError
+    from sarplan.grid import build_grid
+    from sarplan.io import read_text_file
+    from sarplan.mission import load_mission
+    from sarplan.problem import build_problem, fleet_costs
+    from sarplan.report import STAGING_PREFIX
+    from sarplan.report.document import read_plan_document
+    from sarplan.report.samples import document_view
+    from sarplan.validate.document import problem_fingerprint
+
+    run_dir = Path(run_dir)
+    plan_file = run_dir / "plan.json"
+    if not run_dir.is_dir():
+        raise InputError(f"{run_dir}: not a folder (give the --out folder of a 'sarplan plan' run)")
+    if not plan_file.is_file():
+        raise InputError(f"{plan_file}: missing: {run_dir} is not the output folder of a 'sarplan plan' run")
+    doc = read_plan_document(read_text_file(plan_file, "plan file"), str(plan_file))
+    mission = load_mission(mission_file)
+    if doc.mission.name != mission.spec.name:
+        raise InputError(f"{plan_file}: field 'mission.name': the plan is for mission {doc.mission.name!r}, "
+                         f"{mission_file} is {mission.spec.name!r}")
+    grid, _ = build_grid(mission)
+    full = build_problem(mission, mission.spec.tfs, grid, fleet_costs(mission, grid))
+    if doc.mission.fingerprint != problem_fingerprint(full):
+        raise InputError(f"{plan_file}: field 'mission.fingerprint': the plan was made for another version of "
+                         f"{mission_file} (grid, obstacles, robots, profiles, ERR/TRT or conventions differ)")
+    if doc.plan is None:
+        raise InputError(f"{plan_file}: field 'plan': the run has no plan to report ({doc.summary.reason})")
+    view = document_view(doc, mission, grid, full.basis_cells)
+    stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=run_dir))
+    try:
+        names = write_report(view, stage, progress)
+        for name in names:
+            (run_dir / name).parent.mkdir(exist_ok=True)
+            os.replace(stage / name, run_dir / name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return names
