@@ -116,13 +116,13 @@ def test_failed_run_leaves_earlier_outputs_intact(planned, tmp_path):
     prepared: the earlier outputs stay byte for byte, nothing is added, and a folder the
     run created is not left behind."""
     _, out = planned
-    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     f = tmp_path / "m.yaml"
     text = (EXAMPLES / "paper-terrain-tibidabo-wheeled.yaml").read_text()
     f.write_text(text.replace("../data/barcelona_dem_1arcsec.tif", "nowhere.tif"))
     r = run("plan", str(f), "--out", str(out))
     assert r.returncode == 2 and f"{tmp_path / 'nowhere.tif'}: field 'terrain.dem': file not found" in r.stderr
-    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
     r = run("plan", str(f), "--out", str(tmp_path / "new" / "deeper"))
     assert r.returncode == 2 and "file not found" in r.stderr
     assert not (tmp_path / "new").exists()

@@ -15,7 +15,8 @@ import pytest
 from conftest import EXAMPLES, mission_dict
 from sarplan.fleet import plan_mission
 from sarplan.mission import load_mission, parse_mission
-from sarplan.report import OUTPUT_FILES, write_outputs
+from sarplan.export import robot_files
+from sarplan.report import OUTPUT_FILES, REPORT_FILES, write_outputs
 
 PLACED = EXAMPLES / "paper-terrain-tibidabo-wheeled.yaml"  # a placed area: GeoJSON and GeoTIFFs too
 
@@ -40,19 +41,30 @@ def no_plan_result():
     return result
 
 
+def _files(folder: Path) -> list[Path]:
+    """Every file under ``folder`` (the per-robot exports live in robots/)."""
+    return sorted(p for p in folder.rglob("*") if p.is_file())
+
+
 def _snapshot(folder: Path) -> dict:
-    return {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in sorted(folder.iterdir())}
+    return {str(p.relative_to(folder)): (p.read_bytes(), p.stat().st_mtime_ns) for p in _files(folder)}
 
 
 def _sarplan_files(folder: Path) -> set[str]:
-    return {p.name for p in folder.iterdir() if p.name in OUTPUT_FILES}
+    names = {str(p.relative_to(folder)) for p in _files(folder)}
+    return {n for n in names if n in OUTPUT_FILES or n.startswith("robots/")}
+
+
+def _robot_files(result) -> set[str]:
+    return set(robot_files(r.robot_id for r in result.chosen.outcome.plan.routes))
 
 
 def test_placed_run_writes_the_whole_set_listed_in_plan_json(placed_result, tmp_path):
     written = write_outputs(placed_result, tmp_path)
-    names = {p.name for p in written}
-    assert names == set(OUTPUT_FILES)
-    assert _sarplan_files(tmp_path) == names and len(list(tmp_path.iterdir())) == len(names)  # no staging left
+    names = {str(p.relative_to(tmp_path)) for p in written}
+    assert names == set(OUTPUT_FILES) | _robot_files(placed_result)
+    assert _sarplan_files(tmp_path) == names and len(_files(tmp_path)) == len(names)  # no staging left
+    assert {p.name for p in tmp_path.iterdir()} == set(OUTPUT_FILES) | {"robots"}
     assert set(json.loads((tmp_path / "plan.json").read_text())["files"]) == names
 
 
@@ -60,7 +72,8 @@ def test_stale_files_of_an_earlier_run_are_removed(placed_result, abstract_resul
     (tmp_path / "notes.txt").write_text("the user's own file")
     write_outputs(placed_result, tmp_path)
     write_outputs(abstract_result, tmp_path)  # an unplaced mission: no GeoJSON, no GeoTIFFs
-    assert _sarplan_files(tmp_path) == {"plan.json", "paths.csv", "coverage.csv", "plan.png"}
+    assert _sarplan_files(tmp_path) == {"plan.json", "paths.csv", "coverage.csv", "plan.png", *REPORT_FILES} | \
+        _robot_files(abstract_result)  # the placed run's robot files (other robots) are gone too
     write_outputs(no_plan_result, tmp_path)  # no plan: no paths.csv, coverage.csv, plan.png
     assert _sarplan_files(tmp_path) == {"plan.json"}
     assert json.loads((tmp_path / "plan.json").read_text())["files"] == ["plan.json"]
@@ -93,8 +106,8 @@ def test_files_get_the_mode_of_the_umask(placed_result, tmp_path):
         write_outputs(placed_result, tmp_path)
     finally:
         os.umask(old)
-    modes = {p.name: stat.S_IMODE(p.stat().st_mode) for p in tmp_path.iterdir()}
-    assert modes == {name: 0o644 for name in OUTPUT_FILES}, modes
+    modes = {str(p.relative_to(tmp_path)): stat.S_IMODE(p.stat().st_mode) for p in _files(tmp_path)}
+    assert modes == {name: 0o644 for name in set(OUTPUT_FILES) | _robot_files(placed_result)}, modes
 
 
 def test_geotiffs_are_part_of_the_set_and_readable(placed_result, tmp_path):
