@@ -67,7 +67,8 @@ def mission_kml(view, t0: datetime) -> str:
     for k, rs in enumerate(view.samples.robots):
         folder = kml.newfolder(name=rs.robot_id)
         track = folder.newgxtrack(name=f"{rs.robot_id} route", altitudemode=simplekml.AltitudeMode.clamptoground)
-        track.newwhen([(t0 + timedelta(seconds=float(t))).isoformat().replace("+00:00", "Z") for t in rs.time_s])
+        track.newwhen([(t0 + timedelta(seconds=float(t))).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+                        for t in rs.time_s])
         track.newgxcoord([(round(float(a), 8), round(float(b), 8), round(float(z), 2))
                           for a, b, z in zip(rs.lon, rs.lat, rs.elevation_m)])
         track.style.linestyle.color = COLOURS[k % len(COLOURS)]
