@@ -46,7 +46,7 @@ def _earlier_outputs(tmp_path: Path) -> tuple[Path, dict]:
 
 
 def _snapshot(folder: Path) -> dict:
-    return {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in sorted(folder.iterdir())}
+    return {str(p.relative_to(folder)): (p.read_bytes(), p.stat().st_mtime_ns) for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
 def _interrupt_after(args, delay_s: float):
