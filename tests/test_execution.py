@@ -174,3 +174,19 @@ def test_same_seeds_same_numbers_on_a_process_pool_and_on_dask(plan_json):
     strip = lambda s: json.dumps({k: v for k, v in s.items() if k != "replan_solve_times_s"}, sort_keys=True)  # noqa: E731
     assert [strip(s) for s in pool] == [strip(s) for s in dask]
     assert pool[0]["trace_sha256"] != pool[1]["trace_sha256"]  # the seed matters (variation)
+
+
+def test_a_tampered_plan_file_is_not_flown(tmp_path, plan_json):
+    """simulate re-checks the plan file as sarplan validate does: a false route is bad input, exit 2."""
+    import json
+    import subprocess
+    import sys
+
+    doc = json.loads(plan_json)
+    doc["plan"]["robots"][0]["legs"][0][2] += 7  # a jump to a cell that is not a neighbour
+    bad = tmp_path / "plan.json"
+    bad.write_text(json.dumps(doc))
+    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "simulate", str(EXAMPLES / "paper-50m-wheeled.yaml"), "--plan",
+                        str(bad)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "invalid: plan.robots.0.legs.0" in r.stderr and "Traceback" not in r.stderr, r.stderr

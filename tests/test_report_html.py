@@ -26,8 +26,10 @@ def browser():
     from selenium.webdriver.chrome.service import Service
 
     if not (CHROMIUM.exists() and DRIVER.exists()):
+        _install_browser()
+    if not (CHROMIUM.exists() and DRIVER.exists()):
         pytest.skip("no browser: chromium and chromium-driver are not installed and could not be "
-                    "(.ci/run installs them with apt-get where it can)")
+                    "(the test installs them with apt-get where it can run it, as .ci/run does)")
     opts = webdriver.ChromeOptions()
     opts.binary_location = str(CHROMIUM)
     profile = tempfile.mkdtemp(prefix="sarplan-chromium-")
@@ -38,6 +40,20 @@ def browser():
     yield driver
     driver.quit()
     shutil.rmtree(profile, ignore_errors=True)
+
+
+def _install_browser() -> None:
+    """Debian's chromium and chromium-driver, where apt-get exists and may be run (as root)."""
+    import os
+    import subprocess
+
+    if not shutil.which("apt-get") or os.geteuid() != 0:
+        return
+    for cmd in (["apt-get", "update", "-q"], ["apt-get", "install", "-y", "-q", "chromium", "chromium-driver"]):
+        try:
+            subprocess.run(cmd, capture_output=True, timeout=900, check=True)
+        except (OSError, subprocess.SubprocessError):
+            return
 
 
 def _errors(driver) -> list:
@@ -105,6 +121,7 @@ def test_report_command_rerenders_a_finished_run(run_copy):
     ("not json", "plan.json: not valid JSON"),
     ("bad field", "field 'plan.mission_epochs'"),
     ("other mission", "field 'mission.name'"),
+    ("tampered route", "invalid: plan.robots.0.legs.0"),
 ])
 def test_report_command_refuses_bad_input(run_copy, damage, expected):
     mission, run = run_copy
@@ -116,6 +133,10 @@ def test_report_command_refuses_bad_input(run_copy, damage, expected):
     elif damage == "bad field":
         doc = json.loads(plan.read_text())
         doc["plan"]["mission_epochs"] = "seven"
+        plan.write_text(json.dumps(doc))
+    elif damage == "tampered route":  # well-formed, but not a true plan: not drawn
+        doc = json.loads(plan.read_text())
+        doc["plan"]["robots"][0]["legs"][0][2] += 7  # jumps to a cell that is not a neighbour
         plan.write_text(json.dumps(doc))
     else:
         mission = Path(__file__).resolve().parents[1] / "examples/paper-50m-quadruped.yaml"

@@ -297,37 +297,19 @@ def validate(
     require_trt: bool = typer.Option(False, "--require-trt", help="also fail when ERR is met after the TRT"),
 ) -> None:
     """Re-check every claim of a plan file. Exit 0 valid, 1 invalid, 2 bad input, 3 valid but ERR (TRT) not met."""
-    from dataclasses import replace
-
     from sarplan.grid import build_grid
     from sarplan.io import read_text_file
     from sarplan.mission import load_mission
-    from sarplan.problem import build_problem, fleet_costs, problem_of_robots
-    from sarplan.report import plan_from_document
+    from sarplan.problem import fleet_costs
     from sarplan.report.document import read_plan_document
-    from sarplan.validate.document import check_document
+    from sarplan.validate.document import check_plan_file
 
     mission = load_mission(mission_file)
     doc = read_plan_document(read_text_file(plan_file, "plan file"), str(plan_file))
     grid, _ = build_grid(mission)
-    costs = fleet_costs(mission, grid)
-    built = {}
-
-    def problem_of(ids=None, field: str = "summary.per_fleet_size.robots"):
-        """The mission's problem for these robot ids (None: the whole fleet as listed)."""
-        key = None if ids is None else tuple(ids)
-        if key not in built:
-            built[key] = (build_problem(mission, mission.spec.tfs, grid, costs) if key is None else
-                          problem_of_robots(mission, grid, costs, key, str(plan_file), field))
-        return built[key]
-
-    plan = plan_from_document(doc)
-    problem = None
     try:  # robots the mission does not have: the plan is not one of this mission's (invalid, not bad input)
-        if plan is not None:
-            problem = problem_of([r.robot_id for r in plan.routes], "plan.robots")
-            plan = replace(plan, n_explorable=problem.basis_cells)
-        rep = check_document(doc, mission, problem, plan, problem_of, require_trt=require_trt)
+        rep, plan, problem = check_plan_file(doc, mission, grid, fleet_costs(mission, grid), str(plan_file),
+                                             require_trt)
     except InputError as exc:
         _print_lines("invalid", [line.split(": ", 1)[-1] for line in str(exc).splitlines()])
         raise typer.Exit(EXIT_INVALID) from None

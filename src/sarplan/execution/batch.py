@@ -38,23 +38,22 @@ class SimJob:
 
 def load_inputs(job: SimJob):
     """(mission, problem, plan, event file) of a job."""
+    from sarplan.errors import InputError
     from sarplan.execution.events import check_against, parse_events
     from sarplan.grid import build_grid
     from sarplan.mission import load_mission
-    from sarplan.problem import fleet_costs, problem_of_robots
-    from sarplan.report import plan_from_document
+    from sarplan.problem import fleet_costs
     from sarplan.report.document import read_plan_document
+    from sarplan.validate.document import check_plan_file
 
     mission = load_mission(job.mission_path)
     doc = read_plan_document(job.plan_json, "plan file")
-    plan = plan_from_document(doc)
-    if plan is None:
-        from sarplan.errors import InputError
-
+    if doc.plan is None:
         raise InputError("plan file: field 'plan': the file holds no plan to fly")
     grid, _ = build_grid(mission)
-    problem = problem_of_robots(mission, grid, fleet_costs(mission, grid), [r.robot_id for r in plan.routes],
-                                "plan file", "plan.robots")
+    rep, plan, problem = check_plan_file(doc, mission, grid, fleet_costs(mission, grid), "plan file")
+    if not rep.valid:  # a plan that is not true for this mission is not flown
+        raise InputError("\n".join(f"plan file: invalid: {e}" for e in rep.errors[:10]))
     events = parse_events(job.events or {}, "events")
     check_against(events, [r.robot_id for r in plan.routes], grid.rows, grid.cols, "events")
     return mission, problem, plan, events

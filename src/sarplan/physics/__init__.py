@@ -65,34 +65,18 @@ def _planned(mission):
 
 def _checked_plan(mission, plan_file):
     """The plan of ``plan_file`` and its problem, checked as ``sarplan validate`` does."""
-    from dataclasses import replace
-
     from sarplan.errors import InputError
     from sarplan.grid import build_grid
     from sarplan.io import read_text_file
-    from sarplan.problem import build_problem, fleet_costs, problem_of_robots
-    from sarplan.report import plan_from_document
+    from sarplan.problem import fleet_costs
     from sarplan.report.document import read_plan_document
-    from sarplan.validate.document import check_document
+    from sarplan.validate.document import check_plan_file
 
     doc = read_plan_document(read_text_file(plan_file, "plan file"), str(plan_file))
-    grid, _ = build_grid(mission)
-    costs = fleet_costs(mission, grid)
-    built = {}
-
-    def problem_of(ids=None, field: str = "summary.per_fleet_size.robots"):
-        key = None if ids is None else tuple(ids)
-        if key not in built:
-            built[key] = (build_problem(mission, mission.spec.tfs, grid, costs) if key is None else
-                          problem_of_robots(mission, grid, costs, key, str(plan_file), field))
-        return built[key]
-
-    plan = plan_from_document(doc)
-    if plan is None:
+    if doc.plan is None:
         raise InputError(f"{plan_file}: field 'plan': the plan file holds no plan to drive")
-    problem = problem_of([r.robot_id for r in plan.routes], "plan.robots")
-    plan = replace(plan, n_explorable=problem.basis_cells)
-    rep = check_document(doc, mission, problem, plan, problem_of)
+    grid, _ = build_grid(mission)
+    rep, plan, problem = check_plan_file(doc, mission, grid, fleet_costs(mission, grid), str(plan_file))
     if not rep.valid:
         lines = "\n".join(f"{plan_file}: {e}" for e in rep.errors[:20])
         raise InputError(f"{lines}\n{plan_file}: the plan is not valid for {mission.source} (sarplan validate); "

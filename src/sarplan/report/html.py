@@ -309,6 +309,11 @@ def rerender(run_dir, mission_file, progress=None) -> list[str]:
                          f"{mission_file} (grid, obstacles, robots, profiles, ERR/TRT or conventions differ)")
     if doc.plan is None:
         raise InputError(f"{plan_file}: field 'plan': the run has no plan to report ({doc.summary.reason})")
+    from sarplan.validate.document import check_plan_file
+
+    rep, _, _ = check_plan_file(doc, mission, grid, full.costs, str(plan_file))
+    if not rep.valid:  # a hand-edited route or claim: drawing it would show a plan that is not true
+        raise InputError("\n".join(f"{plan_file}: invalid: {e}" for e in rep.errors[:10]))
     view = document_view(doc, mission, grid, full.basis_cells)
     stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=run_dir))
     try:

@@ -479,3 +479,28 @@ def _same(claimed, actual, tol: float) -> bool:
 def _show(v) -> str:
     text = repr(v)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+def check_plan_file(doc, mission, grid, costs, source: str, require_trt: bool = False):
+    """Everything ``sarplan validate`` checks of a parsed plan file, for a mission on its grid:
+    (report, the file's plan, its problem). A robot the mission does not have raises
+    ``InputError`` naming ``source`` and the field (the plan is not this mission's)."""
+    from sarplan.problem import build_problem, problem_of_robots
+    from sarplan.report import plan_from_document
+
+    built = {}
+
+    def problem_of(ids=None, field: str = "summary.per_fleet_size.robots"):
+        """The mission's problem for these robot ids (None: the whole fleet as listed)."""
+        key = None if ids is None else tuple(ids)
+        if key not in built:
+            built[key] = (build_problem(mission, mission.spec.tfs, grid, costs) if key is None else
+                          problem_of_robots(mission, grid, costs, key, source, field))
+        return built[key]
+
+    plan = plan_from_document(doc)
+    problem = None
+    if plan is not None:
+        problem = problem_of([r.robot_id for r in plan.routes], "plan.robots")
+        plan = replace(plan, n_explorable=problem.basis_cells)
+    return check_document(doc, mission, problem, plan, problem_of, require_trt=require_trt), plan, problem
