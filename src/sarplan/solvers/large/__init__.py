@@ -130,7 +130,8 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
             fails.walks(stats, T_plan, horizon)
         elif not battery_ok(problem, plan):
             fails.battery(plan.mission_epochs, T_plan)
-            T_plan = min(horizon, max(T_plan + 1, plan.mission_epochs))
+            if mode != "darp":  # its walks do not budget for T_plan: its length says nothing about the walks'
+                T_plan = min(horizon, max(T_plan + 1, plan.mission_epochs))
         else:
             key = (plan.mission_epochs, plan_energy(plan))
             if best_key is None or key < best_key:
