@@ -60,14 +60,19 @@ class Mission:
     @property
     def step_s(self) -> float:
         """The planners' time step (s): epoch_s in epoch timing; in continuous timing
-        ``planning_step_s``, else the quickest move of the fleet over STEPS_PER_QUICKEST_MOVE,
-        coarser where the TRT would be more than MAX_TRT_STEPS steps (docs/timing.md)."""
+        ``planning_step_s``, else the quickest move of the fleet over STEPS_PER_QUICKEST_MOVE
+        (over fewer, a whole number, where the TRT would be more than MAX_TRT_STEPS steps;
+        docs/timing.md)."""
         s = self.spec
         if not self.continuous:
             return s.epoch_s
         if s.planning_step_s is not None:
             return s.planning_step_s
-        return max(self.quickest_move_s / L.STEPS_PER_QUICKEST_MOVE, self.trt_s / L.MAX_TRT_STEPS)
+        # a whole number of steps per quickest move (a straight move on the flat is then exact),
+        # at most STEPS_PER_QUICKEST_MOVE, fewer where the TRT would exceed MAX_TRT_STEPS steps
+        quick = self.quickest_move_s
+        per_move = min(L.STEPS_PER_QUICKEST_MOVE, math.floor(quick / (self.trt_s / L.MAX_TRT_STEPS)))
+        return quick / max(1, per_move)
 
     @property
     def quickest_move_s(self) -> float:
