@@ -8,7 +8,7 @@ and bound in seconds, the gap, and the ratio of the continuous wall time to the 
 * paper 50 m: the paper's mission, fleet sizing (Algorithm 1), 10 robots available;
 * flat 50 x 50 and 100 x 100 cells, 10 robots from one corner, ERR 75 %, ample batteries,
   the large-area planner with the given time limit;
-* the Eixample example (500 m of Barcelona, DEM + OSM), 10 robots, fleet sizing.
+* the Eixample example (500 m of Barcelona, DEM + OSM), 10 robots, fleet sizing (60 s for the run).
 
 Run:  .venv/bin/python benchmarks/timing_speed.py [--time-limit S] [--quick]
 """
@@ -85,6 +85,8 @@ def sizing(data: dict, path: Path, limit: float) -> tuple[float, float, float, f
     r = plan_mission(m)
     wall = time.perf_counter() - t0
     a = r.chosen
+    if a is None or a.outcome.plan is None:  # undecided with no plan at all within the time limit
+        return wall, float("nan"), float("nan"), float("nan"), 0
     plan = a.outcome.plan
     assert validate_plan(a.problem, plan).valid
     M = plan.mission_epochs * m.step_s
@@ -110,7 +112,7 @@ def main() -> None:
                 k = 10
             else:
                 d, path = example(what, timing)
-                wall, M, lb, gap, k = sizing(d, path, args.time_limit if "eixample" in what else 60.0)
+                wall, M, lb, gap, k = sizing(d, path, 60.0)
             walls[timing] = wall
             ratio = f"{walls['continuous'] / walls['epochs']:.2f}" if timing == "continuous" else ""
             print(f"| {label} | {timing} | {k} | {wall:.2f} | {M:.1f} | {lb:.1f} | {100 * gap:.1f} % | {ratio} |",

@@ -30,4 +30,4 @@ start:
 battery:
   reserve_percent: 10
 solver:
-  time_limit_s: 30
+  time_limit_s: 60
