@@ -47,21 +47,15 @@ from sarplan.problem import build_problem  # noqa: E402
 from sarplan.solvers import SolverOptions  # noqa: E402
 from sarplan.solvers.bounds import lower_bound  # noqa: E402
 from sarplan.types import Problem  # noqa: E402
+from sarplan.grid import random_blocks  # noqa: E402
 from sarplan.validate import validate_plan  # noqa: E402
 
 OBSTACLE_SHARE = 0.10
 
 
 def obstacles(n: int, rng: np.random.Generator) -> np.ndarray:
-    """Random 1-4 x 1-4 blocks until OBSTACLE_SHARE of the cells are blocked; cut-off cells blocked too."""
-    b = np.zeros((n, n), dtype=bool)
-    while b.mean() < OBSTACLE_SHARE:
-        h, w = rng.integers(1, 5, 2)
-        r, c = rng.integers(0, n - h + 1), rng.integers(0, n - w + 1)
-        b[r:r + h, c:c + w] = True
-    b[0, 0] = False
-    lab, _ = ndimage.label(~b)
-    return lab != lab[0, 0]
+    """Random 1-4 x 1-4 blocks until OBSTACLE_SHARE of the cells are blocked (``grid.random_blocks``)."""
+    return random_blocks(n, rng, OBSTACLE_SHARE)
 
 
 def instance(n: int, k: int, starts: str, with_obstacles: bool, seed: int = 0) -> tuple[Problem, list, np.ndarray]:

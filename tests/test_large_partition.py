@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from sarplan.grid import build_grid
+from sarplan.grid import build_grid, random_blocks
 from sarplan.mission import parse_mission
 from sarplan.problem import build_problem
 from sarplan.solvers import SolverOptions
@@ -48,15 +48,7 @@ def _distinct(n, k, seed=0, blocked=None):
 
 
 def _obstacles(n, seed=0, share=0.1):
-    rng = np.random.default_rng(seed)
-    b = np.zeros((n, n), bool)
-    while b.mean() < share:
-        h, w = rng.integers(1, 5, 2)
-        r, c = rng.integers(0, n - h + 1), rng.integers(0, n - w + 1)
-        b[r:r + h, c:c + w] = True
-    b[0, 0] = False
-    lab, _ = ndimage.label(~b)
-    return lab != lab[0, 0]
+    return random_blocks(n, np.random.default_rng(seed), share)
 
 
 def _regions(p, capacity=None):

@@ -80,3 +80,19 @@ def nearest_free(grid: Grid, rc: tuple[int, int]) -> str:
     r, c = free[np.argmin(np.hypot(*(free - np.asarray(rc)).T))]
     return f"the nearest free cell is [{r}, {c}]"
 
+
+
+def random_blocks(n: int, rng, share: float = 0.10) -> np.ndarray:
+    """A synthetic n x n obstacle mask for benchmarks and tests: random 1-4 x 1-4 blocks until
+    ``share`` of the cells are blocked, cell (0, 0) kept free, and every cell cut off from it
+    blocked too (so the free cells are one connected area)."""
+    from scipy import ndimage
+
+    b = np.zeros((n, n), dtype=bool)
+    while b.mean() < share:
+        h, w = rng.integers(1, 5, 2)
+        r, c = rng.integers(0, n - h + 1), rng.integers(0, n - w + 1)
+        b[r:r + h, c:c + w] = True
+    b[0, 0] = False
+    lab, _ = ndimage.label(~b)
+    return lab != lab[0, 0]
