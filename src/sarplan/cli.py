@@ -286,8 +286,18 @@ def _print_summary(s: dict, written: list[Path]) -> None:
                       f"({100 * mc['explored_fraction_by_trt']:.1f} %){bound}")
     for note in s.get("notes", []):
         out.print(f"note: {_u(note)}")
+    _print_written(written)
+
+
+def _print_written(written: list[Path]) -> None:
+    """One line per file of the run, the per-robot files of robots/ folded into one line."""
+    robots = [p for p in written if p.parent.name == "robots"]
     for p in written:
-        out.print(f"wrote {_u(p)}")
+        if p not in robots:
+            out.print(f"wrote {_u(str(p))}")
+    if robots:
+        out.print(f"wrote {_u(str(robots[0].parent))}/: {len(robots)} per-robot files (ROS 2 paths, Nav2 waypoints, "
+                  "waypoint tables)")
 
 
 @app.command()
