@@ -27,12 +27,17 @@ def main() -> None:
     a = ap.parse_args()
     mission = parse_mission({
         "timing": "continuous", "area": {"width_m": a.side_m, "height_m": a.side_m, "cell_size_m": 10},
-        "err_percent": 75, "trt_s": 7200, "tfs": a.robots, "fleet": [{"profile": "wheeled"}],
+        "err_percent": 75, "trt_s": 7200, "tfs": a.robots,
+        # ample batteries: the benchmark measures speed (2,500 cells with sensing paid for the real
+        # crossing time are beyond ten bundled wheeled batteries)
+        "fleet": [{"profile": "wheeled", "overrides": {"battery_J": 1e7}}],
         "battery": {"reserve_percent": 0}, "speed_mps": 0.4,
     })
     grid, _ = build_grid(mission)
     problem = build_problem(mission, a.robots, grid)
     plan = solve(problem, SolverOptions(time_limit_s=30, energy_tiebreak=False)).plan
+    if plan is None:
+        raise SystemExit("no plan for the benchmark's mission within 30 s")
     ex = Executor(problem, plan, mission, replan_options=SolverOptions(time_limit_s=5, energy_tiebreak=False))
     lost = parse_events({"events": [{"time_s": a.sim_s / 2, "kind": "robot_lost", "robot": problem.robots[0].robot_id}]})
     t0 = time.perf_counter()
