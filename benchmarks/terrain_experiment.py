@@ -18,19 +18,16 @@ Run:  .venv/bin/python benchmarks/terrain_experiment.py [--timing epochs|continu
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import yaml
 
 from sarplan.fleet import plan_mission
-from sarplan.mission import parse_mission
+from sarplan.mission import as_continuous, parse_mission
 from sarplan.solvers.timeline import motion_energy
 from sarplan.validate import validate_plan
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from timing_comparison import continuous_variant  # noqa: E402
 
 TIMING = "epochs"
 SITES = (("flat", "flat"), ("A: Tibidabo", "tibidabo"), ("B: Montserrat", "montserrat"))
@@ -41,7 +38,7 @@ def load(site: str, **changes):
     data = yaml.safe_load(path.read_text())
     data.update(changes)
     if TIMING == "continuous":
-        data = continuous_variant(data)
+        data = as_continuous(data)
     return parse_mission(data, source=str(path), base_dir=path.parent)
 
 

@@ -36,17 +36,12 @@ def load(name: str, timing: str, step_factor: float | None = None):
     path = ROOT / "examples" / f"{name}.yaml"
     data = yaml.safe_load(path.read_text())
     if timing == "continuous":
-        data = continuous_variant(data)
+        data = as_continuous(data)
     m = parse_mission(data, source=str(path), base_dir=path.parent)
     if step_factor is not None:
         data["planning_step_s"] = m.step_s * step_factor
         m = parse_mission(data, source=str(path), base_dir=path.parent)
     return m
-
-
-def continuous_variant(data: dict) -> dict:
-    """The same mission in continuous timing (``sarplan.mission.as_continuous``)."""
-    return as_continuous(data)
 
 
 def run(m) -> dict:

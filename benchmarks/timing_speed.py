@@ -24,7 +24,7 @@ import yaml
 
 from sarplan.fleet import plan_mission
 from sarplan.grid import build_grid
-from sarplan.mission import parse_mission
+from sarplan.mission import as_continuous, parse_mission
 from sarplan.problem import build_problem
 from sarplan.solvers import SolverOptions
 from sarplan.solvers.large import solve_large
@@ -56,11 +56,7 @@ def example(name: str, timing: str) -> tuple[dict, Path]:
             d["timing"] = "epochs"
             d["trt_epochs"] = int(d.pop("trt_s") / d.get("epoch_s", 10.0))
         else:
-            d["timing"] = "continuous"
-            if "trt_epochs" in d:
-                d["trt_s"] = d.pop("trt_epochs") * d.get("epoch_s", 10.0)
-            d.get("conventions", {}).pop("moves", None)
-            d.setdefault("area", {}).setdefault("cell_size_m", d.get("speed_mps", 1.0) * d.get("epoch_s", 10.0))
+            d = as_continuous(d)
     return d, path
 
 

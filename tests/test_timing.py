@@ -4,6 +4,7 @@ with a time step, bounds hold for the unrounded times, and the validator re-chec
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 from dataclasses import replace
@@ -73,19 +74,13 @@ def test_epoch_only_fields_are_refused_in_continuous_timing(field, value, needle
     data = continuous(**{field: value})
     if field == "trt_epochs":
         del data["trt_s"]
-    with pytest.raises(InputError, match=re_escape(needle)):
+    with pytest.raises(InputError, match=re.escape(needle)):
         parse_mission(data)
 
 
 def test_planning_step_is_refused_in_epoch_timing():
     with pytest.raises(InputError, match="planning_step_s is continuous timing's step"):
         parse_mission(continuous(timing="epochs", planning_step_s=1.0))
-
-
-def re_escape(text: str) -> str:
-    import re
-
-    return re.escape(text)
 
 
 def test_cli_refuses_an_epoch_field_in_a_continuous_mission(tmp_path):

@@ -68,11 +68,11 @@ def _answer(mission) -> tuple[str, object]:
 
 def fleet_sizing() -> list[Row]:
     """The paper's Mission Planning Evaluation: 50 m and 500 m, wheeled and quadruped."""
-    cases = (
-        ("50 m x 50 m, wheeled (Fig. 50 m)", "paper-50m-wheeled", "3 robots (90 s TRT)"),
-        ("50 m x 50 m, quadruped", "paper-50m-quadruped", "3 robots"),
-        ("500 m x 500 m, wheeled", "paper-500m-wheeled", "1 robot"),
-        ("500 m x 500 m, quadruped", "paper-500m-quadruped", "2 robots"),
+    cases = (  # label, example, the paper's answer (robots), how the paper states it
+        ("50 m x 50 m, wheeled (Fig. 50 m)", "paper-50m-wheeled", 3, "3 robots (90 s TRT)"),
+        ("50 m x 50 m, quadruped", "paper-50m-quadruped", 3, "3 robots"),
+        ("500 m x 500 m, wheeled", "paper-500m-wheeled", 1, "1 robot"),
+        ("500 m x 500 m, quadruped", "paper-500m-quadruped", 2, "2 robots"),
     )
     why = {
         "paper-50m-wheeled": "same fleet; continuous timing gives diagonals their real 14.1 s and explores the start "
@@ -84,10 +84,10 @@ def fleet_sizing() -> list[Row]:
                                 "the battery binds",
     }
     rows = []
-    for label, name, paper in cases:
-        ep, _ = _answer(_example(name))
+    for label, name, paper_robots, paper in cases:
+        ep, r_ep = _answer(_example(name))
         co, _ = _answer(_example(name, "continuous"))
-        agrees = ep.split(",")[0] == paper.split(" (")[0]
+        agrees = _robots(r_ep) == paper_robots
         rows.append(Row(label, paper, ep, co, "bundled example; robots at 1 m/s; idle power charged every epoch",
                         ("epochs as the paper; continuous: " if agrees else "") + why[name]))
     return rows
@@ -201,7 +201,7 @@ def execution() -> list[Row]:
     from sarplan.execution import Executor
     from sarplan.fleet import plan_mission
 
-    out = {}
+    out, late = {}, {}
     for timing in ("epochs", "continuous"):
         m = _example("paper-50m-wheeled", timing)
         a = plan_mission(m).answer
@@ -210,8 +210,8 @@ def execution() -> list[Row]:
         done = ex.completion_s()
         planned = a.outcome.plan.mission_epochs * a.problem.epoch_s
         out[timing] = f"planned {planned:.0f} s, flown {'-' if done is None else f'{done:.0f} s'}"
-    late = {t: float(v.split("flown ")[1].split(" s")[0]) - float(v.split("planned ")[1].split(" s")[0])
-            for t, v in out.items() if "flown -" not in v}
+        if done is not None:
+            late[timing] = done - planned
     why = "; ".join(f"{t}: {d:+.0f} s" for t, d in late.items())
     return [Row("paper 50 m plan flown without faults (executor)", "- (Gazebo, not reported for 50 m)",
                 out["epochs"], out["continuous"], "kinematic executor: motor limit, 0.5 m/s^2, "

@@ -119,6 +119,12 @@ class ArcCosts:
         return int(self.src.size)
 
     @cached_property
+    def quickest_steps(self) -> int:
+        """Steps of the quickest move (1 in the paper's epochs; many in continuous timing)."""
+        moving = self.src != self.dst
+        return int(self.epochs[moving].min()) if moving.any() else 1
+
+    @cached_property
     def index(self) -> dict[tuple[int, int], int]:
         """Map (src, dst) -> arc index."""
         return {(s, d): a for a, (s, d) in enumerate(zip(self.src.tolist(), self.dst.tolist()))}

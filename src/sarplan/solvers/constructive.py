@@ -34,8 +34,7 @@ class _Graph:
         self.nbrs = [[d for d, _, _ in arcs if d != s] for s, arcs in enumerate(self.out)]
         self.base = costs.base_epoch_J
         self.explore = costs.explore_J.tolist()
-        moving = costs.src != costs.dst
-        self.quickest = int(costs.epochs[moving].min()) if moving.any() else 1
+        self.quickest = costs.quickest_steps
 
 
 def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: float = 1.0) -> list[list[RawLeg]]:

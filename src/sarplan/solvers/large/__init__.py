@@ -39,7 +39,7 @@ import numpy as np
 from sarplan.solvers.bounds import bound_or_infeasible, planning_bound
 from sarplan.solvers.budget import Budget
 from sarplan.solvers.large.graph import adjacency_cache
-from sarplan.solvers.large.partition import capacities, partition, quickest_steps, robot_fields, target_cells
+from sarplan.solvers.large.partition import capacities, partition, robot_fields, target_cells
 from sarplan.solvers.large.improve import improve_plan
 from sarplan.solvers.large.stc import darp_stc_routes
 from sarplan.solvers.large.walker import walk
@@ -159,7 +159,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
 
 def quickest_move_steps(problem: Problem) -> int:
     """Steps of the quickest move of any robot (1 in the paper's epochs)."""
-    return min(quickest_steps(problem.costs[r.profile]) for r in problem.robots)
+    return min(problem.costs[r.profile].quickest_steps for r in problem.robots)
 
 
 def stop_bound(problem: Problem, horizon: int, lb: int) -> int:

@@ -37,8 +37,7 @@ class Adjacency:
             out[s].append((d, e, en))
         moving = costs.src != costs.dst
         move_min = float(costs.energy_J[moving].min()) if moving.any() else 0.0
-        quick = int(costs.epochs[moving].min()) if moving.any() else 1
-        return cls(out, float(costs.base_epoch_J), costs.explore_J.tolist(), move_min, quick)
+        return cls(out, float(costs.base_epoch_J), costs.explore_J.tolist(), move_min, costs.quickest_steps)
 
 
 def _matrix(costs: ArcCosts, n_cells: int, weight: np.ndarray, reverse: bool = False) -> csr_matrix:

@@ -56,19 +56,13 @@ def robot_fields(problem: Problem) -> Fields:
     return Fields(ep, en, unit)
 
 
-def quickest_steps(c) -> int:
-    """Steps of the quickest move of a cost table (1 in the paper's epochs; many in continuous timing)."""
-    moving = c.src != c.dst
-    return int(c.epochs[moving].min()) if moving.any() else 1
-
-
 def typical_cell_J(problem: Problem, profile: str) -> float:
     """Energy of one typical exploring step: median entry move + exploring + the base energy of a quickest move."""
     c = problem.costs[profile]
     entry = entry_energy(c, problem.grid.n_cells)
     ok = problem.grid.explorable & np.isfinite(entry)
     move = float(np.median(entry[ok])) if ok.any() else 0.0
-    return move + float(np.median(c.explore_J[problem.grid.explorable])) + c.base_epoch_J * quickest_steps(c)
+    return move + float(np.median(c.explore_J[problem.grid.explorable])) + c.base_epoch_J * c.quickest_steps
 
 
 def capacities(problem: Problem, T: int, fields: Fields, tight: bool = False) -> np.ndarray:
@@ -78,7 +72,7 @@ def capacities(problem: Problem, T: int, fields: Fields, tight: bool = False) ->
         c = problem.costs[r.profile]
         reach = fields.epochs_from[i][problem.grid.explorable]
         first = float(np.min(reach[np.isfinite(reach)], initial=1.0)) if not problem.start_explored else 1.0
-        q = quickest_steps(c)
+        q = c.quickest_steps
         by_time = max(0.0, (T - max(first, 1.0)) / q + 1.0)
         per_cell = fields.unit_J[i] - c.base_epoch_J * q  # base is paid anyway: T * base below
         spare = r.battery_J - r.reserve_J - T * c.base_epoch_J
