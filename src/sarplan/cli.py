@@ -541,12 +541,12 @@ def reproduce(
     quiet: bool = typer.Option(False, "--quiet", help="no progress on stderr"),
 ) -> None:
     """Re-run the paper's evaluation that sarplan can run and write the comparison page (docs/paper.md)."""
+    from rich.progress import Progress
+
     from sarplan import reproduce as rep
     from sarplan.report import write_atomic
 
     names = [n.strip() for n in only.split(",") if n.strip()] if only else None
-    from rich.progress import Progress
-
     with Progress(console=err, disable=quiet, transient=True) as bar:
         task = bar.add_task("reproducing", total=len(names or rep.EXPERIMENTS))
 

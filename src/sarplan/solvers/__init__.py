@@ -15,10 +15,10 @@ import time
 from dataclasses import dataclass, replace
 
 from sarplan.solvers.backend import solve_milp
-from sarplan.solvers.bounds import bound_or_infeasible
+from sarplan.solvers.bounds import bound_or_infeasible, stop_bound
 from sarplan.solvers.budget import Budget
 from sarplan.solvers.constructive import constructive_plan, legs_of
-from sarplan.solvers.large import exact_is_practical, plan_kind, solve_large, stop_bound
+from sarplan.solvers.large import exact_is_practical, plan_kind, solve_large
 from sarplan.solvers.milp import build_cover_model
 from sarplan.solvers.timeline import assemble_plan, battery_ok, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status

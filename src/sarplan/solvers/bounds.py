@@ -365,16 +365,18 @@ def lower_bound(problem: Problem, horizon: int | None = None) -> BoundResult:
     return BoundResult(None, reason, ub)
 
 
-def planning_bound(problem: Problem, horizon: int | None = None) -> int | None:
-    """The bound on the planners' own model: in continuous timing, with the travel times
-    rounded *up* to the step as the plans have them (valid for those plans, not for the real
-    times; the searches stop when they reach it, since no plan of theirs can be quicker).
-    In epoch timing the two models are one: ``lower_bound``."""
+def stop_bound(problem: Problem, horizon: int, lb: int) -> int:
+    """Where a search stops: the bound ``lb``, or in continuous timing the bound on the model
+    the planners plan in, with the travel times rounded *up* to the step as their plans have
+    them (valid for those plans, not for the real times: no plan of theirs can be quicker).
+    In epoch timing the two models are one."""
     from dataclasses import replace
 
-    if problem.continuous:
-        problem = replace(problem, costs={k: replace(c, bound_epochs=None) for k, c in problem.costs.items()})
-    return lower_bound(problem, horizon).lower_bound_epochs
+    if not problem.continuous:
+        return lb
+    rounded_up = replace(problem, costs={k: replace(c, bound_epochs=None) for k, c in problem.costs.items()})
+    planned = lower_bound(rounded_up, horizon).lower_bound_epochs
+    return lb if planned is None else max(lb, planned)
 
 
 def bound_or_infeasible(problem: Problem, horizon: int, t0: float):

@@ -36,7 +36,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from sarplan.solvers.bounds import bound_or_infeasible, planning_bound
+from sarplan.solvers.bounds import bound_or_infeasible, stop_bound
 from sarplan.solvers.budget import Budget
 from sarplan.solvers.large.graph import adjacency_cache
 from sarplan.solvers.large.partition import capacities, partition, robot_fields, target_cells
@@ -160,15 +160,6 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
 def quickest_move_steps(problem: Problem) -> int:
     """Steps of the quickest move of any robot (1 in the paper's epochs)."""
     return min(problem.costs[r.profile].quickest_steps for r in problem.robots)
-
-
-def stop_bound(problem: Problem, horizon: int, lb: int) -> int:
-    """Where a search stops: the bound, or in continuous timing the bound on the rounded-up
-    model the planners plan in (``bounds.planning_bound``; no plan of theirs is quicker)."""
-    if not problem.continuous:
-        return lb
-    planned = planning_bound(problem, horizon)
-    return lb if planned is None else max(lb, planned)
 
 
 def plan_kind(problem: Problem, plan: Plan, stop: int) -> str:
