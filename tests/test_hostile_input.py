@@ -63,6 +63,7 @@ def _set(d: dict, path: str, value) -> dict:
 _POLY = {"polygon": [[2.15, 41.38], [2.16, 41.38], [2.16, 41.39]]}
 MISSION_REALS = [
     ("epoch_s", {}, limits.MIN_EPOCH_S, limits.MAX_EPOCH_S, False, False),
+    ("planning_step_s", {"timing": "continuous"}, limits.MIN_EPOCH_S, limits.MAX_EPOCH_S, False, False),
     ("speed_mps", {}, limits.MIN_SPEED_MPS, limits.MAX_SPEED_MPS, False, False),
     ("err_percent", {}, 0, 100, True, False),
     ("err_fraction", {"err_percent": None}, 0, 1, True, False),
@@ -181,6 +182,8 @@ PROFILE_REALS = [  # (field, bundled profile it is set on, lo, hi, lo_open, hi_o
     ("power_W.idle", "wheeled", 0, limits.MAX_POWER_W, False, False),
     ("max_climb_deg", "wheeled", 0, 60, True, False),
     ("motor_power_W", "wheeled", limits.MIN_POWER_W, limits.MAX_POWER_W, False, False),
+    ("dwell_s", "wheeled", 0, limits.MAX_DWELL_S, False, False),
+    ("pose_transition_s", "quadruped", 0, 60, False, False),
     ("components_W.motion_1_mps", "wheeled", 0, limits.MAX_POWER_W, False, False),
     ("motion.mu", "wheeled", 0, limits.MAX_MU, False, False),
     ("motion.regen_efficiency", "wheeled", 0, 1, False, False),
