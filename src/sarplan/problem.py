@@ -170,6 +170,7 @@ def build_problem(
     for i in order[:fleet_size]:
         member = mission.fleet[i]
         start = resolve_cell(mission, grid, member.start, _start_field(mission, member))
+        _check_start_zone(mission, grid, member, start)
         robots.append(
             RobotSpec(
                 robot_id=member.robot_id,
@@ -200,6 +201,20 @@ def build_problem(
         err_basis_cells=basis,
         continuous=mission.continuous,
     )
+
+
+def _check_start_zone(mission: Mission, grid: Grid, member, start: int) -> None:
+    """InputError when a robot starts in a zone its type may not enter (docs/zones.md)."""
+    if not grid.zones:
+        return
+    from sarplan.terrain.zones import zone_at
+
+    rc = grid.row_col(start)
+    z = zone_at(grid, rc, member.profile.name, member.profile.kind)
+    if z is not None:
+        raise InputError(f"{mission.source}: field '{_start_field(mission, member)}': robot {member.robot_id} "
+                         f"({member.profile.kind}) starts in cell [{rc[0]}, {rc[1]}], inside zone {z.name!r} "
+                         f"({z.reason}), which only {', '.join(z.passable_to)} may enter")
 
 
 def problem_of_robots(mission: Mission, grid: Grid, costs: dict[str, ArcCosts], robot_ids, source: str,

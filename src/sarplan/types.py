@@ -32,6 +32,33 @@ class Status(str, Enum):
 
 
 BLOCK_FREE, BLOCK_OBSTACLE, BLOCK_OUTSIDE = 0, 1, 2
+BLOCK_ZONE = 3  # inside a no-go zone of the mission (``zones``; docs/zones.md)
+
+
+@dataclass(frozen=True)
+class Zone:
+    """A zone of the mission rasterised on the grid (docs/zones.md).
+
+    No robot enters a zone whose ``passable_to`` is empty (a no-go zone: its cells are
+    blocked for all, ``BLOCK_ZONE``); otherwise only robots whose profile name or kind is
+    listed enter it (its cells stay explorable, and leave the other types' cost tables).
+    ``cells`` are the cells it closes: every cell whose interior it overlaps.
+    """
+
+    name: str
+    reason: str
+    passable_to: tuple[str, ...]  # profile names or kinds; () = no robot
+    cells: np.ndarray  # (rows, cols) bool
+    geometry_wkb: bytes  # the zone, margin included, in local metres (m from the SW corner)
+    source: str = ""  # where it was given, for messages: "zones.areas.0", "terrain.osm highway=steps"
+
+    @property
+    def no_go(self) -> bool:
+        return not self.passable_to
+
+    def admits(self, profile: str, kind: str) -> bool:
+        """True when a robot of this profile name and kind may enter the zone."""
+        return profile in self.passable_to or kind in self.passable_to
 
 
 @dataclass(frozen=True)
@@ -66,6 +93,15 @@ class Grid:
     slope_rad: np.ndarray | None = None  # (rows, cols) slope from the surface normal
     # (rows, cols) uint8 why a cell is blocked: see BLOCK_* below (0 = free)
     block_reason: np.ndarray | None = None
+    zones: tuple[Zone, ...] = ()  # the mission's zones on this grid (no-go cells are also in ``blocked``)
+
+    def closed_to(self, profile: str, kind: str) -> np.ndarray:
+        """(rows, cols) bool: cells a robot of this profile name and kind may not enter (blocked or zoned)."""
+        closed = self.blocked.copy()
+        for z in self.zones:
+            if not z.admits(profile, kind):
+                closed |= z.cells
+        return closed
 
     @property
     def n_cells(self) -> int:
@@ -108,6 +144,7 @@ class ArcCosts:
     travel_s: np.ndarray | None = None  # unrounded duration of each arc (s); waits: one step
     bound_epochs: np.ndarray | None = None  # durations the bound may assume (<= epochs); None: epochs
     step_s: float = 0.0  # seconds per step (0: unknown)
+    kind: str = ""  # the profile's kind (wheeled, quadruped, other): which zones it may enter
 
     @property
     def bound_durations(self) -> np.ndarray:

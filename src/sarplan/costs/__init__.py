@@ -10,7 +10,8 @@ it can stand on (``tilt_limit_deg``), whatever its heading: the full gradient of
 raster (``np.gradient``, bilinear between samples) at every sample point of the arc, cell
 centres included, so a move along the contour of a steep side slope is refused although
 its grade along the track is zero. An arc into a blocked cell, or a diagonal that cuts
-the corner of a blocked cell, is absent too.
+the corner of a blocked cell, is absent too; so is one into (or cutting the corner of) a
+cell of a zone the profile's type may not enter (``Grid.closed_to``, docs/zones.md).
 
 Timing (docs/timing.md). Durations are counted in steps of ``epoch_s`` seconds: the
 epoch in ``timing: epochs``, the planning step in ``timing: continuous``.
@@ -28,7 +29,7 @@ cell plus the profile's dwell (continuous).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import ndimage
@@ -186,6 +187,8 @@ def arc_costs(
     profile's dwell, rounded up to the step (``epochs``) and, for the bound, down
     (``bound_epochs``); a cell is sensed while the robot crosses it (``sensing_time_s``).
     """
+    if grid.zones:  # cells of zones this type may not enter leave its table (docs/zones.md)
+        grid = replace(grid, blocked=grid.closed_to(profile.name, profile.kind))
     grad = _gradient(grid)
     parts = []  # per chunk: src, dst, travel time, energy, length (forward then reverse)
     for dr, dc in UNDIRECTED:
@@ -223,6 +226,7 @@ def arc_costs(
         travel_s=np.concatenate([np.full(waits.size, float(epoch_s)), travel]),
         bound_epochs=np.concatenate([one, bound]),
         step_s=float(epoch_s),
+        kind=profile.kind,
     )
 
 

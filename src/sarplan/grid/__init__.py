@@ -6,7 +6,7 @@ import numpy as np
 
 from sarplan.limits import MAX_CELLS
 from sarplan.mission import Mission, area_fields, check_cell_count, check_rp_size, rectangle_cells
-from sarplan.types import BLOCK_FREE, Grid, TerrainReport
+from sarplan.types import BLOCK_FREE, BLOCK_ZONE, Grid, TerrainReport
 
 __all__ = ["MAX_CELLS", "grid_shape", "rounding_note", "flat_grid", "build_grid"]
 
@@ -54,21 +54,28 @@ def build_grid(mission: Mission) -> tuple[Grid, TerrainReport | None]:
     tables, source = mission.cost_tables, mission.source
     if area.width_m is not None and area.height_m is not None:
         grid_shape(area.width_m, area.height_m, mission.cell_size_m, source, tables, area_fields(mission))
+    from sarplan.terrain.zones import apply_zones
+
     if not area.placed and files.dem is None and files.osm is None:
         note = rounding_note(area.width_m, area.height_m, mission.cell_size_m)
         grid = flat_grid(area.width_m, area.height_m, mission.cell_size_m)
-        return grid, TerrainReport(notes=(note,) if note else ())
+        return apply_zones(mission, grid, TerrainReport(notes=(note,) if note else ()))
     from sarplan.terrain import build_terrain
 
     grid, report = build_terrain(area, files, mission.cell_size_m, mission.base_dir, source=source)
     check_cell_count(grid.rows, grid.cols, tables, source, area_fields(mission))
     check_rp_size(mission, grid.rows * grid.cols)
-    return grid, report
+    return apply_zones(mission, grid, report)
 
 
 def blocked_why(grid: Grid, rc: tuple[int, int]) -> str:
     """Why a cell is blocked, in words."""
     reason = int(grid.block_reason[rc]) if grid.block_reason is not None else 1
+    if reason == BLOCK_ZONE:
+        from sarplan.terrain.zones import zone_at
+
+        z = zone_at(grid, rc)
+        return f"in no-go zone {z.name!r} ({z.reason})" if z is not None else "in a no-go zone"
     return {1: "an obstacle (buildings, water or walls cover it)", 2: "outside the area polygon"}.get(reason, "blocked")
 
 

@@ -89,6 +89,51 @@ class TerrainFiles(_Strict):
     allow_partial_osm: StrictBool = False  # plan cells outside the OSM file's extent (as free ground)
 
 
+# ---------------------------------------------------------------- zones (docs/zones.md)
+
+ZoneText = Annotated[StrictStr, Field(min_length=1, max_length=L.MAX_NAME_CHARS)]
+
+
+class ZoneArea(_Strict):
+    """One zone: a polygon no robot enters, or (``passable_to``) only the listed robot types.
+
+    Give exactly one of ``lonlat`` (WGS84 [lon, lat] vertices), ``xy_m`` ([x, y] metres in
+    the mission's local frame: from the grid's south-west corner, as ``start.xy_m``) or
+    ``geojson`` (a file of Polygon / MultiPolygon features in WGS84; a feature's
+    ``properties`` may give its own ``name``, ``reason`` and ``passable_to``).
+    """
+
+    name: ZoneText | None = None  # default: zone-<index>
+    reason: ZoneText | None = None  # why (required, here or in every GeoJSON feature)
+    lonlat: Annotated[list[tuple[Lon, Lat]], Field(max_length=L.MAX_POLYGON_VERTICES)] | None = None
+    xy_m: Annotated[list[tuple[Coordinate, Coordinate]], Field(max_length=L.MAX_POLYGON_VERTICES)] | None = None
+    geojson: StrictStr | None = None
+    # robot types that may enter: profile kinds (wheeled, quadruped, other) or profile names; absent: none
+    passable_to: Annotated[list[ZoneText], Field(min_length=1, max_length=L.MAX_TFS)] | None = None
+    margin_m: Real(ge=0, le=L.MAX_LENGTH_M) = 0.0  # widen the polygon by this much before rasterising
+
+    @model_validator(mode="after")
+    def _one_shape(self) -> "ZoneArea":
+        given = [k for k in ("lonlat", "xy_m", "geojson") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of lonlat [[lon, lat], ...], xy_m [[x, y], ...] or geojson (a file)")
+        ring = self.lonlat if self.lonlat is not None else self.xy_m
+        if ring is not None and len(ring) < 3:
+            raise ValueError("a zone polygon needs at least three vertices")
+        if ring is not None and self.reason is None:
+            raise ValueError("give the zone a reason (why robots keep out), e.g. reason: unstable building")
+        return self
+
+
+class Zones(_Strict):
+    """The mission's zones: polygons, and how OpenStreetMap tags map to zones."""
+
+    areas: Annotated[list[ZoneArea], Field(max_length=L.MAX_ZONES)] = Field(default_factory=list)
+    # "key=value" -> no_go | ignore | [types that may pass]; replaces the default rule of that tag
+    osm_tags: dict[StrictStr, Literal["no_go", "ignore"] | Annotated[list[ZoneText], Field(min_length=1)]] = \
+        Field(default_factory=dict)
+
+
 class FleetGroup(_Strict):
     """Robots of one profile; robots are added to the fleet in the order listed."""
 
@@ -169,6 +214,7 @@ class MissionSpec(_Strict):
     battery: Battery = Field(default_factory=Battery)
     conventions: Conventions = Field(default_factory=Conventions)
     solver: Solver = Field(default_factory=Solver)
+    zones: Zones = Field(default_factory=Zones)  # no-go and per-type zones (docs/zones.md)
     # longest plan looked for when TRT cannot be met
     max_horizon_epochs: Whole(ge=1, le=L.MAX_HORIZON_EPOCHS) | None = None
 

@@ -15,9 +15,9 @@ from rasterio.transform import from_origin
 
 from sarplan.errors import InputError
 from sarplan.terrain.geo import WGS84, transformer
-from sarplan.types import BLOCK_FREE, BLOCK_OBSTACLE, BLOCK_OUTSIDE, Grid, TerrainReport
+from sarplan.types import BLOCK_FREE, BLOCK_OBSTACLE, BLOCK_OUTSIDE, BLOCK_ZONE, Grid, TerrainReport
 
-REASONS = {BLOCK_FREE: "free", BLOCK_OBSTACLE: "obstacle", BLOCK_OUTSIDE: "outside"}
+REASONS = {BLOCK_FREE: "free", BLOCK_OBSTACLE: "obstacle", BLOCK_OUTSIDE: "outside", BLOCK_ZONE: "no-go zone"}
 
 
 def _placed(grid: Grid, what: str) -> str:

@@ -7,7 +7,8 @@ who explores what and when (the paper's rule: sensors on when entering a cell no
 explored before), coverage per epoch, the epoch ERR is met, and every robot's battery
 (base energy every epoch, motion energy of each move spread over its epochs,
 exploring energy on arrival), which must never fall below the reserve (nor below the
-reserve plus the return energy at the end, when the mission asks). Every number must be
+reserve plus the return energy at the end, when the mission asks), and that no robot
+enters a zone its type may not enter (``_check_zones``). Every number must be
 finite: NaN or an infinity anywhere in a plan is an error (comparisons are written so that
 NaN fails them).
 
@@ -66,6 +67,7 @@ def validate_plan(problem: Problem, plan: Plan) -> ValidationReport:
         err(f"plan.mission_epochs: negative ({M})")
         return rep
     arrivals = _check_routes(problem, plan, err)
+    _check_zones(problem, plan, err)
     if rep.errors:
         return rep
     _check_exploration(problem, plan, arrivals, rep)
@@ -119,6 +121,52 @@ def _check_routes(problem: Problem, plan: Plan, err) -> list:
         if t != M:
             err(f"{at}.legs: {name}: route ends at epoch {t}, plan.mission_epochs is {M}")
     return arrivals
+
+
+def _check_zones(problem: Problem, plan: Plan, err) -> None:
+    """1b. zones (docs/zones.md): no robot is ever in a cell of a zone its type may not enter,
+    nor drives through the zone itself: every segment between the cell centres of a leg (the
+    path it drives), and its start point, is tested against the zone's geometry (interiors
+    meet), independently of the raster the planners used."""
+    zones = problem.grid.zones
+    if not zones:
+        return
+    import shapely
+
+    n, centres = problem.grid.n_cells, problem.grid.centres_xy()
+    geoms = [shapely.from_wkb(z.geometry_wkb) for z in zones]
+    for ri, (robot, route) in enumerate(zip(problem.robots, plan.routes)):
+        costs = problem.costs.get(robot.profile)
+        name, kind = (costs.profile, costs.kind) if costs is not None else (robot.profile, "")
+        cells = np.asarray(route.cells, dtype=np.int64)
+        if cells.size == 0 or cells.min() < 0 or cells.max() >= n:
+            continue  # reported by the route checks
+        for z, g in zip(zones, geoms):
+            if z.admits(name, kind):
+                continue
+            bad = z.cells.reshape(-1)[cells].copy()
+            bad[1:] |= _enters(g, centres[cells])
+            for i in np.flatnonzero(bad)[:3]:
+                what = f"starts in cell {cells[0]}" if i == 0 else f"leg {i - 1} {cells[i - 1]} -> {cells[i]}"
+                at = f"plan.robots.{ri}" + ("" if i == 0 else f".legs.{i - 1}")
+                who = "no robot" if z.no_go else "only " + ", ".join(z.passable_to)
+                err(f"{at}: {robot.robot_id} ({kind or name}) {what}: {'in' if i == 0 else 'enters'} zone {z.name!r} "
+                    f"({z.reason}), "
+                    f"which {who} may enter")
+
+
+def _enters(geom, xy: np.ndarray) -> np.ndarray:
+    """Bool per segment ``xy[i] -> xy[i + 1]``: it meets the interior of ``geom``."""
+    import shapely
+
+    a, b = xy[:-1], xy[1:]
+    moving = np.any(a != b, axis=1)
+    segs = np.empty(len(a), dtype=object)
+    if moving.any():
+        segs[moving] = shapely.linestrings(np.stack([a[moving], b[moving]], axis=1))
+    if (~moving).any():
+        segs[~moving] = shapely.points(a[~moving])
+    return shapely.relate_pattern(segs, geom, "T********").astype(bool) if len(segs) else np.zeros(0, bool)
 
 
 def _span(problem: Problem, steps: int) -> str:

@@ -1,0 +1,345 @@
+"""Zones on the planning grid: no-go polygons and areas only some robot types pass (docs/zones.md).
+
+A zone comes from the mission file (``zones.areas``: inline ``lonlat`` or ``xy_m`` vertices,
+or a GeoJSON file) or from OpenStreetMap tags (``DEFAULT_OSM_RULES``, overridden by
+``zones.osm_tags``). Every zone is turned into local metres and rasterised conservatively:
+
+    a cell is closed by a zone when the zone (widened by ``margin_m``) overlaps the
+    cell's interior by more than ``ZONE_OVERLAP_TOL`` of the cell's area.
+
+Robots move on straight segments between the centres of neighbouring cells, and a
+diagonal is taken only when the two cells beside it are open too (``costs``), so every
+point a robot occupies lies in the closure of open cells: a route over open cells never
+enters a zone's interior (at most it runs along its boundary). The tolerance only absorbs
+floating-point slivers (1e-9 of a 10 m cell is 1e-7 m^2) of a zone drawn along cell edges.
+
+A no-go zone (no ``passable_to``) blocks its cells for every robot (``BLOCK_ZONE``): they
+are not explorable and ERR is a share of the other cells. A per-type zone leaves its cells
+explorable; they leave the cost tables of the types it does not admit (``Grid.closed_to``).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import osmium
+import shapely
+from shapely.geometry import LineString, Polygon
+from shapely.validation import explain_validity
+
+from sarplan.errors import InputError
+from sarplan.io import unique_pairs
+from sarplan.terrain.area import Frame, _ring
+from sarplan.terrain.cover import covered_fraction
+from sarplan.terrain.geo import WGS84, transformer
+from sarplan.terrain.osm import _half_width
+from sarplan.types import BLOCK_FREE, BLOCK_OUTSIDE, BLOCK_ZONE, Grid, TerrainReport, Zone
+
+ZONE_OVERLAP_TOL = 1e-9  # share of a cell's area: a smaller overlap is rounding, not ground
+KINDS = ("wheeled", "quadruped", "other")  # profile kinds (profiles.RobotProfile.kind)
+# OpenStreetMap "key=value" -> "no_go" or the robot types that may pass (docs/zones.md)
+DEFAULT_OSM_RULES: dict[str, str | tuple[str, ...]] = {
+    "highway=steps": ("quadruped",),  # stairs: legged robots only
+    "landuse=construction": "no_go",  # construction sites: open trenches, machinery
+    "highway=construction": "no_go",  # a road being built
+}
+
+
+@dataclass(frozen=True)
+class _Shape:
+    """A zone before rasterising: its geometry in local metres and where it was given."""
+
+    name: str
+    reason: str
+    passable_to: tuple[str, ...]
+    geometry: object  # shapely (Multi)Polygon, local metres
+    field: str  # mission field, e.g. "zones.areas.2"
+    where: str  # file holding it (the mission, or the GeoJSON file)
+
+
+def apply_zones(mission, grid: Grid, report: TerrainReport | None) -> tuple[Grid, TerrainReport | None]:
+    """The grid with the mission's zones (no-go cells blocked, every zone in ``grid.zones``)."""
+    spec = mission.spec
+    if not spec.zones.areas and not spec.zones.osm_tags and not spec.terrain.osm:
+        return grid, report
+    notes: list[str] = []
+    shapes = _mission_shapes(mission, grid, notes) + _osm_shapes(mission, grid, notes)
+    known = set(KINDS) | {m.profile.name for m in mission.fleet}
+    zones = [_rasterise(s, grid, known, notes) for s in shapes]
+    zones = [z for z in zones if z is not None]
+    if not zones:
+        return grid, _with_notes(report, notes)
+    no_go = np.zeros_like(grid.blocked)
+    for z in zones:
+        if z.no_go:
+            no_go |= z.cells
+    reason = grid.block_reason.copy() if grid.block_reason is not None else \
+        np.where(grid.blocked, 1, BLOCK_FREE).astype(np.uint8)
+    newly = no_go & (reason == BLOCK_FREE)
+    reason[newly] = BLOCK_ZONE
+    typed = sum(int(z.cells.sum()) for z in zones if not z.no_go)
+    notes.append(f"zones: {len(zones)} zone(s); {int(newly.sum())} cell(s) blocked by no-go zones, "
+                 f"{typed} cell(s) passable only to some robot types (docs/zones.md)")
+    grid = replace(grid, blocked=reason != BLOCK_FREE, block_reason=reason, zones=tuple(zones))
+    return grid, _with_notes(report, notes)
+
+
+def _with_notes(report: TerrainReport | None, notes: list[str]) -> TerrainReport | None:
+    if not notes:
+        return report
+    report = report or TerrainReport()
+    return replace(report, notes=tuple(report.notes) + tuple(notes))
+
+
+def zone_at(grid: Grid, rc: tuple[int, int], profile: str | None = None, kind: str | None = None) -> Zone | None:
+    """The first zone closing cell ``rc`` (to this profile and kind when given, else a no-go zone)."""
+    for z in grid.zones:
+        closes = z.no_go if profile is None else not z.admits(profile, kind or "")
+        if closes and z.cells[rc]:
+            return z
+    return None
+
+
+# ---------------------------------------------------------------- rasterising
+
+def _rasterise(shape: _Shape, grid: Grid, known: set[str], notes: list[str]) -> Zone | None:
+    """The cells a zone closes (conservative rule, module docstring); InputError if it misses the area."""
+    for t in shape.passable_to:
+        if t not in known:
+            raise InputError(f"{shape.where}: field '{shape.field}.passable_to': unknown robot type {t!r}: give a "
+                             f"profile kind ({', '.join(KINDS)}) or the name of a profile of the fleet")
+    frame = Frame(grid.rows, grid.cols, grid.cell_size_m)
+    cells = covered_fraction(frame, np.array([shape.geometry], dtype=object)) > ZONE_OVERLAP_TOL
+    inside = cells if grid.block_reason is None else cells & (grid.block_reason != BLOCK_OUTSIDE)
+    if not inside.any():
+        if shape.field.startswith("terrain.osm"):
+            return None  # tagged ground near the area, not in it
+        x0, y0, x1, y1 = shape.geometry.bounds
+        raise InputError(f"{shape.where}: field '{shape.field}': the zone lies outside the area (its bounds "
+                         f"x {x0:.1f} .. {x1:.1f} m, y {y0:.1f} .. {y1:.1f} m from the grid's south-west corner; "
+                         f"the grid is {grid.cols * grid.cell_size_m:g} m x {grid.rows * grid.cell_size_m:g} m)")
+    return Zone(shape.name, shape.reason, shape.passable_to, cells, shapely.to_wkb(shape.geometry),
+                shape.field)
+
+
+def _polygon(rings: list[np.ndarray], field: str, where: str) -> Polygon:
+    """A valid polygon of non-zero area from (n, 2) rings (outer first)."""
+    if not rings or len(rings[0]) < 3 or any(len(r) < 3 for r in rings[1:]):
+        raise InputError(f"{where}: field '{field}': a zone polygon needs rings of at least 3 vertices")
+    poly = Polygon(rings[0], rings[1:])
+    if not poly.is_valid:
+        raise InputError(f"{where}: field '{field}': the polygon is not valid ({explain_validity(poly)}); "
+                         "it must not cross itself")
+    if poly.area <= 0:
+        raise InputError(f"{where}: field '{field}': the polygon has zero area")
+    return poly
+
+
+def _to_local(grid: Grid, lonlat: np.ndarray, field: str, where: str) -> np.ndarray:
+    if grid.crs is None:
+        raise InputError(f"{where}: field '{field}': lon/lat needs an area placed on the map (area.centre, "
+                         "area.polygon or area.geojson); give the zone as xy_m instead")
+    x, y = transformer(WGS84, grid.crs).transform(lonlat[:, 0], lonlat[:, 1])
+    xy = np.column_stack((np.asarray(x) - grid.origin_xy[0], np.asarray(y) - grid.origin_xy[1]))
+    if not np.isfinite(xy).all():
+        raise InputError(f"{where}: field '{field}': the polygon cannot be projected to {grid.crs}")
+    return xy
+
+
+# ---------------------------------------------------------------- zones.areas
+
+def _mission_shapes(mission, grid: Grid, notes: list[str]) -> list[_Shape]:
+    out = []
+    for i, a in enumerate(mission.spec.zones.areas):
+        field, name = f"zones.areas.{i}", a.name or f"zone-{i + 1}"
+        types = tuple(a.passable_to or ())
+        if a.geojson is not None:
+            out += _geojson_shapes(mission, grid, a, field, name, types, notes)
+            continue
+        if a.xy_m is not None:
+            ring, fld = np.asarray(a.xy_m, dtype=float), f"{field}.xy_m"
+        else:
+            fld = f"{field}.lonlat"
+            ring = _to_local(grid, np.asarray(a.lonlat, dtype=float), fld, mission.source)
+        geom = _widen(_polygon([ring], fld, mission.source), a.margin_m)
+        out.append(_Shape(name, a.reason, types, geom, field, mission.source))
+    return out
+
+
+def _widen(geom, margin_m: float):
+    return shapely.buffer(geom, margin_m) if margin_m > 0 else geom
+
+
+def _geojson_shapes(mission, grid, a, field: str, name: str, types: tuple, notes: list[str]) -> list[_Shape]:
+    """One zone per Polygon / MultiPolygon feature of the file (WGS84)."""
+    path = Path(mission.base_dir) / a.geojson
+    fld = f"{field}.geojson"
+    features = _features(path, fld)
+    out = []
+    for j, feat in enumerate(features):
+        at = f"{fld}: feature {j}"
+        props = feat.get("properties") or {}
+        if not isinstance(props, dict):
+            raise InputError(f"{path}: field '{at}': 'properties' must be an object")
+        reason = props.get("reason", a.reason)
+        if not isinstance(reason, str) or not reason.strip():
+            raise InputError(f"{path}: field '{at}': no reason: give properties.reason in the file or "
+                             f"{field}.reason in the mission")
+        ptypes = props.get("passable_to", list(types))
+        if not (isinstance(ptypes, list) and all(isinstance(t, str) and t for t in ptypes)):
+            raise InputError(f"{path}: field '{at}.properties.passable_to': a list of robot types expected")
+        fname = props.get("name")
+        fname = fname if isinstance(fname, str) and fname else (name if len(features) == 1 else f"{name}-{j + 1}")
+        polys = [_polygon([_to_local(grid, _ring(r, at, str(path)), at, str(path)) for r in rings], at, str(path))
+                 for rings in _polygon_rings(feat.get("geometry"), at, path)]
+        geom = _widen(shapely.union_all(polys), a.margin_m)
+        out.append(_Shape(fname, reason, tuple(ptypes), geom, f"{field}.geojson feature {j}", str(path)))
+    return _drop_far_features(out, grid, field, path, notes)
+
+
+def _drop_far_features(shapes: list[_Shape], grid: Grid, field: str, path: Path, notes: list[str]) -> list[_Shape]:
+    """Features of a file that miss the area are dropped with a note; a file of which none is
+    in the area is an error (a file of another place?)."""
+    box = shapely.box(0, 0, grid.cols * grid.cell_size_m, grid.rows * grid.cell_size_m)
+    near = [s for s in shapes if shapely.intersects(s.geometry, box) and not shapely.touches(s.geometry, box)]
+    if not near:
+        raise InputError(f"{path}: field '{field}.geojson': the zone lies outside the area (none of its "
+                         f"{len(shapes)} feature(s) overlaps the {grid.cols} x {grid.rows} cell grid)")
+    if len(near) < len(shapes):
+        notes.append(f"{path.name}: {len(shapes) - len(near)} of {len(shapes)} zone feature(s) lie outside the area")
+    return near
+
+
+def _features(path: Path, field: str) -> list[dict]:
+    """The features of a GeoJSON file (a FeatureCollection, a Feature or a bare geometry)."""
+    def bad(why: str) -> InputError:
+        return InputError(f"{path}: field '{field}': {why}")
+
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=unique_pairs)
+    except FileNotFoundError:
+        raise bad("file not found") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise bad(f"not a readable GeoJSON file ({exc})") from None
+    if not isinstance(doc, dict):
+        raise bad(f"the top level must be a GeoJSON object, got {type(doc).__name__}")
+    crs = doc.get("crs")
+    name = crs.get("properties", {}).get("name", "") if isinstance(crs, dict) and \
+        isinstance(crs.get("properties"), dict) else ""
+    if name and not any(k in str(name).upper() for k in ("CRS84", "4326")):
+        raise bad(f"coordinates must be WGS84 lon/lat, the file says crs {name!r}")
+    if doc.get("type") == "FeatureCollection":
+        feats = doc.get("features")
+        if not isinstance(feats, list) or not feats:
+            raise bad("'features' must be a non-empty list")
+    elif doc.get("type") == "Feature":
+        feats = [doc]
+    else:
+        feats = [{"type": "Feature", "geometry": doc, "properties": {}}]
+    for j, f in enumerate(feats):
+        if not isinstance(f, dict) or f.get("type") != "Feature":
+            raise bad(f"feature {j} is not a GeoJSON Feature")
+    return feats
+
+
+def _polygon_rings(geom, at: str, path: Path) -> list[list]:
+    """The polygons (each a list of rings) of a Polygon or MultiPolygon geometry."""
+    kind = geom.get("type") if isinstance(geom, dict) else type(geom).__name__
+    coords = geom.get("coordinates") if isinstance(geom, dict) else None
+    if kind not in ("Polygon", "MultiPolygon") or not isinstance(coords, list) or not coords:
+        raise InputError(f"{path}: field '{at}': expected a Polygon or MultiPolygon geometry with coordinates, "
+                         f"got {kind}")
+    polys = [coords] if kind == "Polygon" else coords
+    if not all(isinstance(p, list) and p for p in polys):
+        raise InputError(f"{path}: field '{at}': each polygon must be a non-empty list of rings")
+    return polys
+
+
+# ---------------------------------------------------------------- OpenStreetMap tags
+
+def osm_rules(mission) -> dict[str, str | tuple[str, ...]]:
+    """Tag rules in force: the defaults, with the mission's ``zones.osm_tags`` replacing them."""
+    rules = dict(DEFAULT_OSM_RULES)
+    for tag, rule in mission.spec.zones.osm_tags.items():
+        key, eq, value = tag.partition("=")
+        if not (eq and key.strip() and value.strip()) or tag != tag.strip():
+            raise InputError(f"{mission.source}: field 'zones.osm_tags.{tag}': an OpenStreetMap tag is written "
+                             "key=value, e.g. highway=steps")
+        rules[tag] = rule if isinstance(rule, str) else tuple(rule)
+    return {t: r for t, r in rules.items() if r != "ignore"}
+
+
+def _osm_shapes(mission, grid: Grid, notes: list[str]) -> list[_Shape]:
+    """One zone per tag rule, from the ways of the OSM file that carry the tag."""
+    spec = mission.spec
+    if not spec.terrain.osm:
+        if spec.zones.osm_tags:
+            raise InputError(f"{mission.source}: field 'zones.osm_tags': there is no OpenStreetMap file "
+                             "(terrain.osm) to read tags from")
+        return []
+    rules = osm_rules(mission)
+    if not rules or grid.crs is None:
+        return []
+    path = Path(mission.base_dir) / spec.terrain.osm
+    ways, nodes, rels = _read_tagged(path, set(rules))
+    tr = transformer(WGS84, grid.crs)
+    out = []
+    for tag, rule in rules.items():
+        geoms = [_way_geometry(refs, tags, nodes, tr, grid) for t, tags, refs in ways if t == tag]
+        geoms = [g for g in geoms if g is not None]
+        if rels.get(tag):
+            notes.append(f"{path.name}: {rels[tag]} multipolygon relation(s) tagged {tag} are not read as zones "
+                         "(give them in zones.areas)")
+        if not geoms:
+            continue
+        types = () if rule == "no_go" else tuple(rule)
+        what = "no robot" if not types else "only " + ", ".join(types)
+        out.append(_Shape(f"osm {tag}", f"OpenStreetMap {tag} ({len(geoms)} way(s)): {what}", types,
+                          shapely.union_all(geoms), f"terrain.osm {tag}", str(path)))
+    return out
+
+
+def _read_tagged(path: Path, tags: set[str]) -> tuple[list, dict, dict]:
+    """(tag, tags, node refs) of the ways carrying one of ``tags``, their nodes' lon/lat, and
+    per tag the number of multipolygon relations carrying it."""
+    ways, rels = [], {}
+    try:
+        for w in osmium.FileProcessor(str(path), osmium.osm.WAY):
+            wt = dict(w.tags)
+            for tag in sorted(t for t in tags if wt.get(t.partition("=")[0]) == t.partition("=")[2]):
+                ways.append((tag, wt, [n.ref for n in w.nodes]))
+        for r in osmium.FileProcessor(str(path), osmium.osm.RELATION):
+            rt = dict(r.tags)
+            for tag in (t for t in tags if rt.get(t.partition("=")[0]) == t.partition("=")[2]):
+                rels[tag] = rels.get(tag, 0) + 1
+        need = {n for _, _, refs in ways for n in refs}
+        nodes = {}
+        if need:
+            for n in osmium.FileProcessor(str(path), osmium.osm.NODE):
+                if n.id in need and n.location.valid():
+                    nodes[n.id] = (n.location.lon, n.location.lat)
+    except RuntimeError as exc:
+        raise InputError(f"{path}: field 'terrain.osm': cannot read the OSM file: {exc}") from None
+    return ways, nodes, rels
+
+
+def _way_geometry(refs: list, tags: dict, nodes: dict, tr, grid: Grid):
+    """A closed area way as its polygon; a line (steps, a road) as a corridor of half its width.
+    Nodes missing from the file are skipped (the known stretches are kept)."""
+    pts = np.array([nodes[r] for r in refs if r in nodes], dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        return None
+    x, y = tr.transform(pts[:, 0], pts[:, 1])
+    xy = np.column_stack((np.asarray(x) - grid.origin_xy[0], np.asarray(y) - grid.origin_xy[1]))
+    closed = len(refs) >= 4 and refs[0] == refs[-1] and len(pts) == len(refs)
+    is_line = "highway" in tags and tags.get("area") != "yes"
+    if closed and not is_line:
+        poly = shapely.make_valid(Polygon(xy))
+        return poly if poly.area > 0 else None
+    return shapely.buffer(LineString(xy), _half_width(tags))
+
+
+__all__ = ["apply_zones", "zone_at", "osm_rules", "DEFAULT_OSM_RULES", "ZONE_OVERLAP_TOL", "KINDS"]
