@@ -132,11 +132,33 @@ def _north_arrow(ax) -> None:
                 bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
 
 
+def _zones(ax, grid) -> None:
+    """Zone outlines (docs/zones.md): no-go red and hatched, per-type zones orange and dashed."""
+    import shapely
+
+    x0, y0 = grid.origin_xy
+    labelled = set()
+    for z in grid.zones:
+        kind = "no-go zone" if z.no_go else "zone passable to " + ", ".join(z.passable_to)
+        colour, style = ("red", "-") if z.no_go else ("darkorange", "--")
+        parts = [p for p in shapely.get_parts(shapely.from_wkb(z.geometry_wkb)) if p.geom_type == "Polygon"]
+        for poly in parts:
+            xy = np.asarray(poly.exterior.coords)
+            ax.fill(xy[:, 0] + x0, xy[:, 1] + y0, fill=False, ec=colour, ls=style, lw=1.4,
+                    hatch="///" if z.no_go else None, zorder=4, label=None if kind in labelled else kind)
+            labelled.add(kind)
+        if parts:
+            c = max(parts, key=lambda p: p.area).representative_point()
+            ax.annotate(z.name, (c.x + x0, c.y + y0), fontsize=6, color=colour, ha="center", zorder=6,
+                        bbox={"fc": "white", "ec": "none", "alpha": 0.6, "pad": 0.5})
+
+
 def map_figure(view):
     """The paths over the terrain in the planning CRS."""
     grid, s = view.grid, view.summary
     fig, ax = plt.subplots(figsize=MAP_SIZE_IN)
     _background(ax, grid)
+    _zones(ax, grid)  # zones block (docs/zones.md)
     if view.samples is not None:
         for rs, colour in zip(view.samples.robots, colours(len(view.samples.robots))):
             _path(ax, rs, colour)

@@ -58,6 +58,7 @@ class _Shape:
     geometry: object  # shapely (Multi)Polygon, local metres
     field: str  # mission field, e.g. "zones.areas.2"
     where: str  # file holding it (the mission, or the GeoJSON file)
+    from_osm: bool = False  # an OSM tag rule: no zone (rather than an error) where the area has none
 
 
 def apply_zones(mission, grid: Grid, report: TerrainReport | None) -> tuple[Grid, TerrainReport | None]:
@@ -115,7 +116,7 @@ def _rasterise(shape: _Shape, grid: Grid, known: set[str], notes: list[str]) -> 
     cells = covered_fraction(frame, np.array([shape.geometry], dtype=object)) > ZONE_OVERLAP_TOL
     inside = cells if grid.block_reason is None else cells & (grid.block_reason != BLOCK_OUTSIDE)
     if not inside.any():
-        if shape.field.startswith("terrain.osm"):
+        if shape.from_osm:
             return None  # tagged ground near the area, not in it
         x0, y0, x1, y1 = shape.geometry.bounds
         raise InputError(f"{shape.where}: field '{shape.field}': the zone lies outside the area (its bounds "
@@ -180,23 +181,24 @@ def _geojson_shapes(mission, grid, a, field: str, name: str, types: tuple, notes
     features = _features(path, fld)
     out = []
     for j, feat in enumerate(features):
-        at = f"{fld}: feature {j}"
+        at, where = f"features.{j}", str(path)  # the field inside the GeoJSON file
         props = feat.get("properties") or {}
         if not isinstance(props, dict):
-            raise InputError(f"{path}: field '{at}': 'properties' must be an object")
+            raise InputError(f"{where}: field '{at}.properties': must be an object")
+        polys = [_polygon([_to_local(grid, _ring(r, f"{at}.geometry", where), f"{at}.geometry", where)
+                           for r in rings], f"{at}.geometry", where)
+                 for rings in _polygon_rings(feat.get("geometry"), f"{at}.geometry", path)]
         reason = props.get("reason", a.reason)
         if not isinstance(reason, str) or not reason.strip():
-            raise InputError(f"{path}: field '{at}': no reason: give properties.reason in the file or "
-                             f"{field}.reason in the mission")
+            raise InputError(f"{where}: field '{at}.properties.reason': no reason: give it in the feature's "
+                             f"properties or as {field}.reason in the mission")
         ptypes = props.get("passable_to", list(types))
         if not (isinstance(ptypes, list) and all(isinstance(t, str) and t for t in ptypes)):
-            raise InputError(f"{path}: field '{at}.properties.passable_to': a list of robot types expected")
+            raise InputError(f"{where}: field '{at}.properties.passable_to': a list of robot types expected")
         fname = props.get("name")
         fname = fname if isinstance(fname, str) and fname else (name if len(features) == 1 else f"{name}-{j + 1}")
-        polys = [_polygon([_to_local(grid, _ring(r, at, str(path)), at, str(path)) for r in rings], at, str(path))
-                 for rings in _polygon_rings(feat.get("geometry"), at, path)]
         geom = _widen(shapely.union_all(polys), a.margin_m)
-        out.append(_Shape(fname, reason, tuple(ptypes), geom, f"{field}.geojson feature {j}", str(path)))
+        out.append(_Shape(fname, reason, tuple(ptypes), geom, f"{at}.properties", where))
     return _drop_far_features(out, grid, field, path, notes)
 
 
@@ -297,8 +299,10 @@ def _osm_shapes(mission, grid: Grid, notes: list[str]) -> list[_Shape]:
             continue
         types = () if rule == "no_go" else tuple(rule)
         what = "no robot" if not types else "only " + ", ".join(types)
+        given = tag in spec.zones.osm_tags  # the user's rule: its errors name the mission field
+        field, where = (f"zones.osm_tags.{tag}", mission.source) if given else (f"terrain.osm {tag}", str(path))
         out.append(_Shape(f"osm {tag}", f"OpenStreetMap {tag} ({len(geoms)} way(s)): {what}", types,
-                          shapely.union_all(geoms), f"terrain.osm {tag}", str(path)))
+                          shapely.union_all(geoms), field, where, from_osm=True))
     return out
 
 
