@@ -123,14 +123,9 @@ def test_every_planner_keeps_each_type_out_of_what_it_cannot_pass(method):
     assert not rubble[by["wheeled-1"]].any()
     assert rubble[by["quadruped-2"]].any()  # ERR 100 %: the quadruped explores the rubble
     assert out.lower_bound_epochs <= plan.mission_epochs
-
-
-def test_bound_stays_below_the_exact_optimum_with_zones():
-    m, g = grid_of(mixed({"areas": [HOLE, RUBBLE]}, solver={"method": "milp", "time_limit_s": 30}))
-    p = build_problem(m, 2, g)
-    out = solve(p, options_of(m))
-    assert out.plan.info.status.value == "optimal"
-    assert lower_bound(p).lower_bound_epochs <= out.plan.mission_epochs
+    if method == "milp":  # the bound, on the per-type tables, is below the proven optimum
+        assert plan.info.status.value == "optimal"
+        assert lower_bound(p).lower_bound_epochs <= plan.mission_epochs
 
 
 def test_cells_no_robot_of_the_fleet_can_pass_are_proven_out_of_reach():
