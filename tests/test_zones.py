@@ -240,6 +240,13 @@ BAD = [
     ({"areas": [dict(HOLE, geojson="z.geojson")]}, r"zones.areas.0': .*give exactly one of lonlat"),
     ({"osm_tags": {"highway=steps": "ignore"}}, r"zones.osm_tags': there is no OpenStreetMap file"),
 ]
+PLACED = {"width_m": 60, "height_m": 60, "centre": {"lat": 41.40, "lon": 2.17}}
+
+
+def test_a_zone_that_cannot_be_projected_is_an_error():
+    far = [[93.0, 0.0], [94.0, 0.0], [94.0, 1.0]]  # 90 degrees from UTM zone 31N: no finite projection
+    with pytest.raises(InputError, match=r"mission: field 'zones.areas.0.lonlat': the polygon cannot be projected"):
+        grid_of(mixed({"areas": [dict(HOLE, xy_m=None, lonlat=far)]}, area=PLACED))
 
 
 @pytest.mark.parametrize("zones, message", BAD)
@@ -301,6 +308,15 @@ def test_osm_steps_are_legged_only_and_construction_is_no_go(tmp_path):
     assert [tuple(rc) for rc in np.argwhere(steps.cells)] == [(r, 3) for r in range(6)]  # a 2 m wide corridor at x 35 m
     assert [tuple(rc) for rc in np.argwhere(site.cells)] == [(r, c) for r in (3, 4, 5) for c in (0, 1, 2)]
     assert (g.block_reason[site.cells] == BLOCK_ZONE).all() and not g.blocked[steps.cells].any()
+
+
+def test_a_closed_ring_of_steps_is_a_corridor_not_the_square_it_encloses(tmp_path):
+    area = {"width_m": 60, "height_m": 60, "centre": {"lat": 41.40, "lon": 2.17}}
+    _, g0 = grid_of(mixed({"areas": []}, area=area))
+    write_osm(tmp_path / "ring.osm", [(3, local_ring(g0, 15, 15, 45, 45), {"highway": "steps"})])
+    _, g = grid_of(mixed({}, area=area, terrain={"osm": "ring.osm"}), base_dir=tmp_path)
+    cells = g.zones[0].cells
+    assert cells[1, 1] and cells[1, 2] and cells[4, 4] and not cells[2, 2] and not cells[0, 0]
 
 
 def test_osm_tag_rules_can_be_overridden(tmp_path):
