@@ -342,3 +342,15 @@ def test_eixample_example_zones_on_the_real_map():
     assert any(n.startswith("zones: 2 zone(s)") for n in report.notes)
     costs = fleet_costs(m, g)
     assert not rubble.cells.reshape(-1)[costs["wheeled@0.7mps"].dst].any()
+
+
+def test_cells_geojson_names_the_zones_of_each_cell():
+    from sarplan.terrain.export import cells_geojson
+
+    _, g = grid_of(mixed({"areas": [dict(HOLE, xy_m=[[12, 14], [41, 17], [33, 48]]), RUBBLE]}, area=PLACED))
+    props = {f["properties"]["cell"]: f["properties"] for f in cells_geojson(g)["features"]}
+    for cell, p in props.items():
+        rc = g.row_col(cell)
+        assert p["zones"] == [z.name for z in g.zones if z.cells[rc]]
+        assert (p["block_reason"] == "no-go zone") == bool(g.zones[0].cells[rc])
+    assert sum("rubble" in p["zones"] for p in props.values()) == g.zones[1].cells.sum() > 0

@@ -137,6 +137,12 @@ def _zones(ax, grid) -> None:
     import shapely
 
     x0, y0 = grid.origin_xy
+    if grid.zones and grid.block_reason is not None and (grid.block_reason == 3).any():  # BLOCK_ZONE
+        from matplotlib.colors import ListedColormap
+
+        ax.imshow(np.where(grid.block_reason == 3, 1.0, np.nan), origin="lower", extent=_extent(grid),
+                  cmap=ListedColormap(["#f6d0cc"]), vmin=0, vmax=1, interpolation="nearest", zorder=3)
+        ax.plot([], [], "s", color="#f6d0cc", ms=8, label="cells a no-go zone closes")
     labelled = set()
     for z in grid.zones:
         kind = "no-go zone" if z.no_go else "zone passable to " + ", ".join(z.passable_to)

@@ -63,6 +63,7 @@ def cells_geojson(grid: Grid, explored_epoch: np.ndarray | None = None, step_s: 
 
     ``explored_epoch`` ((n_cells,) or (rows, cols), planning steps, -1 = never) becomes null
     when never; with ``step_s`` each cell also gets ``explored_s``, the time in seconds.
+    A grid with zones gives each cell ``zones``: the names of the zones that close it.
     """
     crs = _placed(grid, "cells GeoJSON")
     rows, cols, cell = grid.rows, grid.cols, grid.cell_size_m
@@ -88,6 +89,7 @@ def cells_geojson(grid: Grid, explored_epoch: np.ndarray | None = None, step_s: 
                     "elevation_m": round(float(elev[r, c]), 3), "slope_deg": round(float(slope[r, c]), 3),
                     "blocked": bool(grid.blocked[r, c]), "block_reason": REASONS.get(int(reason[r, c]), "blocked"),
                     "explored_epoch": e,
+                    **({"zones": [z.name for z in grid.zones if z.cells[r, c]]} if grid.zones else {}),
                     **({} if step_s is None else {"explored_s": None if e is None else round(e * step_s, 6)}),
                 },
             })
