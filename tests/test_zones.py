@@ -265,6 +265,8 @@ def test_bad_zone_input_names_the_file_and_field(zones, message, tmp_path):
      r"field 'zones.areas.0.geojson': the zone lies outside the area"),
     (json.dumps(_fc(([[2.0, 41.0], [200, 41.0], [2.1, 41.1], [2.0, 41.0]], {"reason": "x"}))),
      r"field 'features.0.geometry': vertex 1"),
+    ('{"type": "Polygon", "coordinates": [[[2.0, 41.0], [NaN, 41.0], [2.1, 41.1], [2.0, 41.0]]]}',
+     r"field 'zones.areas.0.geojson': not a readable GeoJSON file \(NaN is not a number JSON allows"),
     (json.dumps(_fc(([[2.0, 41.0], [2.1, 41.0], [2.1, 41.1], [2.0, 41.0]], {"reason": "x", "passable_to": "all"}))),
      r"field 'features.0.properties.passable_to': a list of robot types"),
 ])
@@ -354,3 +356,22 @@ def test_cells_geojson_names_the_zones_of_each_cell():
         assert p["zones"] == [z.name for z in g.zones if z.cells[rc]]
         assert (p["block_reason"] == "no-go zone") == bool(g.zones[0].cells[rc])
     assert sum("rubble" in p["zones"] for p in props.values()) == g.zones[1].cells.sum() > 0
+
+
+def test_the_map_draws_each_zone_and_the_cells_no_go_zones_close():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sarplan.report.plots import _zones
+
+    _, g = grid_of(mixed({"areas": [HOLE, RUBBLE]}))
+    fig, ax = plt.subplots()
+    _zones(ax, g)
+    labels = ax.get_legend_handles_labels()[1]
+    assert labels == ["cells a no-go zone closes", "no-go zone", "zone passable to quadruped"]
+    assert sorted(t.get_text() for t in ax.texts) == ["hole", "rubble"]
+    shown = ax.images[0].get_array()
+    assert (~np.isnan(np.asarray(shown, float)) == g.zones[0].cells).all()
+    plt.close(fig)

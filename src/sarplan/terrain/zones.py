@@ -31,7 +31,7 @@ from shapely.geometry import LineString, Polygon
 from shapely.validation import explain_validity
 
 from sarplan.errors import InputError
-from sarplan.io import unique_pairs
+from sarplan.io import read_text_file, unique_pairs
 from sarplan.terrain.area import Frame, _ring
 from sarplan.terrain.cover import covered_fraction
 from sarplan.terrain.geo import WGS84, transformer
@@ -220,11 +220,12 @@ def _features(path: Path, field: str) -> list[dict]:
     def bad(why: str) -> InputError:
         return InputError(f"{path}: field '{field}': {why}")
 
+    if not path.exists():
+        raise bad("file not found")
+    text = read_text_file(path, f"the zones file of field '{field}'")  # size, folder and encoding checked
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=unique_pairs)
-    except FileNotFoundError:
-        raise bad("file not found") from None
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        doc = json.loads(text, object_pairs_hook=unique_pairs, parse_constant=_no_constant)
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError is a ValueError
         raise bad(f"not a readable GeoJSON file ({exc})") from None
     if not isinstance(doc, dict):
         raise bad(f"the top level must be a GeoJSON object, got {type(doc).__name__}")
@@ -245,6 +246,10 @@ def _features(path: Path, field: str) -> list[dict]:
         if not isinstance(f, dict) or f.get("type") != "Feature":
             raise bad(f"feature {j} is not a GeoJSON Feature")
     return feats
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a number JSON allows")
 
 
 def _polygon_rings(geom, at: str, path: Path) -> list[list]:
