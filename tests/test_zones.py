@@ -375,3 +375,11 @@ def test_the_map_draws_each_zone_and_the_cells_no_go_zones_close():
     shown = ax.images[0].get_array()
     assert (~np.isnan(np.asarray(shown, float)) == g.zones[0].cells).all()
     plt.close(fig)
+
+
+def test_the_note_counts_the_cells_each_kind_of_zone_closes():
+    corner = dict(HOLE, name="corner", xy_m=[[0, 40], [10, 40], [10, 50], [0, 50]])  # one rubble cell, no-go too
+    m = parse_mission(mixed({"areas": [corner, RUBBLE]}))
+    notes = build_grid(m)[1].notes
+    assert "zones: 2 zone(s); 1 cell(s) blocked by no-go zones, 3 open cell(s) passable only to some robot types " \
+           "(docs/zones.md)" in notes

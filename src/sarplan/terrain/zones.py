@@ -69,7 +69,7 @@ def apply_zones(mission, grid: Grid, report: TerrainReport | None) -> tuple[Grid
     notes: list[str] = []
     shapes = _mission_shapes(mission, grid, notes) + _osm_shapes(mission, grid, notes)
     known = set(KINDS) | {m.profile.name for m in mission.fleet}
-    zones = [_rasterise(s, grid, known, notes) for s in shapes]
+    zones = [_rasterise(s, grid, known) for s in shapes]
     zones = [z for z in zones if z is not None]
     if not zones:
         return grid, _with_notes(report, notes)
@@ -81,9 +81,13 @@ def apply_zones(mission, grid: Grid, report: TerrainReport | None) -> tuple[Grid
         np.where(grid.blocked, 1, BLOCK_FREE).astype(np.uint8)
     newly = no_go & (reason == BLOCK_FREE)
     reason[newly] = BLOCK_ZONE
-    typed = sum(int(z.cells.sum()) for z in zones if not z.no_go)
+    typed = np.zeros_like(no_go)
+    for z in zones:
+        if not z.no_go:
+            typed |= z.cells
+    typed &= reason == BLOCK_FREE
     notes.append(f"zones: {len(zones)} zone(s); {int(newly.sum())} cell(s) blocked by no-go zones, "
-                 f"{typed} cell(s) passable only to some robot types (docs/zones.md)")
+                 f"{int(typed.sum())} open cell(s) passable only to some robot types (docs/zones.md)")
     grid = replace(grid, blocked=reason != BLOCK_FREE, block_reason=reason, zones=tuple(zones))
     return grid, _with_notes(report, notes)
 
@@ -106,7 +110,7 @@ def zone_at(grid: Grid, rc: tuple[int, int], profile: str | None = None, kind: s
 
 # ---------------------------------------------------------------- rasterising
 
-def _rasterise(shape: _Shape, grid: Grid, known: set[str], notes: list[str]) -> Zone | None:
+def _rasterise(shape: _Shape, grid: Grid, known: set[str]) -> Zone | None:
     """The cells a zone closes (conservative rule, module docstring); InputError if it misses the area."""
     for t in shape.passable_to:
         if t not in known:
