@@ -18,14 +18,14 @@ zones:
     - name: gas-leak cordon
       reason: police cordon round a gas leak
       lonlat:              # WGS84 [lon, lat]
-        - [2.150951, 41.383540]
-        - [2.151429, 41.383580]
-        - [2.151377, 41.383849]
-        - [2.150900, 41.383810]
+        - [2.151040, 41.384045]
+        - [2.151518, 41.384076]
+        - [2.151490, 41.384391]
+        - [2.151012, 41.384360]
     - geojson: eixample-zones-rubble.geojson
 epoch_s: 10
 speed_mps: 0.7
-err_percent: 60
+err_percent: 50
 trt_s: 3000
 tfs: 2
 fleet:
@@ -41,4 +41,4 @@ battery:
   reserve_percent: 10
 solver:
   method: large            # the large-area planner (docs/large-areas.md)
-  time_limit_s: 30
+  time_limit_s: 60
