@@ -229,3 +229,18 @@ def test_continuous_plan_file_speaks_seconds(tmp_path):
     v = subprocess.run([sys.executable, "-m", "sarplan.cli", "validate", str(f), str(tmp_path / "o" / "plan.json")],
                        capture_output=True, text=True)
     assert v.returncode == 0 and " s " in v.stdout, v.stdout + v.stderr
+
+
+def test_progress_lines_read_times_as_the_mission_does(capsys):
+    """The solve's progress lines give seconds in continuous timing and epochs in epoch timing,
+    never raw planning steps."""
+    from sarplan.cli import _Progress
+
+    shown = _Progress(quiet=False, step_s=0.25)
+    shown.solving(2, 10.0, 400, 300)
+    line = capsys.readouterr().err
+    assert "incumbent 100.0 s" in line and "bound 75.0 s" in line and "gap 25.0 %" in line
+    shown = _Progress(quiet=False)
+    shown.solving(1, 10.0, None, 7)
+    line = capsys.readouterr().err
+    assert "incumbent -" in line and "bound 7 epochs" in line

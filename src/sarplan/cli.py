@@ -116,7 +116,7 @@ def plan(
 
     out_path, created = _prepare_out_dir(out_dir) if out_dir is not None else (None, [])
     try:
-        with _Progress(quiet) as shown:
+        with _Progress(quiet, mission.step_s if mission.continuous else None) as shown:
             result = plan_mission(mission, options, progress=shown.size_done, solve_progress=shown.solving)
         s = summary(result)
         written = write_outputs(result, out_path) if out_path is not None else []
@@ -136,8 +136,9 @@ class _Progress:
     most every ``PROGRESS_EVERY_S``, and a heartbeat every ``HEARTBEAT_S`` while a step (a
     bound, a MILP) runs without reporting; nothing with ``--quiet``."""
 
-    def __init__(self, quiet: bool):
-        self.quiet, self.k, self.t0 = quiet, 1, time.perf_counter()
+    def __init__(self, quiet: bool, step_s: float | None = None):
+        """``step_s``: the planning step in seconds where times read as seconds (continuous timing)."""
+        self.quiet, self.k, self.t0, self.step_s = quiet, 1, time.perf_counter(), step_s
         self.last_line, self.last_solve, self.incumbent, self.bound = self.t0, 0.0, None, None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._beat, daemon=True)
@@ -160,23 +161,27 @@ class _Progress:
         if not self.quiet:
             self._line(f"  fleet size {k}: {outcome.status.value} ({outcome.solve_time_s:.2f} s, {outcome.method})")
 
+    def _time(self, steps) -> str:
+        """A count of planning steps as the mission reads times: seconds, or epochs."""
+        if steps is None:
+            return "-"
+        return f"{steps * self.step_s:.1f} s" if self.step_s is not None else f"{steps} epochs"
+
     def solving(self, k: int, elapsed: float, incumbent, bound) -> None:
-        """A solve reports its incumbent (epochs or None) and proven bound."""
+        """A solve reports its incumbent (planning steps or None) and proven bound."""
         self.k, self.incumbent, self.bound = k, incumbent, bound
         if self.quiet or elapsed - self.last_solve < PROGRESS_EVERY_S:
             return
         self.last_solve = elapsed
         gap = "-" if incumbent is None else f"{100 * max(0, incumbent - bound) / incumbent:.1f} %"
-        self._line(f"    k={k} {elapsed:5.0f} s  incumbent {incumbent if incumbent is not None else '-'}  "
-                   f"bound {bound}  gap {gap}")
+        self._line(f"    k={k} {elapsed:5.0f} s  incumbent {self._time(incumbent)}  bound {self._time(bound)}  gap {gap}")
 
     def _beat(self) -> None:
         while not self._stop.wait(1.0):
             now = time.perf_counter()
             if now - self.last_line >= HEARTBEAT_S:
-                best = "-" if self.incumbent is None else self.incumbent
                 self._line(f"    fleet size {self.k}: still solving, {now - self.t0:.0f} s into the run "
-                           f"(incumbent {best}, bound {'-' if self.bound is None else self.bound})")
+                           f"(incumbent {self._time(self.incumbent)}, bound {self._time(self.bound)})")
 
 
 def _check_time_limit(time_limit: float | None) -> None:
