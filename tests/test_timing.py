@@ -244,3 +244,16 @@ def test_progress_lines_read_times_as_the_mission_does(capsys):
     shown.solving(1, 10.0, None, 7)
     line = capsys.readouterr().err
     assert "incumbent -" in line and "bound 7 epochs" in line
+
+
+def test_heartbeat_names_no_fleet_size_that_is_not_being_solved():
+    """After the last fleet size ends (writing outputs, say) the heartbeat claims no next size."""
+    from types import SimpleNamespace
+
+    from sarplan.cli import _Progress
+
+    shown = _Progress(quiet=True, step_s=0.5)
+    shown.solving(2, 1.0, 10, 8)
+    assert "fleet size 2: still solving" in shown._heartbeat(5.0) and "bound 4.0 s" in shown._heartbeat(5.0)
+    shown.size_done(2, SimpleNamespace())
+    assert "fleet size" not in shown._heartbeat(6.0).replace("fleet size 2 done", "")

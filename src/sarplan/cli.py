@@ -180,8 +180,15 @@ class _Progress:
         while not self._stop.wait(1.0):
             now = time.perf_counter()
             if now - self.last_line >= HEARTBEAT_S:
-                self._line(f"    fleet size {self.k}: still solving, {now - self.t0:.0f} s into the run "
-                           f"(incumbent {self._time(self.incumbent)}, bound {self._time(self.bound)})")
+                self._line(self._heartbeat(now - self.t0))
+
+    def _heartbeat(self, elapsed: float) -> str:
+        """What is running: a solve that has reported, or work between fleet sizes (bounds, outputs)."""
+        if self.incumbent is None and self.bound is None:
+            done = f" (fleet size {self.k - 1} done)" if self.k > 1 else ""
+            return f"    still working, {elapsed:.0f} s into the run{done}"
+        return (f"    fleet size {self.k}: still solving, {elapsed:.0f} s into the run "
+                f"(incumbent {self._time(self.incumbent)}, bound {self._time(self.bound)})")
 
 
 def _check_time_limit(time_limit: float | None) -> None:
