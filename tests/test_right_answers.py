@@ -339,3 +339,22 @@ def test_an_unknown_err_basis_is_bad_input(tmp_path):
     f.write_text(yaml.safe_dump(mission_dict(conventions={"moves": "paper", "err_of": "visible"})))
     r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(f)], capture_output=True, text=True)
     assert r.returncode == 2 and "m.yaml: field 'conventions.err_of'" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_no_covering_plan_is_not_printed_as_zero_cells_explored(monkeypatch, tmp_path):
+    # when the most-coverage search finds no plan, the answer gives only the bound: it must not
+    # read as a plan that explores 0 cells
+    from typer.testing import CliRunner
+
+    import sarplan.fleet as fleet
+    from sarplan.cli import app
+
+    import yaml
+
+    monkeypatch.setattr(fleet, "most_coverage", lambda problem, *a, **k: (None, 7))
+    f = tmp_path / "m.yaml"
+    f.write_text(yaml.safe_dump(mission_dict(tfs=2)))
+    run = CliRunner().invoke(app, ["plan", str(f), "--quiet"])
+    assert run.exit_code == 3, run.output
+    assert "Most by TRT with 2 robots: no plan found; no plan explores more than 7 cells" in run.output
+    assert "0 cells" not in run.output

@@ -294,8 +294,11 @@ def _print_summary(s: dict, written: list[Path]) -> None:
         mc = s.get("max_coverage")
         if mc:
             bound = "" if mc["bound_cells"] is None else f"; no plan explores more than {mc['bound_cells']} cells by TRT"
-            out.print(f"Most by TRT with {s['tfs']} robots: {mc['explored_cells']} cells "
-                      f"({100 * mc['explored_fraction_by_trt']:.1f} %){bound}")
+            if mc["fleet_size"] is None:  # no covering plan was found: only the bound is known
+                out.print(f"Most by TRT with {s['tfs']} robots: no plan found{bound}")
+            else:
+                out.print(f"Most by TRT with {s['tfs']} robots: {mc['explored_cells']} cells "
+                          f"({100 * mc['explored_fraction_by_trt']:.1f} %){bound}")
     for note in s.get("notes", []):
         out.print(f"note: {_u(note)}")
     _print_written(written)
