@@ -60,8 +60,7 @@ def table(tiny: bool) -> None:
     for label, profile, speed in robots[1:2] if tiny else robots:
         for site_label, site in SITES[:1] if tiny else SITES:
             m = mission(site, profile, speed, single=True)
-            engine = EngineConfig(mass_kg=7.51)  # the calibrated profile's masses are energy masses
-            t = run_mission(m.source, mission=m, engine=engine).result.totals()
+            t = run_mission(m.source, mission=m).result.totals()
             print(f"| {label} | {site_label} | {t['moves']} | {t['predicted_moving_s']:.0f} | {t['measured_moving_s']:.0f} | "
                   f"{pct(t['moving_time_error'])} | {t['predicted_motion_J']:,.0f} | {t['measured_motion_J']:,.0f} | "
                   f"{pct(t['motion_energy_error'])} | {len(t['refused'])}: {'; '.join(t['refused'])[:160]} |", flush=True)

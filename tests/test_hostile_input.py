@@ -187,6 +187,7 @@ PROFILE_REALS = [  # (field, bundled profile it is set on, lo, hi, lo_open, hi_o
     ("components_W.motion_1_mps", "wheeled", 0, limits.MAX_POWER_W, False, False),
     ("motion.mu", "wheeled", 0, limits.MAX_MU, False, False),
     ("motion.regen_efficiency", "wheeled", 0, 1, False, False),
+    ("motion.efficiency", "wheeled", limits.MIN_EFFICIENCY, 1, False, False),
     ("motion.table_speed_mps", "quadruped", limits.MIN_SPEED_MPS, limits.MAX_SPEED_MPS, False, False),
     ("motion.slope_table_deg_W.0.0", "quadruped", -90, 90, True, True),
     ("motion.slope_table_deg_W.0.1", "quadruped", 0, limits.MAX_POWER_W, False, False),

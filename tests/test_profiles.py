@@ -106,3 +106,70 @@ def test_slope_table_rows_too_close_for_a_line_are_refused(gap):
         parse_profile(data, source="p.yaml")
     data["motion"]["slope_table_deg_W"] = [[5.0, 160.0], [5.02, 203.0], [0.0, 143.0]]  # 0.02 deg apart: fine
     assert parse_profile(data, source="p.yaml").slope_fit()[1] > 0
+
+
+# ---- motion.efficiency (wheeled): the battery pays the wheel work over the drive's efficiency ----
+
+def _with_efficiency(eff: float, **motion):
+    from sarplan.profiles import parse_profile
+
+    data = load_profile("wheeled").model_dump()
+    data["motion"].update(efficiency=eff, **motion)
+    return parse_profile(data, source="p.yaml")
+
+
+def test_efficiency_defaults_to_one_so_existing_profiles_keep_their_numbers():
+    w = load_profile("wheeled")
+    assert w.motion.efficiency == 1.0
+    theta = np.radians([-20.0, 0.0, 7.0])
+    same = _with_efficiency(1.0)
+    assert np.array_equal(w.motion_energy_J(2.0, theta, 0.4), same.motion_energy_J(2.0, theta, 0.4))
+
+
+def test_efficiency_divides_the_work_the_battery_pays_and_not_what_gravity_gives_back():
+    theta = np.radians(8.0)
+    half = _with_efficiency(0.5, regen_efficiency=0.5)
+    work = 7.51 * G * (0.1 * np.cos(theta) + np.sin(theta)) * 3.0
+    assert float(half.motion_energy_J(3.0, theta, 0.4)) == pytest.approx(work / 0.5)
+    down = -np.radians(20.0)
+    back = 7.51 * G * (0.1 * np.cos(down) + np.sin(down)) * 3.0  # negative: gravity's work
+    assert float(half.motion_energy_J(3.0, down, 0.4)) == pytest.approx(0.5 * back)
+
+
+def test_efficiency_lowers_the_uphill_speed_the_motor_power_allows():
+    theta = np.radians(15.0)
+    eff = 0.8
+    p = _with_efficiency(eff)
+    force = 7.51 * G * (0.1 * np.cos(theta) + np.sin(theta))
+    assert float(p.speed_on_grade(theta, 0.4)) == pytest.approx(8.0 * eff / force)
+    assert float(p.motion_power_W(theta, p.speed_on_grade(theta, 0.4))) == pytest.approx(8.0)
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.5, 1.01, 0.001, "0.8", None])
+def test_efficiency_out_of_range_is_an_input_error(bad):
+    with pytest.raises(InputError, match=r"p\.yaml.*motion.*efficiency"):
+        _with_efficiency(bad)
+
+
+def test_cost_tables_charge_the_efficiency():
+    """The planner's arc energies and uphill travel times use the profile's efficiency."""
+    from sarplan.costs import arc_costs
+    from sarplan.types import Grid
+
+    x = (np.arange(4) + 0.5) * 5.0
+    grid = Grid(3, 4, 5.0, np.tile(x * np.tan(np.radians(12.0)), (3, 1)), np.zeros((3, 4), bool))
+    base = arc_costs(grid, load_profile("wheeled"), 0.4, 10.0, "physical")
+    low = arc_costs(grid, _with_efficiency(0.5), 0.4, 10.0, "physical")
+    a, b = grid.cell_of(1, 1), grid.cell_of(1, 2)  # east: uphill 12 deg
+    up, down = base.index[(a, b)], base.index[(b, a)]
+    assert low.energy_J[up] == pytest.approx(2 * base.energy_J[up])
+    assert low.travel_s[up] > base.travel_s[up] * 1.5  # half the power reaches the wheels
+    assert low.energy_J[down] == base.energy_J[down] == 0.0  # gravity pays, nothing recovered
+
+
+def test_the_calibrated_profile_carries_its_real_masses_and_the_fitted_efficiency():
+    from sarplan.profiles import bundled_profile_path
+
+    c, w = load_profile(bundled_profile_path("wheeled-calibrated")), load_profile("wheeled")
+    assert (c.mass_kg, c.payload_kg) == (w.mass_kg, w.payload_kg)
+    assert 0.7 < c.motion.efficiency < 0.9

@@ -448,7 +448,8 @@ def profiles(
     for p in profs:
         m = p.motion
         if m.model == "wheeled_physics":
-            model = f"wheeled physics, mu {m.mu:g}" + (f", regen {m.regen_efficiency:g}" if m.regen_efficiency else "")
+            model = f"wheeled physics, mu {m.mu:g}" + (f", efficiency {m.efficiency:g}" if m.efficiency != 1 else "") \
+                + (f", regen {m.regen_efficiency:g}" if m.regen_efficiency else "")
         else:
             a, b = p.slope_fit()
             model = f"slope regression {a:.1f} + {b:.2f}/deg W"
@@ -635,13 +636,13 @@ def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: b
     path = out_file or Path(f"{profile.name}-calibrated.yaml")
     write_calibrated(profile, fit, engine, target, path)
     if as_json:
-        sys.stdout.write(json.dumps({"profile": str(path), "mu": fit.mu, "mass_scale": fit.mass_scale,
+        sys.stdout.write(json.dumps({"profile": str(path), "mu": fit.mu, "efficiency": fit.efficiency,
                                      "flat_J_per_m": fit.rolling_J_per_m, "motor_power_W": fit.motor_power_W,
                                      "max_error": fit.max_error}) + "\n")
         return
     for r in fit.runs:
         out.print(f"{r.slope_deg:5.1f} deg: {r.speed_mps:.3f} m/s, {r.energy_per_m:.2f} J/m, {r.power_W:.2f} W")
-    out.print(f"fit: flat {fit.rolling_J_per_m:.3f} J/m, 1/efficiency {fit.mass_scale:.3f}, motor power "
+    out.print(f"fit: flat {fit.rolling_J_per_m:.3f} J/m, efficiency {fit.efficiency:.3f}, motor power "
               f"{'-' if fit.motor_power_W is None else f'{fit.motor_power_W:.2f} W'}, largest error "
               f"{100 * fit.max_error:.2f} %")
     out.print(f"wrote {_u(path)}")

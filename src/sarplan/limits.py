@@ -40,6 +40,7 @@ MAX_ENERGY_J = 1e12  # battery capacity (1 TJ: far beyond any robot)
 MIN_POWER_W, MAX_POWER_W = 0.001, 1e7  # motor power and speed-table powers at least 1 mW; any power at most 10 MW
 MAX_MASS_KG = 1e5  # robot or payload (100 t)
 MAX_MU = 10.0  # rolling resistance coefficient
+MIN_EFFICIENCY = 0.01  # a drive efficiency (share of the battery power reaching the wheels) of at least 1 %
 MAX_RADIO_FACTOR = 1_000.0  # radio.max_factor
 MIN_TIME_LIMIT_S, MAX_TIME_LIMIT_S = 0.01, 1_000_000.0  # solver time limits (--time-limit, solver.*)
 MAX_SEED = 2**63 - 1

@@ -10,10 +10,9 @@ electrical motion energy per metre ``e(theta)`` and the speed ``v(theta)``. Fitt
 - the motor power limit: the mean electrical power of the runs where the motors could not
   hold the nominal speed.
 
-The profile schema's wheeled equation has no efficiency, ``E = (mu m' g cos + m' g sin) d``,
-so the fit is written exactly into it: ``m' = b m`` (the robot's "energy mass"; the
-mass and payload are both scaled, so the profile's motion energy and its uphill speed cap
-are both the engine's) and ``mu = a / b``.
+The profile's wheeled equation ``E = (mu m g cos + m g sin) d / efficiency`` takes the fit
+exactly: the robot's real masses, ``efficiency = 1 / b`` and ``mu = a / b``. Its motion
+energy and its uphill speed cap (``motor_power_W`` is electrical) are then the engine's.
 """
 
 from __future__ import annotations
@@ -25,6 +24,7 @@ import numpy as np
 
 from sarplan.physics.config import ControllerConfig, EngineConfig
 from sarplan.physics.engine import DriveLeg, Engine, RobotRun
+from sarplan import limits as L
 from sarplan.profiles import G, RobotProfile, WheeledPhysics
 from sarplan.types import Grid
 
@@ -47,8 +47,8 @@ class ReferenceRun:
 
 @dataclass(frozen=True)
 class Fit:
-    mu: float  # written to the profile (after the mass scaling)
-    mass_scale: float  # b = 1 / efficiency
+    mu: float  # a / b: the profile's rolling resistance
+    efficiency: float  # 1 / b: the profile's motion.efficiency
     rolling_J_per_m: float  # a m g: flat ground (J/m)
     motor_power_W: float | None
     runs: tuple[ReferenceRun, ...]
@@ -94,7 +94,11 @@ def fit(profile: RobotProfile, runs: list[ReferenceRun], speed_mps: float) -> Fi
     slow = [r.power_W for r in runs if r.speed_mps < SLOW_SHARE * speed_mps]
     power = float(np.mean(slow)) if slow else None
     pred = A @ np.array([a, b])
-    return Fit(float(a / b), float(b), float(a * mg), power, tuple(runs), float(np.max(np.abs(pred / y - 1))))
+    if not 0 < b <= 1 / L.MIN_EFFICIENCY or a < 0:
+        raise RuntimeError(f"the reference runs give no physical fit (a {a:.4g}, b {b:.4g}): climbing must cost "
+                           "at least the work against gravity")
+    eff = min(1.0, 1.0 / b)
+    return Fit(float(a * eff), float(eff), float(a * mg), power, tuple(runs), float(np.max(np.abs(pred / y - 1))))
 
 
 def calibrate(profile: RobotProfile, speed_mps: float | None = None, engine: EngineConfig | None = None,
@@ -114,9 +118,8 @@ def calibrated_yaml(profile: RobotProfile, f: Fit, engine: EngineConfig, source:
     data = profile.model_dump(mode="json", exclude_none=True)
     data["name"] = f"{profile.name}-calibrated"
     data["description"] = f"{profile.description} (motion constants fitted to the MuJoCo engine)".strip()
-    data["mass_kg"] = round(profile.mass_kg * f.mass_scale, 4)
-    data["payload_kg"] = round(profile.payload_kg * f.mass_scale, 4)
     data["motion"]["mu"] = round(f.mu, 5)
+    data["motion"]["efficiency"] = round(f.efficiency, 4)
     if f.motor_power_W is not None:
         data["motor_power_W"] = round(f.motor_power_W, 3)
     runs = "\n".join(f"#   {r.slope_deg:4.1f} deg: {r.speed_mps:.3f} m/s, {r.energy_per_m:.3f} J/m, {r.power_W:.2f} W"
@@ -129,10 +132,9 @@ def calibrated_yaml(profile: RobotProfile, f: Fit, engine: EngineConfig, source:
 # Steady stretches measured (speed, electrical motion energy per metre, power):
 {runs}
 # Fit: e(theta) = m g (a cos + b sin), m = {profile.total_mass_kg:g} kg: flat ground {f.rolling_J_per_m:.3f} J/m,
-# b = {f.mass_scale:.4f} (1 / efficiency); largest error of the fit on the runs {100 * f.max_error:.2f} %.
-# The profile schema has no efficiency, so b is folded into the masses: mass_kg and payload_kg
-# below are the "energy masses" b * {profile.mass_kg:g} and b * {profile.payload_kg:g} kg (not the robot's weight),
-# mu = a / b; the planner's E = (mu m g cos + m g sin) d is then the engine's e(theta) exactly.
+# b = {1 / f.efficiency:.4f}; largest error of the fit on the runs {100 * f.max_error:.2f} %.
+# Written as motion.efficiency = 1 / b and mu = a / b with the robot's real masses: the
+# planner's E = (mu m g cos + m g sin) d / efficiency is then the engine's e(theta) exactly.
 # motor_power_W: mean electrical motion power of the runs the power limit slowed
 # ({'none slowed: kept from the profile' if f.motor_power_W is None else 'measured'}).
 """

@@ -19,8 +19,8 @@ PAPER_MU = 0.1
 class EngineConfig:
     """Physical constants of the engine's world and wheeled robot."""
 
-    timestep_s: float = 0.005  # MuJoCo integration step
-    substeps: int = 4  # integration steps per control step (control at 50 Hz)
+    timestep_s: float = 0.01  # MuJoCo integration step (0.005 gives the same J/m within 0.05 %; 0.02 is unstable)
+    substeps: int = 2  # integration steps per control step (control at 50 Hz)
     wheel_radius_m: float = 0.065  # Leo Rover: 130 mm wheels
     track_m: float = 0.36  # distance between the two driven wheels
     wheelbase_m: float = 0.30  # distance between the two ball casters (front/back)
@@ -39,10 +39,6 @@ class EngineConfig:
     # electrical power available to the two drive motors together; None: the profile's
     # motor_power_W (the planner caps its motion power, which is electrical, at it)
     power_limit_W: float | None = None
-    # the rover's physical mass; None: the profile's mass + payload. A calibrated profile
-    # (``sarplan physics --calibrate``) carries an "energy mass" (mass / efficiency), not its
-    # weight: drive it with mass_kg set to the robot's real mass (benchmarks/physics.py does)
-    mass_kg: float | None = None
     regen: bool = False  # a braking motor returns nothing to the battery (profile regen 0)
     roughness_m: float = 0.0  # std of seeded random bumps added to the terrain (0: none)
     roughness_len_m: float = 1.0  # correlation length of the bumps

@@ -231,10 +231,14 @@ class Engine:
             return
         normal = np.maximum(d.efc_force[d.contact.efc_address[: d.ncon][hit]], 0.0)
         torque = self.cfg.c_rr * normal * rad_of[g[hit]]
-        w0 = self.cfg.rr_smoothing_radps
-        for dof, n, tau in zip(dof_of[g[hit]].tolist(), ndof_of[g[hit]].tolist(), torque.tolist()):
-            w = d.qvel[dof:dof + n]
-            d.qfrc_applied[dof:dof + n] -= tau * w / max(math.sqrt(float(w @ w)), w0)
+        dof, n = dof_of[g[hit]], ndof_of[g[hit]]
+        for k in (1, 3):  # wheel hinges (1 dof) and caster balls (3 dofs), vectorised
+            sel = n == k
+            if sel.any():
+                idx = dof[sel][:, None] + np.arange(k)
+                w = d.qvel[idx]
+                speed = np.maximum(np.sqrt((w * w).sum(axis=1)), self.cfg.rr_smoothing_radps)
+                np.add.at(d.qfrc_applied, idx, -(torque[sel] / speed)[:, None] * w)
 
     # ---- control ----
     def _command(self, rb: _Robot, t: float) -> tuple[float, float, float]:
@@ -278,24 +282,28 @@ class Engine:
         return math.atan2(R[2, 0], math.hypot(R[0, 0], R[1, 0]))
 
     def _drive_wheels(self, rb: _Robot, v: float, yaw_rate: float, dt: float) -> None:
+        """PI wheel-speed loop; torques clipped to the torque limit, then scaled to the power limit.
+
+        Plain floats (two wheels): small numpy arrays cost more than the arithmetic here."""
         d, e, c = self.data, self.cfg, self.ctl
-        r = e.wheel_radius_m
+        r, lim, half = e.wheel_radius_m, e.torque_limit_Nm, yaw_rate * e.track_m / 2
         # wheel0 is the left one (+y): a positive (counter-clockwise) yaw rate slows it
-        want = np.array([v - yaw_rate * e.track_m / 2, v + yaw_rate * e.track_m / 2]) / r
-        have = np.array([d.qvel[a] for a in rb.wv])
-        err = want - have
-        rb.integral += err * dt
-        tau = c.speed_kp * err + c.speed_ki * rb.integral
-        lim = e.torque_limit_Nm
-        clipped = np.clip(tau, -lim, lim)
-        power = np.maximum(clipped * have, 0.0).sum() / e.efficiency
+        have = (float(d.qvel[rb.wv[0]]), float(d.qvel[rb.wv[1]]))
+        err = ((v - half) / r - have[0], (v + half) / r - have[1])
+        integ = rb.integral
+        tau, out = [0.0, 0.0], [0.0, 0.0]
+        for k in (0, 1):
+            integ[k] += err[k] * dt
+            tau[k] = c.speed_kp * err[k] + c.speed_ki * integ[k]
+            out[k] = min(lim, max(-lim, tau[k]))
+        power = (max(out[0] * have[0], 0.0) + max(out[1] * have[1], 0.0)) / e.efficiency
         if rb.power_limit is not None and power > rb.power_limit:
             scale = rb.power_limit / power
-            clipped = np.where(clipped * have > 0, clipped * scale, clipped)
-        saturated = np.abs(clipped - tau) > 1e-9
-        rb.integral[saturated] -= err[saturated] * dt  # anti-windup
-        for a, u in zip(rb.act, clipped):
-            d.ctrl[a] = u
+            out = [u * scale if u * w > 0 else u for u, w in zip(out, have)]
+        for k in (0, 1):
+            if abs(out[k] - tau[k]) > 1e-9:
+                integ[k] -= err[k] * dt  # anti-windup
+            d.ctrl[rb.act[k]] = out[k]
 
     def _drive_body(self, rb: _Robot, v: float, yaw_rate: float, dt: float) -> None:
         d, c = self.data, self.ctl

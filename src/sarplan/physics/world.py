@@ -106,7 +106,7 @@ def wheeled_xml(name: str, profile: RobotProfile, config: EngineConfig, pos, yaw
     r = config.wheel_radius_m
     wz = -hz + 0.01  # wheel centre below the chassis centre
     cz = wz - r + CASTER_RADIUS_M  # caster centres: their bottoms level with the wheels'
-    total = profile.total_mass_kg if config.mass_kg is None else config.mass_kg
+    total = profile.total_mass_kg
     chassis = total - 2 * config.wheel_mass_kg - 2 * config.caster_mass_kg
     if chassis <= 0:
         raise ValueError(f"profile {profile.name!r}: total mass {profile.total_mass_kg} kg is less than the wheels'")

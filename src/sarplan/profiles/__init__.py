@@ -40,11 +40,15 @@ class PowerW(_Strict):
 
 
 class WheeledPhysics(_Strict):
-    """E = (mu m g cos(theta) + m g sin(theta)) * distance (paper's wheeled model)."""
+    """E = (mu m g cos(theta) + m g sin(theta)) * distance / efficiency (paper's wheeled model,
+    with the drive's efficiency: the battery pays the wheel work over it)."""
 
     model: Literal["wheeled_physics"]
     mu: Real(ge=0, le=L.MAX_MU) = Field(description="rolling resistance coefficient")
     regen_efficiency: Real(ge=0, le=1) = 0.0
+    # share of the battery's power that reaches the wheels (motors, gears, drivers); 1: the
+    # paper's equation as it stands (its mu 0.1 is already the battery's 7.4 J/m on flat)
+    efficiency: Real(ge=L.MIN_EFFICIENCY, le=1) = Field(default=1.0, description="motor efficiency")
 
 
 class SlopeRegression(_Strict):
@@ -139,8 +143,8 @@ class RobotProfile(_Strict):
     def motion_energy_J(self, length_m, grade_rad, speed_mps) -> np.ndarray:
         """Motion energy (J) to travel ``length_m`` on a constant ``grade_rad`` at ``speed_mps``.
 
-        Wheeled: (mu m g cos + m g sin) * length, recovered downhill only with
-        ``regen_efficiency``. Slope regression: P(theta) * f(v) * length / v.
+        Wheeled: (mu m g cos + m g sin) * length / efficiency, recovered downhill only with
+        ``regen_efficiency`` (a share of the mechanical work gravity gives back). Slope regression: P(theta) * f(v) * length / v.
         Vectorised over all arguments.
         """
         length = np.asarray(length_m, dtype=float)
@@ -151,13 +155,17 @@ class RobotProfile(_Strict):
         return work
 
     def motion_power_W(self, grade_rad, speed_mps) -> np.ndarray:
-        """Motion power (W) at ``speed_mps`` on ``grade_rad`` (vectorised); negative = recovered."""
+        """Motion power (W) at ``speed_mps`` on ``grade_rad`` (vectorised).
+
+        Wheeled: the battery's power, wheel power / ``efficiency``, where the wheels must push;
+        negative where gravity outweighs rolling resistance: the mechanical power gravity gives
+        back (``regen_efficiency`` says what share of it reaches the battery)."""
         theta = np.asarray(grade_rad, dtype=float)
         v = np.asarray(speed_mps, dtype=float)
         m = self.motion
         if isinstance(m, WheeledPhysics):
-            force = self.total_mass_kg * G * (m.mu * np.cos(theta) + np.sin(theta))
-            return force * v
+            wheel = self.total_mass_kg * G * (m.mu * np.cos(theta) + np.sin(theta)) * v
+            return np.where(wheel > 0, wheel / m.efficiency, wheel)
         return self._slope_power(theta) * self._speed_factor(v)
 
     def _slope_power(self, theta: np.ndarray) -> np.ndarray:

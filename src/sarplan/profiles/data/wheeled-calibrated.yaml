@@ -4,16 +4,15 @@
 # resistance 0.0800, wheel torque limit 2 N m, electrical power limit
 # 8 W.
 # Steady stretches measured (speed, electrical motion energy per metre, power):
-#    0.0 deg: 0.399 m/s, 7.433 J/m, 2.96 W
-#    5.0 deg: 0.398 m/s, 15.472 J/m, 6.15 W
-#   10.0 deg: 0.341 m/s, 23.479 J/m, 8.00 W
-#   15.0 deg: 0.255 m/s, 31.418 J/m, 8.00 W
-#   20.0 deg: 0.204 m/s, 39.293 J/m, 8.00 W
+#    0.0 deg: 0.399 m/s, 7.434 J/m, 2.96 W
+#    5.0 deg: 0.398 m/s, 15.473 J/m, 6.15 W
+#   10.0 deg: 0.341 m/s, 23.476 J/m, 8.00 W
+#   15.0 deg: 0.255 m/s, 31.431 J/m, 8.00 W
+#   20.0 deg: 0.204 m/s, 39.309 J/m, 8.00 W
 # Fit: e(theta) = m g (a cos + b sin), m = 7.51 kg: flat ground 7.414 J/m,
-# b = 1.2725 (1 / efficiency); largest error of the fit on the runs 0.69 %.
-# The profile schema has no efficiency, so b is folded into the masses: mass_kg and payload_kg
-# below are the "energy masses" b * 6.51 and b * 1 kg (not the robot's weight),
-# mu = a / b; the planner's E = (mu m g cos + m g sin) d is then the engine's e(theta) exactly.
+# b = 1.2729; largest error of the fit on the runs 0.71 %.
+# Written as motion.efficiency = 1 / b and mu = a / b with the robot's real masses: the
+# planner's E = (mu m g cos + m g sin) d / efficiency is then the engine's e(theta) exactly.
 # motor_power_W: mean electrical motion power of the runs the power limit slowed
 # (measured).
 name: wheeled-calibrated
@@ -21,8 +20,8 @@ kind: wheeled
 description: Wheeled rover (paper's wheeled profile) (motion constants fitted to the
   MuJoCo engine)
 battery_J: 72000.0
-mass_kg: 8.2842
-payload_kg: 1.2725
+mass_kg: 6.51
+payload_kg: 1.0
 max_speed_mps: 0.4
 power_W:
   reception: 4.0
@@ -31,8 +30,9 @@ power_W:
   idle: 0.29
 motion:
   model: wheeled_physics
-  mu: 0.07911
+  mu: 0.07908
   regen_efficiency: 0.0
+  efficiency: 0.7856
 max_climb_deg: 30.0
 max_tilt_deg: 30.0
 motor_power_W: 8.0
