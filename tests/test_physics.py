@@ -58,11 +58,11 @@ def test_incline_power_limit_slows_the_robot():
     assert run.speed_mps == pytest.approx(6.0 / force, rel=INCLINE_TOL)
 
 
-def _problem_and_plan(grid: Grid, cells: list[int], profile, epoch_s: float = 30.0):
+def _problem_and_plan(grid: Grid, cells: list[int], profile, epoch_s: float = 30.0, speed_mps: float = 0.4):
     """A one-robot problem on ``grid`` and the plan driving through ``cells`` (costs from the planner)."""
     from sarplan.costs import arc_costs
 
-    costs = arc_costs(grid, profile, 0.4, epoch_s, "physical")
+    costs = arc_costs(grid, profile, speed_mps, epoch_s, "physical")
     legs, t = [], 0
     for a, b in zip(cells, cells[1:]):
         k = costs.index.get((a, b))
@@ -131,3 +131,45 @@ def _root():
     from pathlib import Path
 
     return Path(__file__).resolve().parents[1]
+
+
+def test_ground_frame_is_the_plane_under_the_feet():
+    """The legged body's stance target: on a plane z = 0.2 x + 0.1 y, its normal and height, any heading."""
+    from sarplan.physics.world import Terrain, ground_frame
+
+    xs = np.arange(20) + 0.5
+    X, Y = np.meshgrid(xs, xs)
+    terrain = Terrain(0.2 * X + 0.1 * Y, 1.0, 0.0)
+    for yaw in (0.0, 0.7, 2.5, -1.9):
+        x, y, h = ground_frame(terrain, (10.0, 10.0), yaw)
+        n = np.cross(x, y)
+        assert n / n[2] == pytest.approx([-0.2, -0.1, 1.0])
+        assert h == pytest.approx(3.0)
+        assert np.arctan2(x[1], x[0]) == pytest.approx(yaw)
+        assert np.linalg.norm(x) == pytest.approx(1.0) and x @ y == pytest.approx(0.0, abs=1e-12)
+
+
+def _bumpy_side_slope(slope_deg: float, rows: int = 7, cols: int = 5, cell_m: float = 2.0) -> Grid:
+    """Ground rising east at ``slope_deg``, with 15 cm waves along north (seeded, fixed)."""
+    x = (np.arange(cols) + 0.5) * cell_m
+    y = (np.arange(rows) + 0.5) * cell_m
+    X, Y = np.meshgrid(x, y)
+    z = X * np.tan(np.radians(slope_deg)) + 0.15 * np.sin(Y * 1.3) * np.cos(X * 0.9)
+    return Grid(rows, cols, cell_m, z, np.zeros((rows, cols), bool))
+
+
+@pytest.mark.parametrize("slope_deg", [22.0])
+def test_quadruped_body_stays_upright_across_a_bumpy_side_slope(slope_deg):
+    """Along the contour of a side slope with bumps: the body keeps to the ground's tilt, drives
+    every leg at about its speed, and its power is still the slope table's."""
+    quad = load_profile("quadruped")
+    grid = _bumpy_side_slope(slope_deg)
+    cells = [grid.cell_of(r, 2) for r in range(grid.rows)]  # north along the contour, legs back to back
+    problem, plan = _problem_and_plan(grid, cells, quad, epoch_s=3.0, speed_mps=0.7)
+    res = drive(problem, plan, {"r1": quad}, {"r1": 0.7})
+    assert not res.refused, res.refused
+    moves = [leg for leg in res.legs if leg.src != leg.dst]
+    assert all(leg.status == "done" for leg in moves)
+    assert max(leg.max_tilt_deg for leg in moves) < slope_deg + 6.0
+    assert sum(leg.measured_s for leg in moves) == pytest.approx(sum(leg.predicted_s for leg in moves), rel=0.08)
+    assert sum(leg.measured_J for leg in moves) == pytest.approx(sum(leg.predicted_J for leg in moves), rel=0.08)

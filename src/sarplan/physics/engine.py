@@ -27,7 +27,8 @@ import mujoco
 import numpy as np
 
 from sarplan.physics.config import ControllerConfig, EngineConfig
-from sarplan.physics.world import CASTER_RADIUS_M, Terrain, body_xml, set_heights, terrain_of, wheeled_xml, world_xml
+from sarplan.physics.world import (CASTER_RADIUS_M, Terrain, body_xml, ground_frame, set_heights, terrain_of,
+                                  wheeled_xml, world_xml)
 from sarplan.profiles import RobotProfile, WheeledPhysics
 from sarplan.types import Grid
 
@@ -172,7 +173,7 @@ class Engine:
             if isinstance(run.profile.motion, WheeledPhysics):
                 parts.append(wheeled_xml(run.robot_id, run.profile, self.cfg, (xy[0], xy[1], z), yaw))
             else:
-                parts.append(body_xml(run.robot_id, run.profile, (xy[0], xy[1], z), yaw))
+                parts.append(body_xml(run.robot_id, run.profile, xy, ground_frame(self.terrain, xy, yaw)))
         self.xml = world_xml(grid, self.terrain, parts, self.cfg)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         set_heights(self.model, self.terrain)
@@ -208,9 +209,16 @@ class Engine:
         return dof, ndof, radius
 
     def settle(self, seconds: float = 0.5) -> None:
-        """Let the robots come to rest on the ground before the clock starts."""
-        for _ in range(int(seconds / self.cfg.timestep_s)):
-            mujoco.mj_step(self.model, self.data)
+        """Let the robots come to rest on the ground before the clock starts, their controllers
+        holding them (wheels braked, legged bodies in stance)."""
+        dt = self.cfg.timestep_s * self.cfg.substeps
+        for _ in range(int(seconds / dt)):
+            for rb in self.robots:
+                self._hold(rb, dt)
+            self._rolling_resistance()
+            mujoco.mj_step(self.model, self.data, nstep=self.cfg.substeps)
+        for rb in self.robots:
+            rb.integral[:] = 0.0
         self.data.time = 0.0
 
     # ---- forces ----
@@ -313,6 +321,10 @@ class Engine:
         err = np.array([v - float(R[:, 0] @ lin), -float(R[:, 1] @ lin)])
         rb.integral += err * dt
         fx, fy = c.body_kp * err + c.body_ki * rb.integral
+        # feed-forward: the share of its weight along the ground (frictionless feet slide), held
+        # by the stance as a legged robot's controller holds its speed
+        weight = float(self.model.body_subtreemass[rb.body]) * -self.model.opt.gravity[2]
+        fx, fy = fx + weight * R[2, 0], fy + weight * R[2, 1]
         d.ctrl[rb.act[0]], d.ctrl[rb.act[1]] = fx, fy
         d.ctrl[rb.act[2]] = c.body_yaw_kp * (yaw_rate - yaw_now)
 

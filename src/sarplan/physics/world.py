@@ -11,6 +11,7 @@ other (the plans let two robots share a cell), only with the ground and the obst
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,7 @@ GROUND_BIT = 2  # contype/conaffinity bit: robot geoms touch the ground and obst
 QUAD_HALF_M = (0.3, 0.12, 0.06)  # Unitree GO1 body, roughly (half sizes)
 QUAD_STANCE_M = 0.25  # foot below the body centre
 FOOT_RADIUS_M = 0.03
+FOOT_SIGNS = ((1, 1), (1, -1), (-1, 1), (-1, -1))  # feet at the body's corners (front/back, left/right)
 CASTER_RADIUS_M = 0.04
 # the casters hang on springs, so that all four contacts stay on uneven ground (a rigid
 # four-point chassis rocks onto three and lifts a driven wheel): about 10 N each on flat
@@ -140,30 +142,58 @@ def wheeled_xml(name: str, profile: RobotProfile, config: EngineConfig, pos, yaw
     return body, act
 
 
-def body_xml(name: str, profile: RobotProfile, pos, yaw: float) -> tuple[str, str]:
+def cross3(a, b) -> np.ndarray:
+    """a x b of two 3-vectors (np.cross costs tens of microseconds on one pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def ground_frame(terrain: Terrain, xy, yaw: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """(x axis, y axis, ground height) of the plane through the ground under a legged body's
+    four feet at ``xy`` heading ``yaw`` (least squares; closed form for the rectangle of
+    feet): x along the heading in the plane, z its normal."""
+    hx, hy = QUAD_HALF_M[:2]
+    c, s = math.cos(yaw), math.sin(yaw)
+    x0, y0 = float(xy[0]), float(xy[1])
+    pts = np.array([(x0 + sx * hx * c - sy * hy * s, y0 + sx * hx * s + sy * hy * c) for sx, sy in FOOT_SIGNS])
+    z = terrain.height_at(pts)  # front-left, front-right, back-left, back-right
+    along = float(z[0] + z[1] - z[2] - z[3]) / (4 * hx)  # grade along the heading
+    across = float(z[0] + z[2] - z[1] - z[3]) / (4 * hy)  # grade to the left
+    k = 1.0 / math.sqrt(1.0 + along * along)
+    x = np.array([c * k, s * k, along * k])
+    n = np.array([across * s - along * c, -along * s - across * c, 1.0])  # (-grad z, 1)
+    n /= math.sqrt(float(n @ n))
+    return x, cross3(n, x), float(z.mean())
+
+
+def body_xml(name: str, profile: RobotProfile, xy, frame: tuple[np.ndarray, np.ndarray, float]) -> tuple[str, str]:
     """(body, actuators) of a terrain-following legged body: no legs, no gait.
 
     A rigid box on four frictionless feet (``priority`` 1: their condim 1 wins over the
-    ground's), pushed at foot level by a force along its heading and a
-    sideways force and yaw torque that keep it on its track; the feet follow the ground,
-    gravity acts on the profile's whole mass. Its power comes from the profile's slope
-    table (``sarplan.physics.engine``), not from these forces.
+    ground's), placed parallel to the ground under it (``frame``, from ``ground_frame``) and
+    pushed at its centre of mass by a force along its heading, and a sideways force and yaw
+    torque that keep it on its track; its feet follow the ground, so its attitude is the
+    ground's. Pushed at the centre of mass, the force holding it on a side slope makes no
+    tipping moment: the body does not test how steep a slope the robot can stand on (its
+    legs would decide that); the profile's ``max_tilt_deg`` does, before every leg. Gravity
+    acts on the profile's whole mass. Its power comes from the profile's slope table
+    (``sarplan.physics.engine``), not from these forces.
     """
     hx, hy, hz = QUAD_HALF_M
     feet = "".join(
         f'<geom name="{name}_foot{i}" type="sphere" size="{FOOT_RADIUS_M}" pos="{sx * hx} {sy * hy} {-QUAD_STANCE_M}" '
         f'mass="0.01" contype="{GROUND_BIT}" conaffinity="0" condim="1" priority="1"/>'
-        for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1)))
+        for i, (sx, sy) in enumerate(FOOT_SIGNS)
     )
-    z = pos[2] + QUAD_STANCE_M + FOOT_RADIUS_M + 0.01
-    body = (f'<body name="{name}" pos="{pos[0]} {pos[1]} {z}" euler="0 0 {yaw}">'
+    x, y, h = frame
+    pos = np.array([xy[0], xy[1], h]) + np.cross(x, y) * (QUAD_STANCE_M + FOOT_RADIUS_M + 0.005)
+    axes = " ".join(f"{v:.6f}" for v in (*x, *y))
+    body = (f'<body name="{name}" pos="{pos[0]} {pos[1]} {pos[2]}" xyaxes="{axes}">'
             f'<freejoint name="{name}_root"/>'
             f'<geom name="{name}_chassis" type="box" size="{hx} {hy} {hz}" mass="{profile.total_mass_kg - 0.04}" '
             f'contype="{GROUND_BIT}" conaffinity="0" rgba=".2 .4 .9 1"/>'
-            f'<site name="{name}_site" pos="0 0 {-QUAD_STANCE_M}"/>{feet}</body>')  # pushed where the feet push
-    act = (f'<motor name="{name}_fx" site="{name}_site" gear="1 0 0 0 0 0" ctrllimited="false"/>'
-           f'<motor name="{name}_fy" site="{name}_site" gear="0 1 0 0 0 0" ctrllimited="false"/>'
-           f'<motor name="{name}_tz" site="{name}_site" gear="0 0 0 0 0 1" ctrllimited="false"/>')
+            f'<site name="{name}_site" pos="0 0 0"/>{feet}</body>')  # pushed at its centre of mass
+    gears = {"fx": "1 0 0 0 0 0", "fy": "0 1 0 0 0 0", "tz": "0 0 0 0 0 1"}
+    act = "".join(f'<motor name="{name}_{k}" site="{name}_site" gear="{g}" ctrllimited="false"/>' for k, g in gears.items())
     return body, act
 
 

@@ -5,6 +5,7 @@ source paper); users add their own YAML files with the same fields.
 """
 
 
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Literal
@@ -134,11 +135,7 @@ class RobotProfile(_Strict):
         """(intercept W, slope W/deg) of the least-squares line through the slope table."""
         if not isinstance(self.motion, SlopeRegression):
             raise TypeError(f"profile {self.name!r} has no slope table")
-        table = np.asarray(self.motion.slope_table_deg_W, dtype=float)
-        x, y = table[:, 0], table[:, 1]  # distinct slopes (validated): the line is well defined
-        dx = x - x.mean()
-        slope = float((dx * (y - y.mean())).sum() / (dx * dx).sum())
-        return float(y.mean() - slope * x.mean()), slope
+        return _line_fit(tuple(map(tuple, self.motion.slope_table_deg_W)))
 
     def motion_energy_J(self, length_m, grade_rad, speed_mps) -> np.ndarray:
         """Motion energy (J) to travel ``length_m`` on a constant ``grade_rad`` at ``speed_mps``.
@@ -216,6 +213,17 @@ class RobotProfile(_Strict):
         at = np.interp(speed_mps, table[:, 0], table[:, 1])
         ref = np.interp(m.table_speed_mps, table[:, 0], table[:, 1])
         return at / ref
+
+
+@lru_cache(maxsize=256)
+def _line_fit(table: tuple[tuple[float, float], ...]) -> tuple[float, float]:
+    """(intercept, slope) of the least-squares line through ``table`` (cached: the physics
+    engine asks for it at every control step)."""
+    xy = np.asarray(table, dtype=float)
+    x, y = xy[:, 0], xy[:, 1]  # distinct abscissae (validated): the line is well defined
+    dx = x - x.mean()
+    slope = float((dx * (y - y.mean())).sum() / (dx * dx).sum())
+    return float(y.mean() - slope * x.mean()), slope
 
 
 BUNDLED = ("wheeled", "quadruped")
