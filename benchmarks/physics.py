@@ -8,7 +8,9 @@
   rtf:     the engine's real-time factor for 5 wheeled robots on a 50 m site
 
 Montserrat is not reachable for the wheeled fleet at its 30 deg tilt limit: its runs use
-``max_tilt_deg: 35`` and ``max_climb_deg: 35`` (docs/terrain-experiment.md).
+``max_tilt_deg: 35`` and, for the bundled profiles, ``max_climb_deg: 35``
+(docs/terrain-experiment.md); the calibrated profile keeps the climbing limit measured in
+the engine (23.9 deg).
 
 Run:  .venv/bin/python benchmarks/physics.py [table] [figures] [rtf] [--tiny]
 (--tiny: one seed, fewer runs: a smoke run, not a measurement)
@@ -40,8 +42,8 @@ def mission(site: str, profile: str = "wheeled", speed: float = 0.4, single: boo
     path = ROOT / "examples" / f"paper-terrain-{site}-wheeled.yaml"
     data = yaml.safe_load(path.read_text())
     member = {"profile": profile, "speed_mps": speed}
-    if site == "montserrat":
-        member["overrides"] = dict(STEEP_SITE)
+    if site == "montserrat":  # a calibrated profile keeps its measured climbing limit
+        member["overrides"] = {k: v for k, v in STEEP_SITE.items() if k == "max_tilt_deg" or profile != CALIBRATED}
     data["fleet"] = [member]
     data["speed_mps"] = speed
     if single:  # one robot exploring 75 %, no TRT cap (the paper's one-robot runs)

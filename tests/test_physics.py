@@ -46,6 +46,8 @@ def test_incline_steady_speed_and_power_follow_the_equation(slope_deg):
     want = WHEELED.total_mass_kg * G * (cfg.c_rr * np.cos(th) + np.sin(th)) * run.speed_mps / cfg.efficiency
     assert run.speed_mps == pytest.approx(0.4, rel=INCLINE_TOL)
     assert run.power_W == pytest.approx(want, rel=INCLINE_TOL)
+    # the calibrated profile (real masses, fitted efficiency) plans what the engine spends
+    assert run.energy_per_m == pytest.approx(float(CALIBRATED.motion_energy_J(1.0, th, run.speed_mps)), rel=INCLINE_TOL)
 
 
 def test_incline_power_limit_slows_the_robot():
@@ -102,6 +104,20 @@ def test_plan_steeper_than_the_robot_is_reported_not_driven():
     assert res.measured_mission_s is None
     ok = drive(problem, plan, {"r1": steep}, {"r1": 0.4}, seed=0)
     assert not any("max_climb" in r for r in ok.refused)
+    # allowed to try, the rover cannot: its driven wheels slip (traction): reported as a stall
+    assert ok.refused and "stalled" in ok.refused[0], ok.refused
+    assert ok.measured_mission_s is None
+
+
+def test_climbing_limit_is_traction_and_the_calibrated_profile_carries_it():
+    """The engine's rover climbs 20 deg from rest, not 30 (its driven wheels slip: more tyre
+    grip lets it); the calibrated profile's max_climb_deg is the measured limit."""
+    from sarplan.physics.calibrate import CLIMB_TOL_DEG, climb_limit, climbs
+
+    assert climbs(WHEELED, 0.4, 20.0) and not climbs(WHEELED, 0.4, 30.0)
+    assert climbs(WHEELED, 0.4, 30.0, EngineConfig(friction=1.6))
+    limit = climb_limit(WHEELED, 0.4, lo=20.0, hi=30.0)
+    assert CALIBRATED.max_climb_deg == pytest.approx(limit, abs=CLIMB_TOL_DEG)
 
 
 def test_cli_bad_plan_file_is_input_error(tmp_path):

@@ -638,13 +638,15 @@ def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: b
     if as_json:
         sys.stdout.write(json.dumps({"profile": str(path), "mu": fit.mu, "efficiency": fit.efficiency,
                                      "flat_J_per_m": fit.rolling_J_per_m, "motor_power_W": fit.motor_power_W,
-                                     "max_error": fit.max_error}) + "\n")
+                                     "max_error": fit.max_error, "climb_limit_deg": fit.climb_limit_deg}) + "\n")
         return
     for r in fit.runs:
         out.print(f"{r.slope_deg:5.1f} deg: {r.speed_mps:.3f} m/s, {r.energy_per_m:.2f} J/m, {r.power_W:.2f} W")
     out.print(f"fit: flat {fit.rolling_J_per_m:.3f} J/m, efficiency {fit.efficiency:.3f}, motor power "
               f"{'-' if fit.motor_power_W is None else f'{fit.motor_power_W:.2f} W'}, largest error "
               f"{100 * fit.max_error:.2f} %")
+    out.print("steepest climb from rest: " + ("beyond the search" if fit.climb_limit_deg is None
+                                               else f"{fit.climb_limit_deg:.1f} deg"))
     out.print(f"wrote {_u(path)}")
 # ---- end physics ----
 

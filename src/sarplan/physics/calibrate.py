@@ -17,7 +17,7 @@ energy and its uphill speed cap (``motor_power_W`` is electrical) are then the e
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +33,10 @@ CELL_M = 2.0
 LEG_CELLS = 10  # the reference leg: 20 m
 STEADY_SKIP_M = 4.0  # left out at either end of the leg (start-up, approach)
 SLOW_SHARE = 0.97  # a run slower than this share of the nominal speed is power limited
+CLIMB_LEG_CELLS = 4  # the climbing test: an 8 m leg from rest
+CLIMB_TIMEOUT_FACTOR = 3.0  # a climb taking 3x its nominal time (+30 s) fails
+CLIMB_SEARCH_DEG = (15.0, 45.0)  # bisection bounds of the steepest climb
+CLIMB_TOL_DEG = 0.5
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,7 @@ class Fit:
     motor_power_W: float | None
     runs: tuple[ReferenceRun, ...]
     max_error: float  # largest relative error of the fitted equation on the runs
+    climb_limit_deg: float | None = None  # steepest incline climbed (None: not measured or beyond the search)
 
 
 def incline_grid(slope_deg: float, cells: int = LEG_CELLS + 2, rows: int = 3, cell_m: float = CELL_M) -> Grid:
@@ -101,14 +106,43 @@ def fit(profile: RobotProfile, runs: list[ReferenceRun], speed_mps: float) -> Fi
     return Fit(float(a * eff), float(eff), float(a * mg), power, tuple(runs), float(np.max(np.abs(pred / y - 1))))
 
 
+def climbs(profile: RobotProfile, speed_mps: float, slope_deg: float, engine: EngineConfig | None = None) -> bool:
+    """True when the robot drives a straight ``CLIMB_LEG_CELLS`` leg up ``slope_deg`` from rest
+    (its own slope limits lifted: the engine's traction, torque and power decide)."""
+    free = profile.model_copy(update={"max_climb_deg": 60.0, "max_tilt_deg": 60.0})
+    grid = incline_grid(slope_deg, cells=CLIMB_LEG_CELLS + 2)
+    row = grid.rows // 2
+    start, end = grid.cell_of(row, 1), grid.cell_of(row, CLIMB_LEG_CELLS + 1)
+    length = CLIMB_LEG_CELLS * grid.cell_size_m
+    run = RobotRun("ref", free, speed_mps, start, (DriveLeg(start, end, 0.0, length / speed_mps, False),), 1e9)
+    ctl = ControllerConfig(leg_timeout_factor=CLIMB_TIMEOUT_FACTOR)
+    return Engine(grid, [run], engine, ctl).run()[0].legs[0].status == "done"
+
+
+def climb_limit(profile: RobotProfile, speed_mps: float, engine: EngineConfig | None = None,
+                lo: float = CLIMB_SEARCH_DEG[0], hi: float = CLIMB_SEARCH_DEG[1]) -> float | None:
+    """Steepest incline (deg, to ``CLIMB_TOL_DEG``) the robot climbs in the engine (bisection);
+    None when it climbs ``hi``. ``lo`` must be climbable (else ValueError)."""
+    if not climbs(profile, speed_mps, lo, engine):
+        raise ValueError(f"profile {profile.name!r}: the engine's robot does not climb {lo:g} deg")
+    if climbs(profile, speed_mps, hi, engine):
+        return None
+    while hi - lo > CLIMB_TOL_DEG:
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if climbs(profile, speed_mps, mid, engine) else (lo, mid)
+    return lo
+
+
 def calibrate(profile: RobotProfile, speed_mps: float | None = None, engine: EngineConfig | None = None,
               slopes=REFERENCE_DEG) -> Fit:
-    """Reference runs on ``slopes`` and the fit of the planner's constants to them."""
+    """Reference runs on ``slopes``, the fit of the planner's constants to them, and the
+    steepest incline the robot climbs."""
     if not isinstance(profile.motion, WheeledPhysics):
         raise ValueError(f"profile {profile.name!r}: only a wheeled profile (motion model wheeled_physics) has "
                          "physical constants to fit; a quadruped's power is its slope table")
     v = speed_mps or profile.max_speed_mps
-    return fit(profile, [reference_run(profile, v, s, engine) for s in slopes], v)
+    f = fit(profile, [reference_run(profile, v, s, engine) for s in slopes], v)
+    return replace(f, climb_limit_deg=climb_limit(profile, v, engine))
 
 
 def calibrated_yaml(profile: RobotProfile, f: Fit, engine: EngineConfig, source: str) -> str:
@@ -122,6 +156,8 @@ def calibrated_yaml(profile: RobotProfile, f: Fit, engine: EngineConfig, source:
     data["motion"]["efficiency"] = round(f.efficiency, 4)
     if f.motor_power_W is not None:
         data["motor_power_W"] = round(f.motor_power_W, 3)
+    if f.climb_limit_deg is not None and f.climb_limit_deg < profile.max_climb_deg:
+        data["max_climb_deg"] = round(f.climb_limit_deg, 1)
     runs = "\n".join(f"#   {r.slope_deg:4.1f} deg: {r.speed_mps:.3f} m/s, {r.energy_per_m:.3f} J/m, {r.power_W:.2f} W"
                      for r in f.runs)
     head = f"""# {data['name']}: the '{profile.name}' profile ({source}) with its motion constants fitted to
@@ -137,8 +173,18 @@ def calibrated_yaml(profile: RobotProfile, f: Fit, engine: EngineConfig, source:
 # planner's E = (mu m g cos + m g sin) d / efficiency is then the engine's e(theta) exactly.
 # motor_power_W: mean electrical motion power of the runs the power limit slowed
 # ({'none slowed: kept from the profile' if f.motor_power_W is None else 'measured'}).
+# max_climb_deg: {_climb_note(profile, f)}
 """
     return head + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+
+
+def _climb_note(profile: RobotProfile, f: Fit) -> str:
+    if f.climb_limit_deg is None:
+        return f"the engine's robot climbs {CLIMB_SEARCH_DEG[1]:g} deg: kept from the profile"
+    if f.climb_limit_deg >= profile.max_climb_deg:
+        return f"the engine's robot climbs {f.climb_limit_deg:.1f} deg from rest: the profile's figure is kept"
+    return (f"the steepest incline the engine's robot climbs from rest ({f.climb_limit_deg:.1f} deg, "
+            f"measured to {CLIMB_TOL_DEG:g} deg;\n# steeper, its driven wheels slip: traction, not torque or power)")
 
 
 def write_calibrated(profile: RobotProfile, f: Fit, engine: EngineConfig, source: str, path: Path) -> Path:

@@ -160,7 +160,7 @@ def drive(problem: Problem, plan: Plan, profiles: dict, speeds: dict, engine: En
     outcomes = Engine(problem.grid, runs, engine, controller, seed, terrain).run()
     rows = _rows(problem, plan, runs, outcomes)
     for o in outcomes:
-        refused += [f"robot {o.robot_id} leg {r.index}: {r.status}" for r in o.legs if r.status.startswith(("stopped", "timeout"))]
+        refused += [f"robot {o.robot_id} leg {r.index}: {r.status}" for r in o.legs if r.status.startswith(("stopped", "stalled", "timeout"))]
     return PhysicsResult(rows, outcomes, plan.mission_epochs * problem.epoch_s,
                          _mission_time(outcomes, problem, plan), problem.required_cells, refused, seed)
 

@@ -66,6 +66,10 @@ class ControllerConfig:
     min_approach_mps: float = 0.08
     leg_timeout_factor: float = 6.0  # a leg taking this times its predicted time (+30 s) fails
     leg_timeout_extra_s: float = 30.0
+    # a robot that comes less than stall_m nearer its target in stall_s has stalled (slipping
+    # wheels, motors at their limit): the leg is reported, the robot stops
+    stall_s: float = 8.0
+    stall_m: float = 0.1
     # the quadruped body (no gait simulated): forward / lateral force PI and yaw torque gains
     body_kp: float = 60.0  # N per m/s
     body_ki: float = 120.0  # N per m

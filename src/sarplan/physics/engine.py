@@ -28,7 +28,7 @@ import numpy as np
 
 from sarplan.physics.config import ControllerConfig, EngineConfig
 from sarplan.physics.world import (CASTER_RADIUS_M, Terrain, body_xml, ground_frame, set_heights, terrain_of,
-                                  wheeled_xml, world_xml)
+                                  wheeled_footprint, wheeled_xml, world_xml)
 from sarplan.profiles import RobotProfile, WheeledPhysics
 from sarplan.types import Grid
 
@@ -127,6 +127,7 @@ class _Robot:
         self.leg_start = None  # time the current leg began (None: not yet)
         self.arrived_at = None  # dwell: time it reached the centre
         self.tilt_since = None
+        self.stall_ref = None  # (time, distance to the target) the stall check measures from
         self.results: list[LegResult] = []
         self.cur: LegResult | None = None
         self.motion_J = 0.0
@@ -168,10 +169,10 @@ class Engine:
         parts = []
         for run in runs:
             xy = grid.centres_xy()[run.start_cell]
-            z = float(self.terrain.height_at(xy[None, :])[0])
             yaw = self._first_heading(grid, run)
             if isinstance(run.profile.motion, WheeledPhysics):
-                parts.append(wheeled_xml(run.robot_id, run.profile, self.cfg, (xy[0], xy[1], z), yaw))
+                frame = ground_frame(self.terrain, xy, yaw, wheeled_footprint(self.cfg))
+                parts.append(wheeled_xml(run.robot_id, run.profile, self.cfg, xy, frame))
             else:
                 parts.append(body_xml(run.robot_id, run.profile, xy, ground_frame(self.terrain, xy, yaw)))
         self.xml = world_xml(grid, self.terrain, parts, self.cfg)
@@ -394,13 +395,27 @@ class Engine:
             if rb.run.profile.dwell_s <= 0:
                 self._end_leg(rb, t, "done")
             return
+        if self._stalled(rb, t, dist):
+            self._end_leg(rb, t, f"stalled: less than {self.ctl.stall_m:g} m gained in {self.ctl.stall_s:g} s "
+                                 f"({dist:.1f} m to go; wheels slipping or motors at their limit)")
+            self._finish(rb, "not driven (a leg before stalled)")
+            return
         if t - rb.leg_start > self.ctl.leg_timeout_factor * max(leg.duration_s, 1.0) + self.ctl.leg_timeout_extra_s:
             self._end_leg(rb, t, "timeout")
             self._finish(rb, "not driven (a leg before timed out)")
             return
         (self._drive_wheels if rb.wheeled else self._drive_body)(rb, v, w, dt)
 
+    def _stalled(self, rb: _Robot, t: float, dist: float) -> bool:
+        """True when the robot has not come ``stall_m`` nearer its target in ``stall_s``."""
+        if rb.stall_ref is None or t - rb.stall_ref[0] >= self.ctl.stall_s:
+            stuck = rb.stall_ref is not None and rb.stall_ref[1] - dist < self.ctl.stall_m
+            rb.stall_ref = (t, dist)
+            return stuck
+        return False
+
     def _begin(self, rb: _Robot, t: float) -> None:
+        rb.stall_ref = None
         rb.leg_start = t
         rb.arrived_at = None
         rb.cur = LegResult(rb.leg, t, t, 0.0)

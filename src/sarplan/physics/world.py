@@ -98,8 +98,15 @@ def _obstacles_xml(grid: Grid, t: Terrain, config: EngineConfig) -> str:
     return "\n".join(out)
 
 
-def wheeled_xml(name: str, profile: RobotProfile, config: EngineConfig, pos, yaw: float) -> tuple[str, str]:
-    """(body, actuators) of a two-wheel differential rover with two ball casters.
+def wheeled_footprint(config: EngineConfig) -> tuple[float, float]:
+    """Half the wheelbase and half the track: where the rover touches the ground."""
+    return config.wheelbase_m / 2, config.track_m / 2
+
+
+def wheeled_xml(name: str, profile: RobotProfile, config: EngineConfig, xy,
+                frame: tuple[np.ndarray, np.ndarray, float]) -> tuple[str, str]:
+    """(body, actuators) of a two-wheel differential rover with two ball casters, placed
+    parallel to the ground under it (``frame``, from ``ground_frame`` on its footprint).
 
     The masses of wheels and casters come out of the profile's total mass, so the whole
     robot weighs exactly ``profile.total_mass_kg``.
@@ -130,8 +137,10 @@ def wheeled_xml(name: str, profile: RobotProfile, config: EngineConfig, pos, yaw
         f"</body>"
         for i, sx in ((0, 1), (1, -1))
     )
-    z = pos[2] - wz + r + 0.01
-    body = (f'<body name="{name}" pos="{pos[0]} {pos[1]} {z}" euler="0 0 {yaw}">'
+    x, y, h = frame
+    pos = np.array([xy[0], xy[1], h]) + cross3(x, y) * (r - wz + 0.01)
+    axes = " ".join(f"{v:.6f}" for v in (*x, *y))
+    body = (f'<body name="{name}" pos="{pos[0]} {pos[1]} {pos[2]}" xyaxes="{axes}">'
             f'<freejoint name="{name}_root"/>'
             f'<geom name="{name}_chassis" type="box" size="{hx} {hy} {hz}" mass="{chassis}" '
             f'contype="{GROUND_BIT}" conaffinity="0" rgba=".9 .6 .1 1"/>'
@@ -147,11 +156,12 @@ def cross3(a, b) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def ground_frame(terrain: Terrain, xy, yaw: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """(x axis, y axis, ground height) of the plane through the ground under a legged body's
-    four feet at ``xy`` heading ``yaw`` (least squares; closed form for the rectangle of
-    feet): x along the heading in the plane, z its normal."""
-    hx, hy = QUAD_HALF_M[:2]
+def ground_frame(terrain: Terrain, xy, yaw: float, half_m: tuple[float, float] = QUAD_HALF_M[:2]
+                 ) -> tuple[np.ndarray, np.ndarray, float]:
+    """(x axis, y axis, ground height) of the plane through the ground under a robot's four
+    contacts at ``xy`` heading ``yaw``, at +-``half_m`` along and across it (least squares;
+    closed form for a rectangle): x along the heading in the plane, z its normal."""
+    hx, hy = half_m
     c, s = math.cos(yaw), math.sin(yaw)
     x0, y0 = float(xy[0]), float(xy[1])
     pts = np.array([(x0 + sx * hx * c - sy * hy * s, y0 + sx * hx * s + sy * hy * c) for sx, sy in FOOT_SIGNS])
