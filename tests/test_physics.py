@@ -189,3 +189,34 @@ def test_quadruped_body_stays_upright_across_a_bumpy_side_slope(slope_deg):
     assert max(leg.max_tilt_deg for leg in moves) < slope_deg + 6.0
     assert sum(leg.measured_s for leg in moves) == pytest.approx(sum(leg.predicted_s for leg in moves), rel=0.08)
     assert sum(leg.measured_J for leg in moves) == pytest.approx(sum(leg.predicted_J for leg in moves), rel=0.08)
+
+
+TINY_MISSION = """name: tiny-physics
+area: {width_m: 12, height_m: 4, cell_size_m: 4}
+speed_mps: 0.4
+err_percent: 100
+trt_s: 200
+tfs: 1
+fleet: [{profile: wheeled}]
+start: {cell: [0, 0]}
+"""
+
+
+def test_simulate_engine_mujoco_drives_the_plan_in_the_engine(tmp_path):
+    """`sarplan simulate --engine mujoco`: the plan driven in MuJoCo, the engine's figures out."""
+    mission = tmp_path / "m.yaml"
+    mission.write_text(TINY_MISSION)
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "simulate", str(mission), "--engine", "mujoco",
+                        "--out", str(out), "--json"], capture_output=True, text=True, cwd=_root())
+    assert r.returncode == 0, r.stderr
+    tot = json.loads(r.stdout)
+    assert tot["moves"] == 2 and not tot["refused"]
+    assert tot["measured_motion_J"] == pytest.approx(8.0 * 0.1 * WHEELED.total_mass_kg * G, rel=0.1)  # 8 m on the flat
+    assert json.loads((out / "physics.json").read_text())["schema"] == "sarplan.physics/1"
+    bad = subprocess.run([sys.executable, "-m", "sarplan.cli", "simulate", str(mission), "--engine", "mujoco",
+                          "--runs", "2"], capture_output=True, text=True, cwd=_root())
+    assert bad.returncode == 2 and "--runs" in bad.stderr and "Traceback" not in bad.stderr
+    other = subprocess.run([sys.executable, "-m", "sarplan.cli", "simulate", str(mission), "--engine", "ode"],
+                           capture_output=True, text=True, cwd=_root())
+    assert other.returncode == 2 and "--engine" in other.stderr

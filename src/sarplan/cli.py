@@ -471,8 +471,13 @@ def simulate(
     as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout, nothing else"),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a Dask scheduler to run on"),
     nominal: bool = typer.Option(False, "--nominal", help="no run-to-run variation of speed, power and friction"),
+    engine: str = typer.Option("model", "--engine", help="motion and energy: model (the cost tables' equations) "
+                               "or mujoco (rigid-body physics, docs/physics.md)"),
 ) -> None:
     """Fly a plan in a simulated mission with faults, replanning online; planned against executed."""
+    if engine != "model":  # the physics engine's block (docs/physics.md)
+        _simulate_in_engine(engine, mission_file, plan_file, events_file, runs, seed, out_dir, as_json, scheduler, nominal)
+        return
     from sarplan.execution.batch import SimJob, aggregate, load_inputs, run_many, summary_json
     from sarplan.io import load_yaml, read_text_file
 
@@ -648,6 +653,30 @@ def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: b
     out.print("steepest climb from rest: " + ("beyond the search" if fit.climb_limit_deg is None
                                                else f"{fit.climb_limit_deg:.1f} deg"))
     out.print(f"wrote {_u(path)}")
+def _simulate_in_engine(engine: str, mission_file: Path, plan_file, events_file, runs: int, seed: int, out_dir,
+                        as_json: bool, scheduler, nominal: bool) -> None:
+    """``sarplan simulate --engine mujoco``: the plan driven in the MuJoCo engine (``Engine(grid, runs).run()``),
+    each robot's motion and energy the engine's; reported as ``sarplan physics`` does."""
+    if engine != "mujoco":
+        raise InputError(f"--engine: {engine!r} is not an engine: give model or mujoco")
+    unsupported = [name for name, given in (("--events", events_file is not None), ("--runs", runs != 1),
+                                            ("--scheduler", scheduler is not None), ("--nominal", nominal)) if given]
+    if unsupported:
+        raise InputError(f"--engine mujoco: {', '.join(unsupported)} not supported (the engine drives one plan "
+                         "without faults or replanning; --seed sets its terrain bumps' seed)")
+    if plan_file is not None and not plan_file.is_file():
+        raise InputError(f"--plan: no such plan file: {plan_file}")
+    from sarplan.physics import run_mission, write_result
+
+    res = run_mission(mission_file, plan_file, seed=seed).result
+    written = write_result(res, out_dir) if out_dir is not None else []
+    tot = res.totals()
+    if as_json:
+        sys.stdout.write(json.dumps(tot, default=float) + "\n")
+    else:
+        _print_physics(res, tot, written)
+    if res.refused:
+        raise typer.Exit(EXIT_NOT_MET)
 # ---- end physics ----
 
 
