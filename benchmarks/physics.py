@@ -78,7 +78,7 @@ def figures(tiny: bool) -> None:
     img.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for site, colour in (("flat", "tab:red"), ("tibidabo", "tab:blue")):
-        m = mission(site, single=True)
+        m = mission(site, CALIBRATED, single=True)
         res = run_mission(m.source, mission=m).result
         tr = res.outcomes[0].trace.arrays()
         axes[0].plot(tr["t"], tr["speed"], colour, lw=0.8, label=site)
@@ -88,18 +88,19 @@ def figures(tiny: bool) -> None:
             axes[2].plot(t_, np.interp(t_, tr["t"], tr["motion_J"]) / 1000, "|", color=colour, ms=8)
     axes[0].axhline(0.4, color="grey", ls=":", lw=0.8)
     axes[0].set_ylabel("speed (m/s)")
-    axes[1].set_ylabel("chassis height (m)")
+    axes[1].set_ylabel("elevation (m above\nthe site's lowest point)")
     axes[2].set_ylabel("motion energy (kJ)")
     axes[2].set_xlabel("time (s)")
     axes[0].legend(["flat", "A: Tibidabo"])
-    axes[0].set_title("One wheeled robot in the MuJoCo engine: flat against uneven (marks: cells explored)")
+    axes[0].set_title("One wheeled robot (calibrated profile) in the MuJoCo engine: flat against uneven\n"
+                      "(marks: cells explored)")
     fig.tight_layout()
     fig.savefig(img / "physics-one-robot.png", dpi=110)
     plt.close(fig)
 
     bins = np.arange(10, 80, 10)
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    for ax, (label, profile, speed) in zip(axes, (("wheeled", "wheeled", 0.4), ("quadruped", "quadruped", 0.7))):
+    for ax, (label, profile, speed) in zip(axes, (("wheeled (calibrated)", CALIBRATED, 0.4), ("quadruped", "quadruped", 0.7))):
         for k, (site_label, site) in enumerate(SITES):
             m = mission(site, profile, speed, single=True)
             per_bin = [[] for _ in bins]
@@ -123,13 +124,44 @@ def figures(tiny: bool) -> None:
     plt.close(fig)
 
 
+RTF_ROBOTS = 5
+RTF_LAPS = 3  # each robot drives its row there and back this many times (--tiny: 1)
+
+
+def rtf_runs(grid, profile, laps: int) -> list:
+    """RTF_ROBOTS robots, robot k driving row k of the site east and back ``laps`` times, legs
+    back to back (the engine's load of a fleet covering the site; no planner in the timing)."""
+    from sarplan.physics.engine import DriveLeg, RobotRun
+
+    runs = []
+    step = grid.cell_size_m / 0.4
+    for k in range(RTF_ROBOTS):
+        row = [grid.cell_of(k, c) for c in range(grid.cols)]
+        cells = [row[0]] + (row[1:] + row[-2::-1]) * laps
+        legs = tuple(DriveLeg(a, b, i * step, step, False) for i, (a, b) in enumerate(zip(cells, cells[1:])))
+        runs.append(RobotRun(f"wheeled-{k + 1}", profile, 0.4, cells[0], legs, profile.battery_J))
+    return runs
+
+
 def rtf(tiny: bool) -> None:
-    m = mission("tibidabo", tfs=5)
+    """Real-time factor of the engine alone (world built, then driven) for 5 wheeled robots on site A."""
+    from sarplan.grid import build_grid
+    from sarplan.physics.engine import Engine
+    from sarplan.profiles import load_profile
+
+    m = mission("tibidabo")
+    grid, _ = build_grid(m)
+    profile = load_profile(CALIBRATED).model_copy(update={"max_tilt_deg": 60.0, "max_climb_deg": 60.0})
     t0 = time.perf_counter()
-    res = run_mission(m.source, mission=m).result
+    engine = Engine(grid, rtf_runs(grid, profile, 1 if tiny else RTF_LAPS))
+    built = time.perf_counter() - t0
+    out = engine.run()
     wall = time.perf_counter() - t0
-    sim = max(o.trace.t[-1] for o in res.outcomes)
-    print(f"{len(res.outcomes)} robots, {sim:.0f} s simulated in {wall:.1f} s (plan included): "
+    sim = float(engine.data.time)
+    legs = [leg for o in out for leg in o.legs]
+    done = sum(leg.status == "done" for leg in legs)
+    print(f"{len(out)} robots on site A ({grid.rows} x {grid.cols} cells of {grid.cell_size_m:.1f} m), {done} of "
+          f"{len(legs)} legs driven: {sim:.0f} s simulated in {wall:.1f} s wall ({built:.2f} s building the world), "
           f"real-time factor {sim / wall:.0f}x{' (tiny run: not a measurement)' if tiny else ''}")
 
 
