@@ -1,19 +1,22 @@
 """The planner against the MuJoCo engine on the paper's three 50 m sites (docs/physics.md).
 
-  table:   predicted vs measured moving time and motion energy, flat / A Tibidabo /
-           B Montserrat, wheeled (bundled and calibrated profile) and quadruped
-  figures: docs/img/physics-one-robot.png (speed, elevation, cumulative energy over time,
-           flat against uneven, one wheeled robot) and docs/img/physics-boxplots.png
-           (motion energy over explored %, SEEDS seeded runs per terrain)
-  rtf:     the engine's real-time factor for 5 wheeled robots on a 50 m site
+  table:     predicted vs measured moving time and motion energy, flat / A Tibidabo /
+             B Montserrat, wheeled (bundled and calibrated profile) and quadruped
+  figures:   both figures below
+  one_robot: docs/img/physics-one-robot.png (speed, elevation, cumulative energy over time,
+             flat against uneven, one wheeled robot)
+  boxplots:  docs/img/physics-boxplots.png (motion energy over explored %, SEEDS seeded runs
+             per terrain) and its data, docs/img/physics-boxplots.json
+  redraw:    the box plots again from that JSON file (no engine runs)
+  rtf:       the engine's real-time factor for 5 wheeled robots on a 50 m site
 
 Montserrat is not reachable for the wheeled fleet at its 30 deg tilt limit: its runs use
 ``max_tilt_deg: 35`` and, for the bundled profiles, ``max_climb_deg: 35``
 (docs/terrain-experiment.md); the calibrated profile keeps the climbing limit measured in
 the engine (23.9 deg).
 
-Run:  .venv/bin/python benchmarks/physics.py [table] [figures] [rtf] [--tiny]
-(--tiny: one seed, fewer runs: a smoke run, not a measurement)
+Run:  .venv/bin/python benchmarks/physics.py [table] [figures] [one_robot] [boxplots] [redraw] [rtf] [--tiny]
+(--tiny: one seed, one lap: a smoke run, not a measurement)
 """
 
 from __future__ import annotations
@@ -69,6 +72,13 @@ def table(tiny: bool) -> None:
 
 
 def figures(tiny: bool) -> None:
+    """Both figures."""
+    one_robot(tiny)
+    boxplots(tiny)
+
+
+def one_robot(tiny: bool) -> None:
+    """docs/img/physics-one-robot.png: speed, elevation, cumulative energy, flat against site A."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -98,30 +108,91 @@ def figures(tiny: bool) -> None:
     fig.savefig(img / "physics-one-robot.png", dpi=110)
     plt.close(fig)
 
-    bins = np.arange(10, 80, 10)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    for ax, (label, profile, speed) in zip(axes, (("wheeled (calibrated)", CALIBRATED, 0.4), ("quadruped", "quadruped", 0.7))):
-        for k, (site_label, site) in enumerate(SITES):
+
+
+def boxplots(tiny: bool) -> None:
+    """docs/img/physics-boxplots.png (and its data, physics-boxplots.json)."""
+    img = ROOT / "docs" / "img"
+    data = boxplot_data(tiny)
+    write_json(img / "physics-boxplots.json", data)
+    draw_boxplots(data, img / "physics-boxplots.png")
+
+
+BINS = tuple(range(10, 80, 10))  # explored % at which the fleet's motion energy is read
+COLOURS = ("tab:green", "tab:blue", "tab:red")  # flat, A, B
+
+
+def boxplot_data(tiny: bool) -> dict:
+    """Per robot and terrain, each seeded run's (explored %, cumulative motion J) at every
+    exploring arrival, and what the engine refused or stopped."""
+    data = {}
+    for label, profile, speed in (("wheeled (calibrated)", CALIBRATED, 0.4), ("quadruped", "quadruped", 0.7)):
+        data[label] = {}
+        for site_label, site in SITES:
             m = mission(site, profile, speed, single=True)
-            per_bin = [[] for _ in bins]
+            runs, refused = [], []
             for seed in range(1 if tiny else SEEDS):
                 res = run_mission(m.source, mission=m, seed=seed, engine=EngineConfig(roughness_m=ROUGHNESS_M)).result
-                pts = np.array(motion_by_explored(res, res.required_cells / 0.75))
-                for i, b in enumerate(bins):
-                    if pts.size and (pts[:, 0] >= b).any():
-                        per_bin[i].append(float(pts[pts[:, 0] >= b][0, 1]) / 1000)
-            pos = np.arange(len(bins)) * 4 + k
-            ax.boxplot([v or [np.nan] for v in per_bin], positions=pos, widths=0.8, patch_artist=True,
-                       boxprops={"facecolor": ("tab:green", "tab:blue", "tab:red")[k], "alpha": 0.6})
-            ax.plot([], [], color=("tab:green", "tab:blue", "tab:red")[k], lw=6, alpha=0.6, label=site_label)
-        ax.set_xticks(np.arange(len(bins)) * 4 + 1, [f"{b}" for b in bins])
+                runs.append([list(map(float, p)) for p in motion_by_explored(res, res.required_cells / 0.75)])
+                refused += res.refused[:1]
+            data[label][site_label] = {"runs": runs, "refused": refused}
+    return data
+
+
+def write_json(path: Path, data: dict) -> None:
+    import json
+
+    path.write_text(json.dumps(data, indent=0) + "\n")
+
+
+def _at_bin(points: list, b: float) -> float | None:
+    """Cumulative motion energy (kJ) at the first arrival that reaches ``b`` % explored."""
+    for pct, joules in points:
+        if pct >= b - 1e-9:
+            return joules / 1000
+    return None
+
+
+def draw_boxplots(data: dict, path: Path) -> None:
+    """Box plots of motion energy over explored %, one panel per robot, one colour per terrain;
+    every run's value drawn as a dot, and where runs stopped, said so."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5))
+    rng = np.random.default_rng(0)  # dot jitter only
+    for ax, (label, sites) in zip(axes, data.items()):
+        for k, (site_label, d) in enumerate(sites.items()):
+            c = COLOURS[k]
+            per_bin = [[v for v in (_at_bin(r, b) for r in d["runs"]) if v is not None] for b in BINS]
+            pos = np.arange(len(BINS)) * 4 + k
+            keep = [i for i, v in enumerate(per_bin) if v]
+            if keep:
+                ax.boxplot([per_bin[i] for i in keep], positions=pos[keep], widths=0.8, showfliers=False,
+                           boxprops={"color": c}, whiskerprops={"color": c}, capprops={"color": c},
+                           medianprops={"color": c, "lw": 2})
+            for i in keep:
+                ax.plot(pos[i] + rng.uniform(-0.25, 0.25, len(per_bin[i])), per_bin[i], ".", color=c, ms=4)
+            reached = max((r[-1][0] for r in d["runs"] if r), default=0.0)
+            note = f"{site_label}" + (f" (stopped at {reached:.0f} %: {_why(d['refused'][0])})" if d["refused"] else "")
+            ax.plot([], [], color=c, lw=2, marker=".", label=note)
+        ax.set_xticks(np.arange(len(BINS)) * 4 + 1, [f"{b}" for b in BINS])
         ax.set_xlabel("explored area (%)")
         ax.set_ylabel("motion energy (kJ)")
-        ax.set_title(f"{label}: {1 if tiny else SEEDS} seeded runs per terrain (engine)")
-        ax.legend()
+        n = len(next(iter(sites.values()))["runs"])
+        ax.set_title(f"{label}: {n} seeded runs per terrain ({100 * ROUGHNESS_M:g} cm bumps), MuJoCo engine")
+        ax.legend(loc="upper left", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(img / "physics-boxplots.png", dpi=110)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _why(refused: str) -> str:
+    return "stalled" if "stalled" in refused else "tilt limit" if "tilt" in refused else \
+        "leg refused" if "not driven" in refused else "stopped"
 
 
 RTF_ROBOTS = 5
@@ -165,8 +236,17 @@ def rtf(tiny: bool) -> None:
           f"real-time factor {sim / wall:.0f}x{' (tiny run: not a measurement)' if tiny else ''}")
 
 
+def redraw(tiny: bool) -> None:
+    """The box plots again from docs/img/physics-boxplots.json (no engine runs)."""
+    import json
+
+    img = ROOT / "docs" / "img"
+    draw_boxplots(json.loads((img / "physics-boxplots.json").read_text()), img / "physics-boxplots.png")
+
+
 if __name__ == "__main__":
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     tiny = "--tiny" in sys.argv
     for name in args or ("table", "figures", "rtf"):
-        {"table": table, "figures": figures, "rtf": rtf}[name](tiny)
+        {"table": table, "figures": figures, "one_robot": one_robot, "boxplots": boxplots, "redraw": redraw,
+         "rtf": rtf}[name](tiny)
