@@ -463,7 +463,8 @@ def profiles(
     for p in profs:
         m = p.motion
         if m.model == "wheeled_physics":
-            model = f"wheeled physics, mu {m.mu:g}" + (f", regen {m.regen_efficiency:g}" if m.regen_efficiency else "")
+            model = f"wheeled physics, mu {m.mu:g}" + (f", efficiency {m.efficiency:g}" if m.efficiency != 1 else "") \
+                + (f", regen {m.regen_efficiency:g}" if m.regen_efficiency else "")
         else:
             a, b = p.slope_fit()
             model = f"slope regression {a:.1f} + {b:.2f}/deg W"
@@ -485,8 +486,13 @@ def simulate(
     as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout, nothing else"),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a Dask scheduler to run on"),
     nominal: bool = typer.Option(False, "--nominal", help="no run-to-run variation of speed, power and friction"),
+    engine: str = typer.Option("model", "--engine", help="motion and energy: model (the cost tables' equations) "
+                               "or mujoco (rigid-body physics, docs/physics.md)"),
 ) -> None:
     """Fly a plan in a simulated mission with faults, replanning online; planned against executed."""
+    if engine != "model":  # the physics engine's block (docs/physics.md)
+        _simulate_in_engine(engine, mission_file, plan_file, events_file, runs, seed, out_dir, as_json, scheduler, nominal)
+        return
     from sarplan.execution.batch import SimJob, aggregate, load_inputs, run_many, summary_json
     from sarplan.io import load_yaml, read_text_file
 
@@ -650,16 +656,42 @@ def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: b
     path = out_file or Path(f"{profile.name}-calibrated.yaml")
     write_calibrated(profile, fit, engine, target, path)
     if as_json:
-        sys.stdout.write(json.dumps({"profile": str(path), "mu": fit.mu, "mass_scale": fit.mass_scale,
+        sys.stdout.write(json.dumps({"profile": str(path), "mu": fit.mu, "efficiency": fit.efficiency,
                                      "flat_J_per_m": fit.rolling_J_per_m, "motor_power_W": fit.motor_power_W,
-                                     "max_error": fit.max_error}) + "\n")
+                                     "max_error": fit.max_error, "climb_limit_deg": fit.climb_limit_deg}) + "\n")
         return
     for r in fit.runs:
         out.print(f"{r.slope_deg:5.1f} deg: {r.speed_mps:.3f} m/s, {r.energy_per_m:.2f} J/m, {r.power_W:.2f} W")
-    out.print(f"fit: flat {fit.rolling_J_per_m:.3f} J/m, 1/efficiency {fit.mass_scale:.3f}, motor power "
+    out.print(f"fit: flat {fit.rolling_J_per_m:.3f} J/m, efficiency {fit.efficiency:.3f}, motor power "
               f"{'-' if fit.motor_power_W is None else f'{fit.motor_power_W:.2f} W'}, largest error "
               f"{100 * fit.max_error:.2f} %")
+    out.print("steepest climb from rest: " + ("beyond the search" if fit.climb_limit_deg is None
+                                               else f"{fit.climb_limit_deg:.1f} deg"))
     out.print(f"wrote {_u(path)}")
+def _simulate_in_engine(engine: str, mission_file: Path, plan_file, events_file, runs: int, seed: int, out_dir,
+                        as_json: bool, scheduler, nominal: bool) -> None:
+    """``sarplan simulate --engine mujoco``: the plan driven in the MuJoCo engine (``Engine(grid, runs).run()``),
+    each robot's motion and energy the engine's; reported as ``sarplan physics`` does."""
+    if engine != "mujoco":
+        raise InputError(f"--engine: {engine!r} is not an engine: give model or mujoco")
+    unsupported = [name for name, given in (("--events", events_file is not None), ("--runs", runs != 1),
+                                            ("--scheduler", scheduler is not None), ("--nominal", nominal)) if given]
+    if unsupported:
+        raise InputError(f"--engine mujoco: {', '.join(unsupported)} not supported (the engine drives one plan "
+                         "without faults or replanning; --seed sets its terrain bumps' seed)")
+    if plan_file is not None and not plan_file.is_file():
+        raise InputError(f"--plan: no such plan file: {plan_file}")
+    from sarplan.physics import run_mission, write_result
+
+    res = run_mission(mission_file, plan_file, seed=seed).result
+    written = write_result(res, out_dir) if out_dir is not None else []
+    tot = res.totals()
+    if as_json:
+        sys.stdout.write(json.dumps(tot, default=float) + "\n")
+    else:
+        _print_physics(res, tot, written)
+    if res.refused:
+        raise typer.Exit(EXIT_NOT_MET)
 # ---- end physics ----
 
 

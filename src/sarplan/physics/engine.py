@@ -27,7 +27,8 @@ import mujoco
 import numpy as np
 
 from sarplan.physics.config import ControllerConfig, EngineConfig
-from sarplan.physics.world import CASTER_RADIUS_M, Terrain, body_xml, set_heights, terrain_of, wheeled_xml, world_xml
+from sarplan.physics.world import (CASTER_RADIUS_M, Terrain, body_xml, ground_frame, set_heights, terrain_of,
+                                  wheeled_footprint, wheeled_xml, world_xml)
 from sarplan.profiles import RobotProfile, WheeledPhysics
 from sarplan.types import Grid
 
@@ -126,6 +127,7 @@ class _Robot:
         self.leg_start = None  # time the current leg began (None: not yet)
         self.arrived_at = None  # dwell: time it reached the centre
         self.tilt_since = None
+        self.stall_ref = None  # (time, distance to the target) the stall check measures from
         self.results: list[LegResult] = []
         self.cur: LegResult | None = None
         self.motion_J = 0.0
@@ -167,12 +169,12 @@ class Engine:
         parts = []
         for run in runs:
             xy = grid.centres_xy()[run.start_cell]
-            z = float(self.terrain.height_at(xy[None, :])[0])
             yaw = self._first_heading(grid, run)
             if isinstance(run.profile.motion, WheeledPhysics):
-                parts.append(wheeled_xml(run.robot_id, run.profile, self.cfg, (xy[0], xy[1], z), yaw))
+                frame = ground_frame(self.terrain, xy, yaw, wheeled_footprint(self.cfg))
+                parts.append(wheeled_xml(run.robot_id, run.profile, self.cfg, xy, frame))
             else:
-                parts.append(body_xml(run.robot_id, run.profile, (xy[0], xy[1], z), yaw))
+                parts.append(body_xml(run.robot_id, run.profile, xy, ground_frame(self.terrain, xy, yaw)))
         self.xml = world_xml(grid, self.terrain, parts, self.cfg)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         set_heights(self.model, self.terrain)
@@ -208,9 +210,16 @@ class Engine:
         return dof, ndof, radius
 
     def settle(self, seconds: float = 0.5) -> None:
-        """Let the robots come to rest on the ground before the clock starts."""
-        for _ in range(int(seconds / self.cfg.timestep_s)):
-            mujoco.mj_step(self.model, self.data)
+        """Let the robots come to rest on the ground before the clock starts, their controllers
+        holding them (wheels braked, legged bodies in stance)."""
+        dt = self.cfg.timestep_s * self.cfg.substeps
+        for _ in range(int(seconds / dt)):
+            for rb in self.robots:
+                self._hold(rb, dt)
+            self._rolling_resistance()
+            mujoco.mj_step(self.model, self.data, nstep=self.cfg.substeps)
+        for rb in self.robots:
+            rb.integral[:] = 0.0
         self.data.time = 0.0
 
     # ---- forces ----
@@ -231,10 +240,14 @@ class Engine:
             return
         normal = np.maximum(d.efc_force[d.contact.efc_address[: d.ncon][hit]], 0.0)
         torque = self.cfg.c_rr * normal * rad_of[g[hit]]
-        w0 = self.cfg.rr_smoothing_radps
-        for dof, n, tau in zip(dof_of[g[hit]].tolist(), ndof_of[g[hit]].tolist(), torque.tolist()):
-            w = d.qvel[dof:dof + n]
-            d.qfrc_applied[dof:dof + n] -= tau * w / max(math.sqrt(float(w @ w)), w0)
+        dof, n = dof_of[g[hit]], ndof_of[g[hit]]
+        for k in (1, 3):  # wheel hinges (1 dof) and caster balls (3 dofs), vectorised
+            sel = n == k
+            if sel.any():
+                idx = dof[sel][:, None] + np.arange(k)
+                w = d.qvel[idx]
+                speed = np.maximum(np.sqrt((w * w).sum(axis=1)), self.cfg.rr_smoothing_radps)
+                np.add.at(d.qfrc_applied, idx, -(torque[sel] / speed)[:, None] * w)
 
     # ---- control ----
     def _command(self, rb: _Robot, t: float) -> tuple[float, float, float]:
@@ -278,24 +291,28 @@ class Engine:
         return math.atan2(R[2, 0], math.hypot(R[0, 0], R[1, 0]))
 
     def _drive_wheels(self, rb: _Robot, v: float, yaw_rate: float, dt: float) -> None:
+        """PI wheel-speed loop; torques clipped to the torque limit, then scaled to the power limit.
+
+        Plain floats (two wheels): small numpy arrays cost more than the arithmetic here."""
         d, e, c = self.data, self.cfg, self.ctl
-        r = e.wheel_radius_m
+        r, lim, half = e.wheel_radius_m, e.torque_limit_Nm, yaw_rate * e.track_m / 2
         # wheel0 is the left one (+y): a positive (counter-clockwise) yaw rate slows it
-        want = np.array([v - yaw_rate * e.track_m / 2, v + yaw_rate * e.track_m / 2]) / r
-        have = np.array([d.qvel[a] for a in rb.wv])
-        err = want - have
-        rb.integral += err * dt
-        tau = c.speed_kp * err + c.speed_ki * rb.integral
-        lim = e.torque_limit_Nm
-        clipped = np.clip(tau, -lim, lim)
-        power = np.maximum(clipped * have, 0.0).sum() / e.efficiency
+        have = (float(d.qvel[rb.wv[0]]), float(d.qvel[rb.wv[1]]))
+        err = ((v - half) / r - have[0], (v + half) / r - have[1])
+        integ = rb.integral
+        tau, out = [0.0, 0.0], [0.0, 0.0]
+        for k in (0, 1):
+            integ[k] += err[k] * dt
+            tau[k] = c.speed_kp * err[k] + c.speed_ki * integ[k]
+            out[k] = min(lim, max(-lim, tau[k]))
+        power = (max(out[0] * have[0], 0.0) + max(out[1] * have[1], 0.0)) / e.efficiency
         if rb.power_limit is not None and power > rb.power_limit:
             scale = rb.power_limit / power
-            clipped = np.where(clipped * have > 0, clipped * scale, clipped)
-        saturated = np.abs(clipped - tau) > 1e-9
-        rb.integral[saturated] -= err[saturated] * dt  # anti-windup
-        for a, u in zip(rb.act, clipped):
-            d.ctrl[a] = u
+            out = [u * scale if u * w > 0 else u for u, w in zip(out, have)]
+        for k in (0, 1):
+            if abs(out[k] - tau[k]) > 1e-9:
+                integ[k] -= err[k] * dt  # anti-windup
+            d.ctrl[rb.act[k]] = out[k]
 
     def _drive_body(self, rb: _Robot, v: float, yaw_rate: float, dt: float) -> None:
         d, c = self.data, self.ctl
@@ -305,6 +322,10 @@ class Engine:
         err = np.array([v - float(R[:, 0] @ lin), -float(R[:, 1] @ lin)])
         rb.integral += err * dt
         fx, fy = c.body_kp * err + c.body_ki * rb.integral
+        # feed-forward: the share of its weight along the ground (frictionless feet slide), held
+        # by the stance as a legged robot's controller holds its speed
+        weight = float(self.model.body_subtreemass[rb.body]) * -self.model.opt.gravity[2]
+        fx, fy = fx + weight * R[2, 0], fy + weight * R[2, 1]
         d.ctrl[rb.act[0]], d.ctrl[rb.act[1]] = fx, fy
         d.ctrl[rb.act[2]] = c.body_yaw_kp * (yaw_rate - yaw_now)
 
@@ -374,13 +395,27 @@ class Engine:
             if rb.run.profile.dwell_s <= 0:
                 self._end_leg(rb, t, "done")
             return
+        if self._stalled(rb, t, dist):
+            self._end_leg(rb, t, f"stalled: less than {self.ctl.stall_m:g} m gained in {self.ctl.stall_s:g} s "
+                                 f"({dist:.1f} m to go; wheels slipping or motors at their limit)")
+            self._finish(rb, "not driven (a leg before stalled)")
+            return
         if t - rb.leg_start > self.ctl.leg_timeout_factor * max(leg.duration_s, 1.0) + self.ctl.leg_timeout_extra_s:
             self._end_leg(rb, t, "timeout")
             self._finish(rb, "not driven (a leg before timed out)")
             return
         (self._drive_wheels if rb.wheeled else self._drive_body)(rb, v, w, dt)
 
+    def _stalled(self, rb: _Robot, t: float, dist: float) -> bool:
+        """True when the robot has not come ``stall_m`` nearer its target in ``stall_s``."""
+        if rb.stall_ref is None or t - rb.stall_ref[0] >= self.ctl.stall_s:
+            stuck = rb.stall_ref is not None and rb.stall_ref[1] - dist < self.ctl.stall_m
+            rb.stall_ref = (t, dist)
+            return stuck
+        return False
+
     def _begin(self, rb: _Robot, t: float) -> None:
+        rb.stall_ref = None
         rb.leg_start = t
         rb.arrived_at = None
         rb.cur = LegResult(rb.leg, t, t, 0.0)
