@@ -186,6 +186,7 @@ def build_problem(
             for start in {r.start_cell for r in robots if r.profile == key}:
                 return_J[f"{key}#{start}"] = energy_to_reach(costs[key], grid.n_cells, start)
     trt = mission.trt_epochs
+    finish = finish_fields(mission, grid, keys, order[:fleet_size])
     return Problem(
         grid=grid,
         robots=tuple(robots),
@@ -199,7 +200,29 @@ def build_problem(
         return_J=return_J,
         err_basis_cells=basis,
         continuous=mission.continuous,
+        **finish,
     )
+
+
+def finish_fields(mission: Mission, grid: Grid, keys: tuple[str, ...], members) -> dict:
+    """The Problem's ``return`` fields: power down, depot cells, swap steps, full charges (docs/return.md)."""
+    rule = mission.spec.finish
+    if rule is None:
+        return {}
+    out = {"power_down": rule.power_down}
+    if rule.to == "stay":
+        return out
+    if rule.to == "base":
+        spec = mission.spec
+        point, name = (spec.base_station, "base_station") if spec.base_station else (spec.start, "start")
+        depots = [resolve_cell(mission, grid, point, f"return.to: base ({name})")]
+    else:
+        depots = [resolve_cell(mission, grid, p, f"return.to.{i}") for i, p in enumerate(rule.to)]
+    out["depots"] = tuple(sorted(set(depots)))
+    if rule.swap_s is not None:
+        out["swap_steps"] = max(1, int(math.ceil(rule.swap_s / mission.step_s - 1e-9)))
+        out["full_J"] = {keys[i]: float(mission.fleet[i].profile.battery_J) for i in members}
+    return out
 
 
 def problem_of_robots(mission: Mission, grid: Grid, costs: dict[str, ArcCosts], robot_ids, source: str,
@@ -226,7 +249,15 @@ def required_cells(err: float, n_explorable: int) -> int:
 
 
 def return_energy(problem: Problem, robot: RobotSpec) -> np.ndarray | None:
-    """Per-cell energy the robot must keep to get back to its start, or None."""
+    """Per-cell energy the robot must keep to get back to its start (or, in a return plan, to the
+    nearest depot: motion, base and exploring on the way, ``solvers.homing``), or None."""
+    if problem.returns:
+        from sarplan.solvers.homing import robot_home
+
+        back = robot_home(problem, robot).cost_J()
+        if problem.return_to_start:  # both asked: keep the larger
+            back = np.maximum(back, problem.return_J[f"{robot.profile}#{robot.start_cell}"])
+        return back
     if not problem.return_to_start:
         return None
     return problem.return_J[f"{robot.profile}#{robot.start_cell}"]

@@ -165,6 +165,16 @@ class Problem:
     # mission state at step 0 (replanning mid-mission): flat bool mask of the cells already
     # explored; they count in the coverage from step 0 (like start cells under start_explored)
     explored_before: np.ndarray | None = None
+    # --- finishing (``return`` section, docs/return.md) ---
+    power_down: bool = False  # a robot that is done powers down: no base energy after its ``off_epoch``
+    depots: tuple[int, ...] = ()  # cells every robot must end in by TRT (empty: it stays where it finishes)
+    swap_steps: int | None = None  # steps a battery swap / recharge at a depot takes (None: no swaps)
+    full_J: dict[str, float] = field(default_factory=dict)  # per cost table: charge after a swap
+
+    @property
+    def returns(self) -> bool:
+        """True when every robot must end its route at a depot."""
+        return bool(self.depots)
 
     @cached_property
     def explored_at_start(self) -> np.ndarray:
@@ -204,6 +214,7 @@ class Leg:
     dst: int
     epochs: int
     explores: bool  # the robot senses ``dst`` on arrival (it must still be unexplored)
+    swap: bool = False  # a battery swap / recharge (a wait at a depot): full charge at its end
 
 
 @dataclass(frozen=True)
@@ -214,8 +225,13 @@ class RobotRoute:
     profile: str
     start_cell: int
     legs: tuple[Leg, ...]
-    battery_J: np.ndarray  # (mission_epochs + 1,) state of charge at each epoch
+    battery_J: np.ndarray  # (end + 1,) state of charge at each step (end: ``Plan.end``)
     energy_J: float  # total energy spent over the mission
+    # step from which the robot is powered down (pays nothing; only waits after it); None: powered to the end
+    off_epoch: int | None = None
+    # per sortie: (step, cell, latest step): where it turns for a depot and the last step it
+    # could leave that cell and still reach a depot by TRT with its reserve (return plans)
+    no_return: tuple[tuple[int, int, int], ...] = ()
 
     @property
     def end_cell(self) -> int:
@@ -251,6 +267,13 @@ class Plan:
     n_explorable: int  # cells the explored fraction is a share of (the problem's ``basis_cells``)
     info: SolveInfo
     meets_err: bool = True
+    # return plans: the step every route ends (robots back at depots), >= mission_epochs; None: mission_epochs
+    end_epochs: int | None = None
+
+    @property
+    def end(self) -> int:
+        """Step at which every route ends: the mission end, or the last robot's return."""
+        return self.mission_epochs if self.end_epochs is None else self.end_epochs
 
     @property
     def fleet_size(self) -> int:

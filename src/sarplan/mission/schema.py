@@ -107,6 +107,33 @@ class Battery(_Strict):
     return_to_start: StrictBool = False  # keep the energy to drive back to the start cell
 
 
+# --- return to base (docs/return.md) ---
+class Return(_Strict):
+    """How robots finish: back at a depot (``to``), battery swaps there, powering down when done.
+
+    ``return: base`` is short for ``{to: base}``; a list is short for ``{to: [depots]}``.
+    """
+
+    # base: the base station (default: the start); a list: depots (cells, local metres or lat/lon);
+    # stay: no return, robots only power down where they finish
+    to: Literal["base", "stay"] | Annotated[list[Point], Field(min_length=1, max_length=L.MAX_DEPOTS)] = "base"
+    swap_s: Real(gt=0, le=L.MAX_TRT_S) | None = None  # battery swap / recharge time at a depot: allows sorties
+    power_down: StrictBool = True  # a robot that is done powers down (lies down) instead of idling
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, data):
+        if isinstance(data, str) or isinstance(data, list):
+            return {"to": data}
+        return data
+
+    @model_validator(mode="after")
+    def _swaps_need_depots(self) -> "Return":
+        if self.swap_s is not None and self.to == "stay":
+            raise ValueError("swap_s needs a depot to swap at: give to: base or a list of depots")
+        return self
+
+
 class Conventions(_Strict):
     """Modelling conventions: the move model, whether start cells count at epoch 0, what ERR is a share of."""
 
@@ -169,6 +196,8 @@ class MissionSpec(_Strict):
     battery: Battery = Field(default_factory=Battery)
     conventions: Conventions = Field(default_factory=Conventions)
     solver: Solver = Field(default_factory=Solver)
+    # how robots finish: return to a depot, swaps, power down (None: they idle where they finish)
+    finish: Return | None = Field(default=None, alias="return")
     # longest plan looked for when TRT cannot be met
     max_horizon_epochs: Whole(ge=1, le=L.MAX_HORIZON_EPOCHS) | None = None
 
@@ -190,6 +219,9 @@ class MissionSpec(_Strict):
                                  "or method auto / large (docs/timing.md)")
         elif self.planning_step_s is not None:
             raise ValueError("planning_step_s is continuous timing's step: in timing: epochs the step is epoch_s")
+        if self.finish is not None and self.finish.to != "stay" and self.solver.method in ("milp", "rp"):
+            raise ValueError(f"solver.method {self.solver.method!r} does not plan the way back: with return: use "
+                             "method auto or large (docs/return.md)")
         counts = [g.count for g in self.fleet]
         if len(self.fleet) == 1 and counts[0] is None:
             pass

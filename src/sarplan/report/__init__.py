@@ -231,10 +231,25 @@ def plan_to_dict(plan: Plan, problem) -> dict:
                 "energy_J": r.energy_J,
                 "legs": [[g.start_epoch, g.src, g.dst, g.epochs, g.explores] for g in r.legs],
                 "battery_J": r.battery_J.tolist(),
+                **_finish_of_route(r),
             }
             for r, robot in zip(plan.routes, problem.robots)
         ],
+        **({} if plan.end_epochs is None else {"end_epochs": plan.end_epochs}),
     }
+
+
+def _finish_of_route(r) -> dict:
+    """The return fields of a robot (docs/return.md), written only where the mission has them."""
+    out = {}
+    if r.off_epoch is not None:
+        out["off_epoch"] = r.off_epoch
+    swaps = [i for i, g in enumerate(r.legs) if g.swap]
+    if swaps:
+        out["swap_legs"] = swaps
+    if r.no_return:
+        out["no_return"] = [list(p) for p in r.no_return]
+    return out
 
 
 def plan_from_document(doc: PlanDocument, which: str = "plan") -> Plan | None:
@@ -248,9 +263,11 @@ def plan_from_document(doc: PlanDocument, which: str = "plan") -> Plan | None:
             robot_id=r.robot_id,
             profile=r.profile,
             start_cell=r.start_cell,
-            legs=tuple(Leg(*leg) for leg in r.legs),
+            legs=tuple(Leg(*leg, swap=i in set(r.swap_legs)) for i, leg in enumerate(r.legs)),
             battery_J=np.asarray(r.battery_J, dtype=float),
             energy_J=float(r.energy_J),
+            off_epoch=r.off_epoch,
+            no_return=tuple(tuple(q) for q in r.no_return),
         )
         for r in p.robots
     )
@@ -261,6 +278,7 @@ def plan_from_document(doc: PlanDocument, which: str = "plan") -> Plan | None:
         explored_epoch=np.asarray(p.explored_epoch, dtype=np.int64),
         n_explorable=0,
         info=SolveInfo(Status(p.status), p.method, p.lower_bound_epochs, 0.0, energy_status=p.energy_status),
+        end_epochs=p.end_epochs,
     )
 
 
@@ -270,6 +288,8 @@ def paths_csv(plan: Plan, grid, step_s: float, per_step: bool = True) -> str:
     per leg departure; and one at the mission end. ``epoch`` counts planning steps."""
     centres = grid.centres_xy() + np.asarray(grid.origin_xy)
     explored_at = plan.coverage / max(plan.n_explorable, 1)
+    # return plans: routes run past the mission end (the way back), coverage stays at its end value
+    explored_at = np.concatenate([explored_at, np.full(plan.end - plan.mission_epochs, explored_at[-1])])
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["robot", "epoch", "time_s", "x_m", "y_m", "cell", "battery_J", "explored_fraction"])
@@ -282,7 +302,7 @@ def paths_csv(plan: Plan, grid, step_s: float, per_step: bool = True) -> str:
                 cell = leg.src if k == 0 else -1  # -1: between cells
                 w.writerow([r.robot_id, t, f"{t * step_s:g}", f"{xy[0]:.3f}", f"{xy[1]:.3f}", cell,
                             f"{r.battery_J[t]:.3f}", f"{explored_at[t]:.6f}"])
-        t = plan.mission_epochs
+        t = plan.end
         end = r.end_cell
         xy = centres[end]
         w.writerow([r.robot_id, t, f"{t * step_s:g}", f"{xy[0]:.3f}", f"{xy[1]:.3f}", end,

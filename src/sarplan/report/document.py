@@ -158,6 +158,10 @@ class RobotDoc(_Doc):
     energy_J: Num
     legs: list[Leg]
     battery_J: list[Num]
+    # return section (docs/return.md); absent where the mission has none
+    off_epoch: Optional[Int] = None  # step from which the robot is powered down
+    swap_legs: list[Int] = []  # indices of the legs that are battery swaps at a depot
+    no_return: list[tuple[Int, Int, Annotated[StrictInt, Field(ge=-1, le=2**63 - 1)]]] = []  # step, cell, latest step
 
 
 class PlanDoc(_Doc):
@@ -173,6 +177,7 @@ class PlanDoc(_Doc):
     coverage: list[Int]
     explored_epoch: list[Annotated[StrictInt, Field(ge=-1, le=2**63 - 1)]]
     robots: list[RobotDoc]
+    end_epochs: Optional[Int] = None  # return plans: the step every robot is back at a depot
 
 
 FixedName = Literal["plan.json", "paths.csv", "coverage.csv", "plan.png", "coverage.png", "coverage.svg", "map.png",

@@ -17,6 +17,16 @@ import numpy as np
 from sarplan.types import Leg, Plan, Problem, RobotRoute, SolveInfo
 
 RawLeg = tuple[int, int, int]  # (src, dst, epochs), consecutive from epoch 0
+RETURN_ROUNDS = 4  # return plans: rounds of trimming to the last useful cell and heading home
+
+
+class SwapLeg(tuple):
+    """A raw wait leg (depot, depot, steps) that is a battery swap / recharge (docs/return.md)."""
+
+    __slots__ = ()
+
+    def __new__(cls, depot: int, steps: int):
+        return super().__new__(cls, (depot, depot, steps))
 
 
 def explored_at_start(problem: Problem) -> list[bool]:
@@ -41,19 +51,23 @@ def assemble_plan(problem: Problem, raw_routes: list[list[RawLeg]], info: SolveI
     """
     raw_routes = [_merge_lead(r, legs) for r, legs in zip(problem.robots, raw_routes)]
     first = _explore_pass(problem, raw_routes)
-    final = _settle(problem, raw_routes, first.mission)
-    if trim and final.meets and not problem.return_to_start:
-        trimmed = _settle(problem, _trim(problem, raw_routes, first), final.mission)
-        if trimmed.meets and trimmed.mission <= final.mission:
-            final = trimmed
+    if problem.returns:
+        final, swaps = _homed(problem, raw_routes, first)
+    else:
+        final, swaps = _settle(problem, raw_routes, first.mission), set()
+        if trim and final.meets and not problem.return_to_start:
+            trimmed = _settle(problem, _trim(problem, raw_routes, first), final.mission)
+            if trimmed.meets and trimmed.mission <= final.mission:
+                final = trimmed
     mission = final.mission
+    end = max([mission] + [t0 + ep for row in final.timed for t0, _, _, ep in row[-1:]])
     counts = np.bincount(final.explored_epoch[final.explored_epoch >= 0], minlength=mission + 1)
     coverage = np.cumsum(counts)[: mission + 1]
     routes = []
     for ri, robot in enumerate(problem.robots):
-        legs = tuple(Leg(t0, src, dst, ep, (ri, li) in final.explores) for li, (t0, src, dst, ep) in enumerate(final.timed[ri]))
-        battery, spent = _battery(problem.costs[robot.profile], robot.battery_J, legs, mission)
-        routes.append(RobotRoute(robot.robot_id, robot.profile, robot.start_cell, legs, battery, spent))
+        legs = tuple(Leg(t0, src, dst, ep, final.explores.get((ri, li), mission + 1) <= mission, (ri, li) in swaps)
+                     for li, (t0, src, dst, ep) in enumerate(final.timed[ri]))
+        routes.append(_route(problem, robot, legs, end))
     return Plan(
         routes=tuple(routes),
         mission_epochs=mission,
@@ -62,7 +76,81 @@ def assemble_plan(problem: Problem, raw_routes: list[list[RawLeg]], info: SolveI
         n_explorable=problem.basis_cells,
         info=info,
         meets_err=final.meets,
+        end_epochs=end if problem.returns else None,
     )
+
+
+def _route(problem: Problem, robot, legs: tuple[Leg, ...], end: int) -> RobotRoute:
+    """A robot's route with its battery, power-down step and (return plans) points of no return."""
+    off = off_epoch(problem, robot, legs)
+    full = problem.full_J.get(robot.profile, 0.0)
+    battery, spent = _battery(problem.costs[robot.profile], robot.battery_J, legs, end, off, full)
+    no_return = points_of_no_return(problem, robot, legs, battery) if problem.returns else ()
+    return RobotRoute(robot.robot_id, robot.profile, robot.start_cell, legs, battery, spent, off, no_return)
+
+
+def off_epoch(problem: Problem, robot, legs) -> int | None:
+    """When a robot that is done powers down: the end of its last move, exploration or swap (never
+    before a busy robot's leading move ends); None when the problem keeps robots powered."""
+    if not problem.power_down:
+        return None
+    last = robot.free_from
+    for leg in legs:
+        if leg.src != leg.dst or leg.explores or leg.swap:
+            last = max(last, leg.start_epoch + leg.epochs)
+    return last
+
+
+def points_of_no_return(problem: Problem, robot, legs, battery: np.ndarray) -> tuple[tuple[int, int, int], ...]:
+    """Per sortie (legs up to a swap, or to the route's end): (step, cell, latest step) where the
+    robot turns for a depot (the arrival of the sortie's last exploring leg, else the sortie's
+    start) and the last step it could leave that cell and still reach a depot by TRT with its reserve."""
+    from sarplan.solvers.homing import latest_departure, robot_home
+
+    table = robot_home(problem, robot)
+    out = []
+    turn = (0, robot.start_cell)
+    for leg in legs:
+        end = leg.start_epoch + leg.epochs
+        if leg.swap:
+            out.append(turn)
+            turn = (end, leg.dst)
+        elif leg.explores:
+            turn = (end, leg.dst)
+    out.append(turn)
+    return tuple((t, c, latest_departure(table, c, t, float(battery[t]), robot.reserve_J, problem.trt_epochs))
+                 for t, c in out)
+
+
+def _homed(problem: Problem, raw_routes: list[list[RawLeg]], first: "_Pass") -> tuple["_Pass", set]:
+    """Return plans: each robot's legs up to its last useful exploration, then its way to the nearest
+    depot, waiting there until the last robot is back; re-trimmed while ERR is met earlier.
+    Returns the exploring pass of the final routes and the (robot, leg) indices of the swaps."""
+    from sarplan.solvers.homing import robot_home
+
+    routes, done = raw_routes, first
+    for _ in range(RETURN_ROUNDS):
+        kept = _trim(problem, routes, done)
+        homed = []
+        for robot, legs, full in zip(problem.robots, kept, routes):
+            legs = list(full[: max(len(legs), len(leading_wait(robot)))])
+            here = legs[-1][1] if legs else robot.start_cell
+            table = robot_home(problem, robot)
+            for nxt in table.path(here):
+                legs.append((here, nxt, int(problem.costs[robot.profile].epochs[problem.costs[robot.profile].index[(here, nxt)]])))
+                here = nxt
+            homed.append(legs)
+        result = _explore_pass(problem, homed)
+        stable = result.mission >= done.mission or not result.meets
+        routes, done = homed, result
+        if stable:
+            break
+    end = max((sum(leg[2] for leg in legs) for legs in routes), default=0)
+    padded = [legs + _waits(legs[-1][1] if legs else r.start_cell, end - sum(leg[2] for leg in legs), problem.continuous)
+              for r, legs in zip(problem.robots, routes)]
+    final = _explore_pass(problem, padded)
+    swaps = {(ri, li) for ri, legs in enumerate(padded) for li, leg in enumerate(legs) if isinstance(leg, SwapLeg)}
+    return final, swaps
 
 
 def _merge_lead(robot, legs: list[RawLeg]) -> list[RawLeg]:
@@ -82,18 +170,31 @@ def _merge_lead(robot, legs: list[RawLeg]) -> list[RawLeg]:
     return head + rest + list(legs[i:])
 
 
-def _battery(costs, start_J: float, legs: tuple[Leg, ...], mission: int) -> tuple[np.ndarray, float]:
-    """State of charge at each epoch 0..mission and the energy spent, recomputed from the legs."""
+def _battery(costs, start_J: float, legs: tuple[Leg, ...], mission: int, off: int | None = None,
+             full_J: float = 0.0) -> tuple[np.ndarray, float]:
+    """State of charge at each step 0..mission and the energy spent, recomputed from the legs.
+
+    The base energy is paid up to ``off`` (the power-down step; None: to the end) and not during
+    a swap; a swap leaves the battery at ``full_J`` when it ends."""
     index = costs.index
     spend = np.full(mission, costs.base_epoch_J)
+    if off is not None:
+        spend[off:] = 0.0
     for leg in legs:
         a = index[(leg.src, leg.dst)]
+        if leg.swap:
+            spend[leg.start_epoch : leg.start_epoch + leg.epochs] = 0.0
+            continue
         spend[leg.start_epoch : leg.start_epoch + leg.epochs] += costs.energy_J[a] / leg.epochs
         if leg.explores:
             spend[leg.start_epoch + leg.epochs - 1] += costs.explore_J[leg.dst]
     battery = np.empty(mission + 1)
     battery[0] = start_J
     battery[1:] = start_J - np.cumsum(spend)
+    for leg in legs:
+        if leg.swap:
+            e = leg.start_epoch + leg.epochs
+            battery[e:] += full_J - battery[e]
     return battery, float(spend.sum())
 
 
@@ -154,8 +255,12 @@ def battery_ok(problem: Problem, plan: Plan) -> bool:
     """True when every robot stays above its reserve (and keeps its return energy)."""
     from sarplan.problem import return_energy
 
+    if problem.returns and plan.end > problem.horizon_epochs:
+        return False
     for robot, route in zip(problem.robots, plan.routes):
         if route.battery_J.min() < robot.reserve_J - 1e-6:
+            return False
+        if problem.returns and route.end_cell not in problem.depots:
             return False
         back = return_energy(problem, robot)
         if back is not None:

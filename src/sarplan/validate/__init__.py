@@ -65,12 +65,84 @@ def validate_plan(problem: Problem, plan: Plan) -> ValidationReport:
     if M < 0:
         err(f"plan.mission_epochs: negative ({M})")
         return rep
+    _check_finish(problem, plan, err)
+    if rep.errors:
+        return rep
     arrivals = _check_routes(problem, plan, err)
     if rep.errors:
         return rep
     _check_exploration(problem, plan, arrivals, rep)
     _check_batteries(problem, plan, err)
+    if problem.returns:
+        _check_return(problem, plan, rep)
     return rep
+
+
+def _check_finish(problem: Problem, plan: Plan, err) -> None:
+    """0. the plan's end and power-down steps are the kind the mission allows (docs/return.md)."""
+    if plan.end_epochs is not None and not problem.returns:
+        err(f"plan.end_epochs: {plan.end_epochs} given, but the mission has no return: routes end at the mission end")
+    if plan.end < plan.mission_epochs:
+        err(f"plan.end_epochs: {plan.end} is before the mission end {plan.mission_epochs}")
+    for ri, route in enumerate(plan.routes):
+        if route.off_epoch is not None and not problem.power_down:
+            err(f"plan.robots.{ri}.off_epoch: {route.robot_id}: powers down at step {route.off_epoch}, but the "
+                "mission keeps robots powered (return.power_down is off or there is no return section)")
+        elif route.off_epoch is not None and not problem.robots[ri].free_from <= route.off_epoch <= plan.end:
+            err(f"plan.robots.{ri}.off_epoch: {route.robot_id}: step {route.off_epoch} is outside the plan after "
+                f"the robot is free ({problem.robots[ri].free_from} .. {plan.end})")
+        if route.no_return and not problem.returns:
+            err(f"plan.robots.{ri}.no_return: {route.robot_id}: points of no return given, but the mission has no "
+                "return to base")
+
+
+def _check_leg_finish(problem: Problem, robot, route, leg, where: str, err) -> None:
+    """A swap is a wait at a depot of at least the swap time; a powered-down robot only waits."""
+    if leg.swap:
+        if problem.swap_steps is None:
+            err(f"{where}: a battery swap, but the mission allows none (return.swap_s)")
+        elif leg.src != leg.dst or leg.src not in problem.depots:
+            err(f"{where}: a battery swap away from a depot (cells {leg.src} -> {leg.dst}; depots "
+                f"{list(problem.depots)[:6]})")
+        elif leg.epochs < problem.swap_steps:
+            err(f"{where}: the swap takes {_span(problem, leg.epochs)}, the mission's swap time is "
+                f"{_span(problem, problem.swap_steps)}")
+    off = route.off_epoch
+    if off is not None and leg.start_epoch + leg.epochs > off and (leg.src != leg.dst or leg.explores or leg.swap):
+        err(f"{where}: {robot.robot_id} is powered down from step {off}, but this leg "
+            f"{'explores' if leg.explores else 'swaps its battery' if leg.swap else 'moves'} until step "
+            f"{leg.start_epoch + leg.epochs}")
+
+
+def _check_return(problem: Problem, plan: Plan, rep: ValidationReport) -> None:
+    """5. return plans: every robot ends at a depot (by TRT for ``meets_trt``), and each point of
+    no return is the one its route and battery give (``solvers.homing``)."""
+    from sarplan.solvers.homing import latest_departure, robot_home
+
+    err = rep.errors.append
+    for ri, (robot, route) in enumerate(zip(problem.robots, plan.routes)):
+        at = f"plan.robots.{ri}"
+        if route.end_cell not in problem.depots:
+            err(f"{at}.legs: {robot.robot_id} ends in cell {route.end_cell}, not at a depot "
+                f"({', '.join(map(str, problem.depots[:6]))})")
+            continue
+        table = robot_home(problem, robot)
+        turns, turn = [], (0, robot.start_cell)
+        for leg in route.legs:
+            if leg.swap:
+                turns.append(turn)
+                turn = (leg.start_epoch + leg.epochs, leg.dst)
+            elif leg.explores:
+                turn = (leg.start_epoch + leg.epochs, leg.dst)
+        turns.append(turn)
+        battery = np.asarray(route.battery_J, dtype=float)
+        want = [(t, c, latest_departure(table, c, t, float(battery[t]), robot.reserve_J, problem.trt_epochs))
+                for t, c in turns]
+        claimed = [tuple(int(v) for v in p) for p in route.no_return]
+        if claimed != want:
+            err(f"{at}.no_return: {robot.robot_id}: points of no return {claimed[:3]} claimed, route and battery "
+                f"give {want[:3]} (step, cell, latest step to leave)")
+    rep.meets_trt = rep.meets_trt and plan.end <= problem.trt_epochs
 
 
 def _check_routes(problem: Problem, plan: Plan, err) -> list:
@@ -101,6 +173,7 @@ def _check_routes(problem: Problem, plan: Plan, err) -> list:
                     f"wait of that long in cell {robot.start_cell}")
             if leg.src != here:
                 err(f"{where}: departs cell {leg.src} but the robot is in cell {here}")
+            _check_leg_finish(problem, robot, route, leg, where, err)
             if not (0 <= leg.dst < n) or blocked[leg.dst]:
                 err(f"{where}: cell {leg.dst} is outside the grid or blocked")
             a = arcs.get((leg.src, leg.dst))
@@ -116,8 +189,9 @@ def _check_routes(problem: Problem, plan: Plan, err) -> list:
                     f"time {float(costs.travel_s[a]):.3f} s rounded up to the {problem.epoch_s:g} s step is not that")
             t, here = leg.start_epoch + leg.epochs, leg.dst
             arrivals.append((t, ri, li, leg.dst, leg.explores))
-        if t != M:
-            err(f"{at}.legs: {name}: route ends at epoch {t}, plan.mission_epochs is {M}")
+        if t != plan.end:
+            what = "plan.end_epochs" if plan.end_epochs is not None else "plan.mission_epochs"
+            err(f"{at}.legs: {name}: route ends at epoch {t}, {what} is {plan.end}")
     return arrivals
 
 
@@ -141,6 +215,10 @@ def _check_exploration(problem: Problem, plan: Plan, arrivals: list, rep: Valida
     for t, ri, li, cell, flagged in sorted(arrivals):
         fresh = explorable[cell] and when[cell] < 0
         where = f"plan.robots.{ri}.legs.{li}.4: {problem.robots[ri].robot_id} leg {li}"
+        if t > M:  # on the way back after the mission end: sensors off
+            if flagged:
+                err(f"{where}: explores cell {cell} at step {t}, after the mission end at {M}")
+            continue
         if flagged and not fresh:
             err(f"{where}: explores cell {cell}, which is "
                 f"{'not explorable' if not explorable[cell] else f'explored at epoch {when[cell]}'}")
@@ -187,13 +265,22 @@ def _check_batteries(problem: Problem, plan: Plan, err) -> None:
             continue
         costs = problem.costs[robot.profile]
         energy = costs.energy_J
-        spend = np.full(M, costs.base_epoch_J)
+        spend = np.full(plan.end, costs.base_epoch_J)
+        if route.off_epoch is not None:
+            spend[route.off_epoch:] = 0.0  # powered down: pays nothing
         for leg in route.legs:
+            if leg.swap:  # off on the charger / while the battery is changed
+                spend[leg.start_epoch : leg.start_epoch + leg.epochs] = 0.0
+                continue
             per = float(energy[costs.index[(leg.src, leg.dst)]]) / leg.epochs
             spend[leg.start_epoch : leg.start_epoch + leg.epochs] += per
             if leg.explores:
                 spend[leg.start_epoch + leg.epochs - 1] += costs.explore_J[leg.dst]
         battery = robot.battery_J - np.concatenate([[0.0], np.cumsum(spend)])
+        for leg in route.legs:  # a swap ends with a full battery (only there: checked in the routes)
+            if leg.swap:
+                e = leg.start_epoch + leg.epochs
+                battery[e:] += problem.full_J.get(robot.profile, 0.0) - battery[e]
         claimed = np.asarray(route.battery_J, dtype=float)
         if claimed.shape != battery.shape:
             err(f"{at}.battery_J: {robot.robot_id}: battery per epoch differs from the one recomputed from the "
@@ -217,7 +304,7 @@ def _check_batteries(problem: Problem, plan: Plan, err) -> None:
             back = return_energy(problem, robot)
             end = route.legs[-1].dst if route.legs else robot.start_cell
             if not battery[-1] - back[end] >= robot.reserve_J - TOL_J:
-                err(f"{at}.battery_J.{M}: {robot.robot_id}: ends with {battery[-1]:.0f} J, needs {back[end]:.0f} J "
+                err(f"{at}.battery_J.{plan.end}: {robot.robot_id}: ends with {battery[-1]:.0f} J, needs {back[end]:.0f} J "
                     f"to get back plus the reserve {robot.reserve_J:.0f} J")
 
 

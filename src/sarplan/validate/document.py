@@ -190,6 +190,10 @@ def _check_plan(pd, plan: Plan, problem: Problem, mission_required: int, feasibl
         target = mission_required
     if pd.fleet_size != len(pd.robots):
         err(f"plan.fleet_size: {pd.fleet_size} claimed, the plan has {len(pd.robots)} robots")
+    for ri, r in enumerate(pd.robots):  # swaps name legs of the route, each once, in order
+        if list(r.swap_legs) != sorted(set(r.swap_legs)) or any(i >= len(r.legs) for i in r.swap_legs):
+            err(f"plan.robots.{ri}.swap_legs: {list(r.swap_legs)[:6]} are not distinct leg indices in order "
+                f"(the route has {len(r.legs)} legs)")
     rep = validate_plan(replace(problem, required_cells=min(target, mission_required)), plan)
     if rep.shortfalls:  # the plan's own target is not met by its routes: a false claim
         rep.errors.remove(rep.shortfalls[0])
