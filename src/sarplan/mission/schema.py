@@ -219,9 +219,9 @@ class MissionSpec(_Strict):
                                  "or method auto / large (docs/timing.md)")
         elif self.planning_step_s is not None:
             raise ValueError("planning_step_s is continuous timing's step: in timing: epochs the step is epoch_s")
-        if self.finish is not None and self.finish.to != "stay" and self.solver.method in ("milp", "rp"):
-            raise ValueError(f"solver.method {self.solver.method!r} does not plan the way back: with return: use "
-                             "method auto or large (docs/return.md)")
+        if self.finish is not None and self.solver.method in ("milp", "rp"):
+            raise ValueError(f"solver.method {self.solver.method!r} models neither powering down nor the way back: "
+                             "with a return section use method auto or large (docs/return.md)")
         counts = [g.count for g in self.fleet]
         if len(self.fleet) == 1 and counts[0] is None:
             pass

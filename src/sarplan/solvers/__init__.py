@@ -117,7 +117,8 @@ def solve(
     timed_out = heuristic_only = recheck_failed = False
     if problem.continuous and upper <= stop:
         heuristic_only = True  # the least time the rounded-up model allows: nothing to search for
-    elif proven < upper and options.method == "auto" and (problem.continuous or not exact_is_practical(problem, horizon)):
+    elif proven < upper and (not exact_models(problem) or options.method == "auto" and (
+            problem.continuous or not exact_is_practical(problem, horizon))):
         # the MILP would not finish, or (continuous timing) would prove only the rounded-up
         # model's infeasibility, not the real one's: improve with the large-area planner instead
         heuristic_only = True
@@ -158,7 +159,8 @@ def solve(
     if budget.deterministic:
         # the energy MILP's root alone can take seconds that no work count bounds: not repeatable
         energy_status = "heuristic (no energy tie-break in deterministic mode)"
-    elif options.energy_tiebreak and time.perf_counter() < deadline and exact_is_practical(problem, best.mission_epochs):
+    elif (options.energy_tiebreak and exact_models(problem) and time.perf_counter() < deadline
+          and exact_is_practical(problem, best.mission_epochs)):
         best, energy_status = _least_energy(problem, best, options, budget)
         method += "+energy"
     elapsed = time.perf_counter() - t0
@@ -170,6 +172,12 @@ def solve(
         reason = f"{why}: mission time proven >= {problem.span(proven)}"
     info = SolveInfo(status, method, proven, elapsed, reason, energy_status)
     return SolveOutcome(status, replace(best, info=info), proven, elapsed, reason, method)
+
+
+def exact_models(problem: Problem) -> bool:
+    """True when the MILP models the problem: they pay the base energy to the end and plan no way
+    back, so a mission with a ``return`` section (power down, depots, swaps) is planned without them."""
+    return not (problem.power_down or problem.returns)
 
 
 def _exact_step(problem: Problem, T: int, options: SolverOptions, budget: Budget):

@@ -133,6 +133,7 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
     grid = problem.grid
     explorable = grid.explorable
     T = np.arange(horizon + 1)
+    battery = battery and problem.swap_steps is None  # a swap refills it: only time bounds hold
     done = problem.explored_at_start
     at0 = int(done.sum())
     # earliest epoch at which any robot can be in each cell (a wait explores the start cell);
@@ -255,14 +256,14 @@ def _fleet_energy_capacity(problem: Problem, T: np.ndarray, pool: np.ndarray | N
         price = np.full(cells.size, np.inf)
         offset = 0.0
         for key in keys:
-            price = np.minimum(price, tables[key][j].price_J[cells])
-        ex_min = np.min([problem.costs[key].explore_J[cells] for key in keys], axis=0)
+            price = np.minimum(price, tables[key][j].price_J[cells] + _powered_J(problem, key)[cells])
+        ex_min = np.min([problem.costs[key].explore_J[cells] + _wait_base_J(problem, key) for key in keys], axis=0)
         price = np.where(waits, np.minimum(price, ex_min), price)
         spare = np.zeros(T.size)
         dead = np.zeros(T.size, dtype=bool)
         for i, r in enumerate(problem.robots):
             c = problem.costs[r.profile]
-            avail = r.battery_J - r.reserve_J - T * c.base_epoch_J
+            avail = r.battery_J - r.reserve_J - _base_to_T(problem, c, T)
             dead |= avail < 0
             use = np.ones(T.size, dtype=bool) if pool is None else pool[i]
             spare += np.where(use, np.maximum(avail, 0.0), 0.0)
@@ -273,6 +274,26 @@ def _fleet_energy_capacity(problem: Problem, T: np.ndarray, pool: np.ndarray | N
         cap = np.where(dead, -np.inf, np.maximum(cap, 0.0))
         best = np.minimum(best, cap)
     return best
+
+
+def _base_to_T(problem: Problem, costs: ArcCosts, T: np.ndarray) -> np.ndarray:
+    """Base energy every robot pays by ``T`` whatever it does: ``T * base``; none when robots that
+    are done power down (``Problem.power_down``: then ``_powered_J`` prices it per explored cell)."""
+    return 0.0 * T if problem.power_down else T * costs.base_epoch_J
+
+
+def _powered_J(problem: Problem, key: str) -> np.ndarray | float:
+    """Per cell, base energy a robot that powers down when done still pays to explore it: it is
+    powered while it moves, and it enters the cell by an arc of at least the quickest entry."""
+    if not problem.power_down:
+        return 0.0
+    _, entry_ep = _profile_prices(problem, problem.costs[key])
+    return entry_ep * problem.costs[key].base_epoch_J
+
+
+def _wait_base_J(problem: Problem, key: str) -> float:
+    """The base energy of the one-step wait that explores an unexplored start (power down)."""
+    return problem.costs[key].base_epoch_J if problem.power_down else 0.0
 
 
 def _offset(problem: Problem, robot, P: np.ndarray) -> float:
@@ -316,10 +337,11 @@ def _robot_caps(problem: Problem, robot, T: np.ndarray):
     ent = ent[np.isfinite(ent)]
     need_t = np.concatenate([[0.0], np.cumsum(ent)])
     cap = np.searchsorted(need_t, np.maximum(T - _lag(robot), 0) + 1e-9, side="right") - 1.0
-    avail = robot.battery_J - robot.reserve_J - T * costs.base_epoch_J
+    avail = robot.battery_J - robot.reserve_J - _base_to_T(problem, costs, T)
     by_energy = np.full(T.size, np.inf)
     for tab in tables:
-        price = np.where(wait, costs.explore_J[cells], tab.price_J[cells])
+        price = np.where(wait, costs.explore_J[cells] + _wait_base_J(problem, robot.profile),
+                         tab.price_J[cells] + _powered_J(problem, robot.profile)[cells])
         price = np.sort(price[np.isfinite(price)])
         need_J = np.concatenate([[0.0], np.cumsum(price)])
         off = _offset(problem, robot, tab.potential)

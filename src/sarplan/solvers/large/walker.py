@@ -16,7 +16,8 @@ Battery is a hard budget: at planning length ``T`` the robot's spare energy is
 ``B - reserve - T * base`` (base energy of every epoch is set aside up front), and each
 move spends its motion energy plus, if it enters a fresh cell, the exploring energy; a
 move is taken only if the spare stays >= the return energy of its destination (when
-asked). So every route is battery-feasible for any mission of at most ``T`` epochs.
+asked; in a return plan the way back to the nearest depot, ``solvers.homing``, which must
+also end by the horizon; ``assemble_plan`` then adds that way back). So every route is battery-feasible for any mission of at most ``T`` epochs.
 Entering a fresh cell always explores it (the rule ``assemble_plan`` and the validator
 apply), so the walker never enters one it cannot pay for; and a robot never arrives in a
 cell another robot has claimed before that robot gets there (it would steal the
@@ -33,6 +34,7 @@ import time
 import numpy as np
 
 from sarplan.problem import return_energy
+from sarplan.solvers.homing import robot_home
 from sarplan.solvers.constructive import idle_steps
 from sarplan.solvers.large.graph import Adjacency, epochs_field
 from sarplan.solvers.timeline import RawLeg, explored_at_start, leading_wait
@@ -91,6 +93,8 @@ def walk(
     for r in problem.robots:
         b = return_energy(problem, r)
         backs.append(b.tolist() if b is not None else None)
+    # return plans: steps of each robot's way back to a depot, which must end by the horizon
+    homes = [robot_home(problem, r).steps.tolist() for r in problem.robots] if problem.returns else None
     cell = [r.start_cell for r in problem.robots]
     free_at = [r.free_from for r in problem.robots]  # a busy robot departs when it is free
     pending = [-1] * k
@@ -134,9 +138,13 @@ def walk(
             out = g.out
             straight = g.quick * STRAIGHT_SLACK  # a neighbour this quick is a straight move, not a diagonal
 
+            home = homes[i] if homes is not None else None
+
             def ok(d: int, ep: int, en: float, new: bool) -> bool:
                 if not new and claim_at[d] >= 0 and claim_at[d] >= t + ep:
                     return False  # would arrive first in a cell someone else budgeted to explore
+                if home is not None and not t + ep + home[d] <= horizon:
+                    return False  # could not be back at a depot by the horizon
                 cost = en + (ex[d] if new else 0.0)
                 return sp - cost >= (back[d] if back is not None else 0.0) - 1e-9
 
