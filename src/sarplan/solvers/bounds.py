@@ -282,12 +282,12 @@ def _base_to_T(problem: Problem, costs: ArcCosts, T: np.ndarray) -> np.ndarray:
     return 0.0 * T if problem.power_down else T * costs.base_epoch_J
 
 
-def _powered_J(problem: Problem, key: str) -> np.ndarray | float:
+def _powered_J(problem: Problem, key: str) -> np.ndarray:
     """Per cell, base energy a robot that powers down when done still pays to explore it: it is
     powered while it moves, and it enters the cell by an arc of at least the quickest entry."""
-    if not problem.power_down:
-        return 0.0
     _, entry_ep = _profile_prices(problem, problem.costs[key])
+    if not problem.power_down:
+        return np.zeros(entry_ep.size)
     return entry_ep * problem.costs[key].base_epoch_J
 
 

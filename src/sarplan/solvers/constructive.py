@@ -17,13 +17,11 @@ import heapq
 import math
 import random
 import time
-from typing import NamedTuple
 
 
 from sarplan.problem import return_energy
-from sarplan.solvers.homing import robot_home
-from sarplan.solvers.timeline import (RawLeg, SwapLeg, assemble_plan, battery_ok, explored_at_start, leading_wait,
-                                      plan_energy)
+from sarplan.solvers.homing import WayHome
+from sarplan.solvers.timeline import RawLeg, assemble_plan, battery_ok, explored_at_start, leading_wait, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
 
 
@@ -61,7 +59,7 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
             pending[i] = r.start_cell
             claimed.add(r.start_cell)
             battery[i] -= graphs[r.profile].explore[r.start_cell]
-    homes = [_Home(problem, r, horizon) for r in problem.robots] if problem.returns else None
+    homes = [WayHome(problem, r, horizon) for r in problem.robots] if problem.returns else None
     need = problem.required_cells
     order = list(range(k))
     t = min(free_at, default=0)
@@ -151,57 +149,6 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
 def fresh_left(g: _Graph, here: int, fresh) -> bool:
     """True when a fresh cell is next to ``here`` (the robot stopped for want of battery, not of work)."""
     return any(fresh(d) for d in g.nbrs[here])
-
-
-class _Home:
-    """One robot's way back in a return plan: can it still get home, and a swap sortie (docs/return.md)."""
-
-    def __init__(self, problem: Problem, robot, horizon: int):
-        self.table = robot_home(problem, robot)
-        self.steps = self.table.steps.tolist()
-        self.cost = self.table.cost_J().tolist()
-        self.reserve = robot.reserve_J
-        self.base = self.table.base_epoch_J
-        self.idle_to_end = not problem.power_down  # it waits powered at the depot until the horizon
-        self.horizon = horizon
-        self.swap = problem.swap_steps
-        self.full = problem.full_J.get(robot.profile, 0.0)
-        self.costs = problem.costs[robot.profile]
-        self.quickest = self.costs.quickest_steps
-
-    def can(self, cell: int, at: int, battery_J: float) -> tuple[bool, bool]:
-        """(time, battery): from ``cell`` at step ``at`` with ``battery_J``, a depot is reached by the
-        horizon, and with the reserve kept."""
-        back = self.steps[cell]
-        if not back < math.inf or at + back > self.horizon:
-            return False, False
-        keep = self.reserve + self.cost[cell] + (self.base * (self.horizon - at - back) if self.idle_to_end else 0.0)
-        return True, battery_J >= keep
-
-    def sortie(self, here: int, t: int, wanted: bool):
-        """Legs home, a swap and the charge after it, when a swap is allowed, work is left and
-        there is time to come back out (None otherwise)."""
-        if self.swap is None or not wanted:
-            return None
-        path = self.table.path(here)
-        steps = int(self.steps[here]) + self.swap
-        if t + steps + 2 * self.quickest > self.horizon or self.full <= self.reserve:
-            return None
-        legs, at = [], here
-        for nxt in path:
-            legs.append((at, nxt, int(self.costs.epochs[self.costs.index[(at, nxt)]])))
-            at = nxt
-        legs.append(SwapLeg(at, self.swap))
-        return _Sortie(legs, at, steps, self.full)
-
-
-class _Sortie(NamedTuple):
-    """A swap trip: the legs home and the swap, the depot, their steps, the charge after the swap."""
-
-    legs: list
-    depot: int
-    steps: int
-    battery_J: float
 
 
 def idle_steps(free_at: list[int], i: int, t: int, horizon: int) -> int:

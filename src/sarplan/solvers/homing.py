@@ -10,12 +10,15 @@ battery, and follow it home; the validator reads the same table for the point of
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from sarplan.solvers.timeline import SwapLeg
 from sarplan.types import ArcCosts, Problem, RobotSpec
 
 STEP_WEIGHT_J = 1e7  # a step outweighs any battery difference: quickest first, then least battery
@@ -103,3 +106,54 @@ def latest_departure(table: HomeTable, cell: int, step: int, battery_J: float, r
     else:
         by_battery = step + int(np.floor(slack / table.base_epoch_J + 1e-9)) if slack >= -1e-6 else -1
     return int(min(by_time, by_battery))
+
+
+class WayHome:
+    """One robot's way back in a return plan: can it still get home, and a swap sortie (docs/return.md)."""
+
+    def __init__(self, problem: Problem, robot, horizon: int):
+        self.table = robot_home(problem, robot)
+        self.steps = self.table.steps.tolist()
+        self.cost = self.table.cost_J().tolist()
+        self.reserve = robot.reserve_J
+        self.base = self.table.base_epoch_J
+        self.idle_to_end = not problem.power_down  # it waits powered at the depot until the horizon
+        self.horizon = horizon
+        self.swap = problem.swap_steps
+        self.full = problem.full_J.get(robot.profile, 0.0)
+        self.costs = problem.costs[robot.profile]
+        self.quickest = self.costs.quickest_steps
+
+    def can(self, cell: int, at: int, battery_J: float) -> tuple[bool, bool]:
+        """(time, battery): from ``cell`` at step ``at`` with ``battery_J``, a depot is reached by the
+        horizon, and with the reserve kept."""
+        back = self.steps[cell]
+        if not back < math.inf or at + back > self.horizon:
+            return False, False
+        keep = self.reserve + self.cost[cell] + (self.base * (self.horizon - at - back) if self.idle_to_end else 0.0)
+        return True, battery_J >= keep
+
+    def sortie(self, here: int, t: int, wanted: bool):
+        """Legs home, a swap and the charge after it, when a swap is allowed, work is left and
+        there is time to come back out (None otherwise)."""
+        if self.swap is None or not wanted:
+            return None
+        path = self.table.path(here)
+        steps = int(self.steps[here]) + self.swap
+        if t + steps + 2 * self.quickest > self.horizon or self.full <= self.reserve:
+            return None
+        legs, at = [], here
+        for nxt in path:
+            legs.append((at, nxt, int(self.costs.epochs[self.costs.index[(at, nxt)]])))
+            at = nxt
+        legs.append(SwapLeg(at, self.swap))
+        return Sortie(legs, at, steps, self.full)
+
+
+class Sortie(NamedTuple):
+    """A swap trip: the legs home and the swap, the depot, their steps, the charge after the swap."""
+
+    legs: list
+    depot: int
+    steps: int
+    battery_J: float

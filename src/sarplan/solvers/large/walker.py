@@ -34,7 +34,7 @@ import time
 import numpy as np
 
 from sarplan.problem import return_energy
-from sarplan.solvers.homing import robot_home
+from sarplan.solvers.homing import WayHome, robot_home
 from sarplan.solvers.constructive import idle_steps
 from sarplan.solvers.large.graph import Adjacency, epochs_field
 from sarplan.solvers.timeline import RawLeg, explored_at_start, leading_wait
@@ -95,6 +95,8 @@ def walk(
         backs.append(b.tolist() if b is not None else None)
     # return plans: steps of each robot's way back to a depot, which must end by the horizon
     homes = [robot_home(problem, r).steps.tolist() for r in problem.robots] if problem.returns else None
+    # with battery swaps, a robot short of battery flies home, swaps and comes back out
+    ways = [WayHome(problem, r, horizon) for r in problem.robots] if homes and problem.swap_steps else None
     cell = [r.start_cell for r in problem.robots]
     free_at = [r.free_from for r in problem.robots]  # a busy robot departs when it is free
     pending = [-1] * k
@@ -139,6 +141,7 @@ def walk(
             straight = g.quick * STRAIGHT_SLACK  # a neighbour this quick is a straight move, not a diagonal
 
             home = homes[i] if homes is not None else None
+            refused = []  # moves refused for their battery (a swap sortie may help)
 
             def ok(d: int, ep: int, en: float, new: bool) -> bool:
                 if not new and claim_at[d] >= 0 and claim_at[d] >= t + ep:
@@ -146,7 +149,10 @@ def walk(
                 if home is not None and not t + ep + home[d] <= horizon:
                     return False  # could not be back at a depot by the horizon
                 cost = en + (ex[d] if new else 0.0)
-                return sp - cost >= (back[d] if back is not None else 0.0) - 1e-9
+                if sp - cost >= (back[d] if back is not None else 0.0) - 1e-9:
+                    return True
+                refused.append(d)
+                return False
 
             move = None
             if to_region[i][here] == 0:
@@ -211,6 +217,13 @@ def walk(
                     else:
                         paths[i] = []
                         stuck[i] = True
+            if move is None and ways is not None and refused:
+                trip = ways[i].sortie(here, t, True)
+                if trip is not None:  # home, swap, and out again with a full battery
+                    legs[i].extend(trip.legs)
+                    cell[i], free_at[i], paths[i] = trip.depot, t + trip.steps, []
+                    spare[i] = trip.battery_J - problem.robots[i].reserve_J - max(0, T_plan - free_at[i]) * g.base
+                    continue
             if move is None:
                 move = (here, 1 if fresh(here) else idle_steps(free_at, i, t, horizon), 0.0)
                 if fresh(here) and not ok(here, 1, 0.0, True):

@@ -1,0 +1,227 @@
+"""Return to base, battery swaps and powering down (docs/return.md): planners, bounds, validator, plan file."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import make_problem, mission_dict
+from sarplan.solvers import SolverOptions, solve
+from sarplan.solvers.bounds import lower_bound
+from sarplan.solvers.homing import robot_home
+from sarplan.solvers.timeline import assemble_plan
+from sarplan.types import Leg, SolveInfo, Status
+from sarplan.validate import validate_plan
+
+SMALL_J = 3500.0  # one wheeled robot explores at most 12 of the 25 cells on this battery (19 needed)
+
+
+def _kw(battery_J: float = 9000.0, trt_s: float = 600.0, ret=None, tfs: int = 1) -> dict:
+    kw = dict(tfs=tfs, trt_s=trt_s, conventions={"moves": "physical", "start_explored": False},
+              fleet=[{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0, "battery_J": battery_J}}])
+    if ret is not None:
+        kw["return"] = ret
+    return kw
+
+
+def _solve(k: int = 1, **kw):
+    m, p = make_problem(k, **_kw(**kw))
+    return m, p, solve(p, SolverOptions(time_limit_s=5))
+
+
+def test_return_plan_ends_at_the_base_by_trt_with_reserve():
+    _, p, out = _solve(ret="base", trt_s=400, tfs=2, k=2)
+    plan = out.plan
+    assert plan is not None and validate_plan(p, plan).ok
+    assert plan.end <= p.trt_epochs and plan.end > plan.mission_epochs
+    for robot, route in zip(p.robots, plan.routes):
+        assert route.end_cell in p.depots
+        assert route.battery_J.min() >= robot.reserve_J
+        assert route.off_epoch == max(g.start_epoch + g.epochs for g in route.legs if g.src != g.dst)
+        # after the mission end the robot only heads home: it explores nothing
+        assert not any(g.explores for g in route.legs if g.start_epoch + g.epochs > plan.mission_epochs)
+
+
+def test_every_extension_keeps_a_way_home_in_time():
+    # a TRT just long enough: the planner must stop exploring in time to get back
+    _, p, out = _solve(ret="base", trt_s=260, battery_J=72000.0)
+    assert out.plan is not None, out.reason
+    assert out.plan.end <= p.trt_epochs
+    table = robot_home(p, p.robots[0])
+    for g in out.plan.routes[0].legs:
+        assert g.start_epoch + g.epochs + table.steps[g.dst] <= p.trt_epochs
+
+
+def test_swaps_change_a_battery_bound_answer():
+    _, p0, without = _solve(battery_J=SMALL_J, trt_s=1000, ret="base")
+    assert without.status is Status.INFEASIBLE and "battery" in without.reason
+    _, p, out = _solve(battery_J=SMALL_J, trt_s=1000, ret={"to": "base", "swap_s": 30})
+    plan = out.plan
+    assert plan is not None and validate_plan(p, plan).ok
+    route = plan.routes[0]
+    swaps = [g for g in route.legs if g.swap]
+    assert swaps and all(g.src in p.depots and g.epochs >= p.swap_steps for g in swaps)
+    for g in swaps:  # the battery is full right after each swap, never reset elsewhere
+        assert route.battery_J[g.start_epoch + g.epochs] == pytest.approx(SMALL_J)
+    assert len(route.no_return) == len(swaps) + 1
+    # the bound with swaps is a time bound: it never exceeds the plan found
+    assert lower_bound(p).lower_bound_epochs <= plan.mission_epochs
+
+
+def test_power_down_charges_only_what_is_spent():
+    _, p = make_problem(2, **_kw(tfs=2, trt_s=400))
+    on = replace(p, power_down=True)
+    raw = [[(0, 1, 1), (1, 2, 1)], [(0, 5, 1)] + [(5, 5, 1)] * 3 + [(5, 10, 1), (10, 15, 1)]]
+    info = SolveInfo(Status.FEASIBLE, "test", None, 0.0)
+    a = replace(assemble_plan(p, raw, info, trim=False), n_explorable=p.basis_cells)
+    b = replace(assemble_plan(on, raw, info, trim=False), n_explorable=p.basis_cells)
+    assert validate_plan(p, a).valid and validate_plan(on, b).valid
+    base = p.costs[p.robots[0].profile].base_epoch_J
+    r0a, r0b = a.routes[0], b.routes[0]
+    assert r0b.off_epoch == 2 and a.routes[0].off_epoch is None
+    assert r0a.energy_J - r0b.energy_J == pytest.approx(base * (a.mission_epochs - 2))
+    assert np.all(r0b.battery_J[2:] == r0b.battery_J[2])
+    # a plan that claims the power-down saving on a mission that keeps robots powered is refused
+    assert any("off_epoch" in e for e in validate_plan(p, b).errors)
+
+
+def test_power_down_bound_stays_below_plans():
+    for battery in (3000.0, 5000.0, 9000.0):
+        _, p = make_problem(1, **_kw(battery_J=battery, trt_s=1000, ret={"to": "stay"}))
+        out = solve(p, SolverOptions(time_limit_s=3))
+        lb = lower_bound(p).lower_bound_epochs
+        if out.plan is not None:
+            assert lb is not None and lb <= out.plan.mission_epochs
+            assert validate_plan(p, out.plan).ok
+
+
+def _tampered(plan, p, route_change=None, **plan_change):
+    routes = list(plan.routes)
+    if route_change:
+        routes[0] = route_change(routes[0])
+    return replace(plan, routes=tuple(routes), **plan_change)
+
+
+@pytest.fixture(scope="module")
+def swap_plan():
+    _, p, out = _solve(battery_J=SMALL_J, trt_s=1000, ret={"to": "base", "swap_s": 30})
+    assert out.plan is not None
+    return p, replace(out.plan, n_explorable=p.basis_cells)
+
+
+def _swap_index(route):
+    return next(i for i, g in enumerate(route.legs) if g.swap)
+
+
+def _with_leg(route, i, **change):
+    legs = list(route.legs)
+    legs[i] = replace(legs[i], **change)
+    return replace(route, legs=tuple(legs))
+
+
+@pytest.mark.parametrize("case, needle", [
+    ("short_swap", "swap takes"),
+    ("no_swap_flag", "battery_J"),
+    ("swap_not_allowed", "allows none"),
+    ("pnr", "no_return"),
+    ("early_off", "powered down"),
+    ("end_claim", "end_epochs"),
+])
+def test_validator_refuses_tampered_return_plans(swap_plan, case, needle):
+    p, plan = swap_plan
+    assert validate_plan(p, plan).ok
+    i = _swap_index(plan.routes[0])
+    if case == "short_swap":
+        # the swap leg shortened by one step, the next leg waits one step longer
+        p2 = replace(p, swap_steps=plan.routes[0].legs[i].epochs + 1)
+        bad, prob = plan, p2
+    elif case == "no_swap_flag":
+        bad, prob = _tampered(plan, p, lambda r: _with_leg(r, i, swap=False)), p
+    elif case == "swap_not_allowed":
+        bad, prob = plan, replace(p, swap_steps=None)
+    elif case == "pnr":
+        bad = _tampered(plan, p, lambda r: replace(r, no_return=((r.no_return[0][0], r.no_return[0][1],
+                                                                  r.no_return[0][2] + 5),) + r.no_return[1:]))
+        prob = p
+    elif case == "early_off":
+        bad, prob = _tampered(plan, p, lambda r: replace(r, off_epoch=r.off_epoch - 1)), p
+    else:
+        bad, prob = plan, replace(p, depots=(), swap_steps=None)
+    errors = validate_plan(prob, bad).errors
+    assert errors and any(needle in e for e in errors), errors
+
+
+def test_robot_not_back_at_a_depot_is_refused():
+    _, p, out = _solve(ret="base", trt_s=400)
+    plan = replace(out.plan, n_explorable=p.basis_cells)
+    end = plan.routes[0].end_cell
+    other = next(c for c in range(p.grid.n_cells) if c != end)
+    errors = validate_plan(replace(p, depots=(other,)), plan).errors
+    assert any("not at a depot" in e for e in errors), errors
+
+
+def test_swap_away_from_a_depot_is_refused(swap_plan):
+    p, plan = swap_plan
+    depot = plan.routes[0].legs[_swap_index(plan.routes[0])].src
+    others = tuple(c for c in range(p.grid.n_cells) if c != depot)
+    errors = validate_plan(replace(p, depots=others), plan).errors
+    assert any("away from a depot" in e for e in errors), errors
+
+
+def _run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "sarplan.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def _write(tmp_path, name, data) -> str:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+@pytest.mark.parametrize("ret, field", [
+    ("home", "return.to"),
+    ({"to": [{"cell": [40, 40]}]}, "return.to.0"),
+    ({"to": "stay", "swap_s": 10}, "return"),
+    ({"to": "base", "swap_s": -1}, "return.swap_s"),
+    ({"to": "base", "power_down": "yes"}, "return.power_down"),
+])
+def test_bad_return_section_exits_2_naming_the_field(tmp_path, ret, field):
+    path = _write(tmp_path, "m.yaml", mission_dict(**_kw(ret=ret)))
+    res = _run("plan", path)
+    assert res.returncode == 2, res.stderr
+    assert "m.yaml" in res.stderr and f"'{field}" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_exact_method_refused_with_a_return_section(tmp_path):
+    d = mission_dict(**_kw(ret="base"))
+    d["solver"] = {"method": "milp"}
+    res = _run("plan", _write(tmp_path, "m.yaml", d))
+    assert res.returncode == 2 and "way back" in res.stderr
+
+
+def test_plan_file_round_trip_and_tampering(tmp_path):
+    mission = _write(tmp_path, "m.yaml", mission_dict(**_kw(battery_J=SMALL_J, trt_s=1000,
+                                                           ret={"to": "base", "swap_s": 30})))
+    out = tmp_path / "out"
+    res = _run("plan", mission, "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    doc = json.loads((out / "plan.json").read_text())
+    robot = doc["plan"]["robots"][0]
+    assert doc["plan"]["end_epochs"] >= doc["plan"]["mission_epochs"]
+    assert robot["swap_legs"] and robot["no_return"] and robot["off_epoch"] > 0
+    assert _run("validate", mission, str(out / "plan.json")).returncode == 0
+    for key, value in (("swap_legs", [len(robot["legs"]) + 3]), ("off_epoch", 1), ("no_return", [[0, 0, 0]])):
+        bad = json.loads(json.dumps(doc))
+        bad["plan"]["robots"][0][key] = value
+        path = tmp_path / f"bad-{key}.json"
+        path.write_text(json.dumps(bad))
+        res = _run("validate", mission, str(path))
+        said = res.stdout + res.stderr
+        assert res.returncode == 1 and (f"plan.robots.0.{key}" in said or key == "off_epoch" and
+                                        "is powered down from step 1" in said), (key, said)
