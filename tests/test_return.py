@@ -225,3 +225,28 @@ def test_plan_file_round_trip_and_tampering(tmp_path):
         said = res.stdout + res.stderr
         assert res.returncode == 1 and (f"plan.robots.0.{key}" in said or key == "off_epoch" and
                                         "is powered down from step 1" in said), (key, said)
+
+
+def test_executor_swaps_and_powers_down_as_planned():
+    from sarplan.execution import Executor
+
+    kw = _kw(battery_J=SMALL_J, trt_s=1000, ret={"to": "base", "swap_s": 30})
+    kw.update(timing="continuous", conventions={"start_explored": False})
+    kw.pop("trt_s")
+    m, p = make_problem(1, trt_s=2500, **kw)
+    plan = solve(p, SolverOptions(work_limit=2000, energy_tiebreak=False)).plan
+    assert plan is not None and any(g.swap for g in plan.routes[0].legs)
+    ex = Executor(p, plan, m, replan_options=SolverOptions(work_limit=2000, energy_tiebreak=False))
+    ex.advance(plan.end * p.epoch_s + 60.0)
+    tr = ex.trace
+    state = np.array(tr["state"])
+    battery = np.array(tr["battery_J"])
+    total = np.array(tr["P_total_W"])
+    assert "swap" in state and "off" in state
+    # (the tick in which it arrives is still powered)
+    assert np.all(total[state == "off"][1:] == 0.0) and np.all(total[state == "swap"] == 0.0)
+    after = np.flatnonzero(state == "swap")[-1] + 1
+    assert battery[after] == pytest.approx(SMALL_J, rel=0.01)  # full again after the swap
+    assert ex.robots[0].cell in p.depots and ex.robots[0].status == "available"
+    off = np.array(tr["time_s"])[state == "off"]
+    assert off.min() >= plan.routes[0].off_epoch * p.epoch_s - 1e-6

@@ -42,6 +42,7 @@ class Task:
     dst: int
     depart_s: float
     planned_s: float
+    swap: bool = False  # a battery swap at a depot (the plan's swap leg): off while it lasts, then full
 
 
 @dataclass
@@ -74,6 +75,9 @@ class Robot:
     sense_scale: float = 1.0  # sensing power factor of a sense-in-place shorter than the sensing time
     back_online_s: float = -1.0  # when it came back (robot_online), -1: never lost and back
     cells_after_online: int = 0  # cells whose data it delivered after coming back
+    off_s: float = math.inf  # the plan's power-down time (off_epoch): once done, it pays nothing
+    swap_end_s: float = -1.0  # end of the battery swap under way (-1: none)
+    swap_J: float = 0.0  # charge when that swap ends
 
     @property
     def active(self) -> bool:
@@ -114,6 +118,7 @@ class Executor:
         self.robots = self._robots(variation or {}, lie_down)
         for robot, route in zip(self.robots, plan.routes):
             robot.tasks.extend(self._tasks(route.legs, 0))
+            robot.off_s = route.off_epoch * self.step_s if route.off_epoch is not None else math.inf
 
     # --- set-up
     def _robots(self, variation: dict, lie_down: bool) -> list[Robot]:
@@ -134,8 +139,9 @@ class Executor:
         """Plan legs as tasks: every move, and the waits that explore (sense in place)."""
         out = []
         for leg in legs:
-            if leg.src != leg.dst or leg.explores:
-                out.append(Task(leg.src, leg.dst, (offset_step + leg.start_epoch) * self.step_s, leg.epochs * self.step_s))
+            if leg.src != leg.dst or leg.explores or leg.swap:
+                out.append(Task(leg.src, leg.dst, (offset_step + leg.start_epoch) * self.step_s, leg.epochs * self.step_s,
+                                leg.swap))
         return out
 
     # --- the online API
@@ -207,12 +213,31 @@ class Executor:
                 r.link_was_down = False
                 self.replan(f"link_back {r.rid}")
 
+    def _resting(self, r: Robot, dt: float) -> bool:
+        """Powered down: during a battery swap (full when it ends), or once done after the plan's off time."""
+        if r.swap_end_s >= 0:
+            label = "swap"
+            if self.t + dt >= r.swap_end_s - EPS:
+                r.battery_J, r.swap_end_s = r.swap_J, -1.0
+        elif self.t >= r.off_s - EPS and r.leg is None and not r.tasks and r.sensing < 0 and r.upload_left_s <= 0:
+            label = "off"
+        else:
+            return False
+        if self.record:
+            self._record(r, dict.fromkeys(("P_rx_W", "P_tx_W", "P_sensing_W", "P_idle_W", "P_motion_W"), 0.0), 0.0,
+                         label)
+        return True
+
     def _step_robot(self, r: Robot, dt: float) -> None:
+        if self._resting(r, dt):
+            return
         if r.leg is None and r.sensing < 0 and r.tasks and self.commandable(r) and r.pose == "up":
             nxt = r.tasks[0]
             rolling = r.v > 0 and nxt.src != nxt.dst and nxt.depart_s <= self.t + r.v / M.ACCEL_MPS2
             if nxt.depart_s <= self.t + EPS or rolling:  # a move due within a ramp's time: roll on, no stop
                 self._start(r, r.tasks.popleft())
+                if r.swap_end_s >= 0 and self._resting(r, dt):
+                    return
         self._pose(r, dt)
         grade = self._move(r, dt) if r.leg is not None and r.leg.src != r.leg.dst else 0.0
         p = r.model.power_factor * r.drain
@@ -241,11 +266,11 @@ class Executor:
             self._lose(r, "depleted")
             self.replan(f"battery_depleted {r.rid}")
 
-    def _record(self, r: Robot, P: dict, total: float) -> None:
+    def _record(self, r: Robot, P: dict, total: float, state: str | None = None) -> None:
         tr = self.trace
         elev = float(sample_elevation(self.grid, np.array([[r.x, r.y]]))[0])
         for k, v in (("time_s", self.t), ("robot", r.rid), ("x_m", r.x), ("y_m", r.y), ("elevation_m", elev),
-                     ("speed_mps", r.v), ("cell", r.cell), ("state", self._state_name(r)), ("P_total_W", total),
+                     ("speed_mps", r.v), ("cell", r.cell), ("state", state or self._state_name(r)), ("P_total_W", total),
                      ("battery_J", r.battery_J)):
             tr[k].append(v)
         for k, v in P.items():
@@ -262,6 +287,9 @@ class Executor:
 
     def _start(self, r: Robot, task: Task) -> None:
         """Begin a task: decide (now) whether it senses its cell: only one nobody explored or claimed."""
+        if task.swap:  # off on the charger (or while the battery is changed) for the planned time
+            r.swap_end_s, r.swap_J = self.t + task.planned_s, self.problem.full_J.get(r.key, r.battery_J)
+            return
         r.leg = task
         target = task.dst
         fresh = (self.grid.explorable[target] and not self.blocked[target] and self.uploaded[target] < 0
