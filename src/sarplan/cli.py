@@ -127,8 +127,27 @@ def plan(
         sys.stdout.write(json.dumps(s) + "\n")
     else:
         _print_summary(s, written)
+        _print_return(result)
     if not result.feasible:
         raise typer.Exit(EXIT_NOT_MET)
+
+
+# --- return to base (docs/return.md)
+def _print_return(result) -> None:
+    """Return plans: when the robots are back, the charge they keep, and where each turns for home."""
+    answer = result.answer
+    plan = answer.outcome.plan if answer else None
+    if plan is None or not answer.problem.returns:
+        return
+    p = answer.problem
+    capacity = {m.robot_id: m.profile.battery_J for m in result.mission.fleet}
+    low = min(100 * float(r.battery_J[-1]) / capacity[r.robot_id] for r in plan.routes)
+    swaps = sum(g.swap for r in plan.routes for g in r.legs)
+    out.print(f"Back at a depot by {p.span(plan.end)} (TRT {p.span(p.trt_epochs)}) with >= {low:.0f} % charge"
+              + (f", after {swaps} battery swap(s)" if swaps else ""))
+    for r in plan.routes:
+        turns = "; ".join(f"{p.span(t)} in cell {c} (leave by {p.span(late)})" for t, c, late in r.no_return)
+        out.print(f"  {_u(r.robot_id)}: turns for home at {turns}")
 
 
 class _Progress:

@@ -132,6 +132,15 @@ def _north_arrow(ax) -> None:
                 bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
 
 
+def _no_return_marks(ax, view, x0: float, y0: float) -> None:
+    """Return plans: where each robot turns for home (its points of no return, docs/return.md)."""
+    points = [c for r in (view.plan.routes if view.plan is not None else ()) for _, c, _ in r.no_return]
+    if points:
+        xy = view.grid.centres_xy()[points]
+        ax.plot(xy[:, 0] + x0, xy[:, 1] + y0, "X", ms=9, mfc="white", mec="black", label="point of no return",
+                zorder=6)
+
+
 def map_figure(view):
     """The paths over the terrain in the planning CRS."""
     grid, s = view.grid, view.summary
@@ -148,6 +157,7 @@ def map_figure(view):
             zorder=5)
     if grid.blocked.any():
         ax.plot([], [], "s", color=BLOCKED_COLOUR, ms=8, label="blocked")
+    _no_return_marks(ax, view, x0, y0)
     ext = _extent(grid)
     ax.set_xlim(ext[0], ext[1])
     ax.set_ylim(ext[2], ext[3])

@@ -123,8 +123,8 @@ def route_samples(plan: Plan, grid: Grid, step_s: float) -> PlanSamples:
     """Every robot's waypoints of ``plan`` on ``grid``; ``step_s`` = the planning step (s)."""
     if not (step_s > 0 and math.isfinite(step_s)):
         raise ValueError(f"route_samples: step_s must be a positive number of seconds, not {step_s!r}")
-    robots = tuple(robot_samples(r, grid, step_s, plan.mission_epochs) for r in plan.routes)
-    return PlanSamples(robots=robots, step_s=step_s, mission_s=plan.mission_epochs * step_s, crs=grid.crs,
+    robots = tuple(robot_samples(r, grid, step_s, plan.end) for r in plan.routes)  # end: back at a depot
+    return PlanSamples(robots=robots, step_s=step_s, mission_s=plan.end * step_s, crs=grid.crs,
                        origin_xy=tuple(float(v) for v in grid.origin_xy))
 
 
