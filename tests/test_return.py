@@ -250,3 +250,23 @@ def test_executor_swaps_and_powers_down_as_planned():
     assert ex.robots[0].cell in p.depots and ex.robots[0].status == "available"
     off = np.array(tr["time_s"])[state == "off"]
     assert off.min() >= plan.routes[0].off_epoch * p.epoch_s - 1e-6
+
+
+def test_round_trip_bound_keeps_every_cell_a_plan_explores():
+    from sarplan.solvers.bounds import round_trip_cells
+
+    for battery in (SMALL_J, 9000.0):
+        for ret in ("base", {"to": "base", "swap_s": 30}):
+            _, p, out = _solve(battery_J=battery, trt_s=1000, ret=ret)
+            mask = round_trip_cells(p, p.horizon_epochs)
+            if out.plan is not None:
+                explored = np.flatnonzero(out.plan.explored_epoch >= 0)
+                assert mask[explored].all()
+
+
+def test_round_trip_range_rules_a_mission_out():
+    # a battery for a few moves: the far cells cannot be explored and still be left for home
+    _, p, out = _solve(battery_J=1200.0, trt_s=1000, ret="base")
+    assert out.status is Status.INFEASIBLE and out.reason.startswith("return:"), out.reason
+    _, p2, out2 = _solve(battery_J=1200.0, trt_s=1000)
+    assert "return" not in out2.reason

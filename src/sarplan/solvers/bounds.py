@@ -26,6 +26,13 @@ maps to one with these durations whose every arrival is no later (a sum of value
 down is at most the sum rounded down), and its base energy over ``T`` steps is at most the
 real one, so a mission time ruled out here is ruled out for the real times too.
 
+**Finishing** (``return`` section, docs/return.md). When robots that are done power down
+(``Problem.power_down``) nothing pays ``T * base`` for sure: the energy terms then charge each
+explored cell the base energy of its quickest entry instead (a robot is powered while it
+moves). A battery swap refills a battery, so with swaps only the time terms bound the mission.
+With a return to depots, a cell no robot can explore on a round trip back to a depot (in time
+and on one battery) is left out of the reachable cells (``round_trip_cells``).
+
 **Potentials.** The energy terms price a cell by its exploring energy plus the cheapest
 *reduced* motion energy of an arc into it. A potential ``P`` (J per cell) is *feasible*
 when ``e(u, v) - P(v) + P(u) >= 0`` for every moving arc; then the motion energy of any
@@ -144,6 +151,8 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
         d[r.start_cell] = 0 if problem.start_explored else 1
         first = np.minimum(first, d + _lag(r))
     first[done] = np.inf  # already counted in at0
+    if problem.returns:  # a cell no robot can explore and still get back to a depot is out of reach
+        first[~round_trip_cells(problem, horizon)] = np.inf
     first = first[explorable]
     reach = np.searchsorted(np.sort(first[np.isfinite(first)]), T, side="right")
     # min over t <= T of reach(t) + sum_r ceil((T - t) / e_r)
@@ -170,6 +179,44 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
 
 
 FAN_POINTS = 2_000  # most t tried in the fan-out bound's min-plus (see coverage_upper_bound)
+
+
+def round_trip_cells(problem: Problem, horizon: int) -> np.ndarray:
+    """Return plans: flat bool mask of the cells some robot can explore and still reach a depot.
+
+    Robot ``r`` explores ``c`` only on a walk start -> c -> depot (or depot -> c -> depot after a
+    swap) that ends by ``horizon``, on the bound durations, and whose battery ``B_r - reserve_r``
+    (the full charge after a swap) pays at least each arc's motion energy plus its duration's base
+    energy (it is powered while it moves) and the cell's exploring energy. Those least energies and
+    times are shortest paths, so a cell outside the mask is in no valid plan.
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    n = problem.grid.n_cells
+    depots = list(problem.depots)
+    ok = np.zeros(n, dtype=bool)
+    for key in {r.profile for r in problem.robots}:
+        c = problem.costs[key]
+        moving = c.src != c.dst
+        src, dst = c.src[moving], c.dst[moving]
+        steps = c.bound_durations[moving].astype(float)
+        joules = c.energy_J[moving] + steps * c.base_epoch_J + 1e-12
+        fwd_t, back_t = (csr_matrix((steps + 1e-12, ij), shape=(n, n)) for ij in ((src, dst), (dst, src)))
+        fwd_e, back_e = (csr_matrix((joules, ij), shape=(n, n)) for ij in ((src, dst), (dst, src)))
+        home_t = dijkstra(back_t, indices=depots, min_only=True)
+        home_e = dijkstra(back_e, indices=depots, min_only=True)
+        trips = [(r.start_cell, r.battery_J - r.reserve_J, _lag(r)) for r in problem.robots if r.profile == key]
+        if problem.swap_steps is not None:
+            reserve = min(r.reserve_J for r in problem.robots if r.profile == key)
+            trips += [(d, problem.full_J.get(key, 0.0) - reserve, 0) for d in depots]
+        for start, spare, lag in trips:
+            t = dijkstra(fwd_t, indices=start)
+            t[start] = 0.0
+            e = dijkstra(fwd_e, indices=start)
+            e[start] = 0.0
+            ok |= (t + lag + home_t <= horizon + 1e-9) & (e + home_e + c.explore_J <= spare + 1e-6)
+    return ok
 
 
 def _fan_points(reach: np.ndarray, horizon: int) -> np.ndarray:
@@ -428,6 +475,11 @@ def explain_unreachable(problem: Problem, horizon: int) -> str:
             f"blocked area: only {n_reach} of {problem.n_explorable} explorable cells can be "
             f"reached from the start (ERR needs {need})"
         )
+    if problem.returns:
+        trip = int((round_trip_cells(problem, horizon) & grid.explorable & ~problem.explored_at_start).sum())
+        if trip + int(problem.explored_at_start.sum()) < need:
+            return (f"return: only {trip} cells can be explored on a round trip back to a depot within "
+                    f"{problem.span(horizon)} and a battery (ERR needs {need})")
     no_batt = int(max(coverage_upper_bound(problem, horizon, battery=False).max(), 0))
     with_batt = int(max(coverage_upper_bound(problem, horizon, battery=True).max(), 0))
     if no_batt < need:

@@ -89,6 +89,10 @@ def walk(
         to_region.append(f.tolist())
     graphs = [adj[r.profile] for r in problem.robots]
     spare = [r.battery_J - r.reserve_J - T_plan * graphs[i].base for i, r in enumerate(problem.robots)]
+    # with swaps a battery pays only its own sortie's base energy: paid move by move, not set aside for T
+    per_move = problem.returns and problem.swap_steps is not None
+    if per_move:
+        spare = [r.battery_J - r.reserve_J - r.free_from * graphs[i].base for i, r in enumerate(problem.robots)]
     backs = []
     for r in problem.robots:
         b = return_energy(problem, r)
@@ -148,7 +152,7 @@ def walk(
                     return False  # would arrive first in a cell someone else budgeted to explore
                 if home is not None and not t + ep + home[d] <= horizon:
                     return False  # could not be back at a depot by the horizon
-                cost = en + (ex[d] if new else 0.0)
+                cost = en + (ex[d] if new else 0.0) + (ep * g.base if per_move else 0.0)
                 if sp - cost >= (back[d] if back is not None else 0.0) - 1e-9:
                     return True
                 refused.append(d)
@@ -222,7 +226,9 @@ def walk(
                 if trip is not None:  # home, swap, and out again with a full battery
                     legs[i].extend(trip.legs)
                     cell[i], free_at[i], paths[i] = trip.depot, t + trip.steps, []
-                    spare[i] = trip.battery_J - problem.robots[i].reserve_J - max(0, T_plan - free_at[i]) * g.base
+                    spare[i] = trip.battery_J - problem.robots[i].reserve_J
+                    if not per_move:
+                        spare[i] -= max(0, T_plan - free_at[i]) * g.base
                     continue
             if move is None:
                 move = (here, 1 if fresh(here) else idle_steps(free_at, i, t, horizon), 0.0)
@@ -234,7 +240,7 @@ def walk(
                             break
             d, ep, en = move
             new = fresh(d)
-            spare[i] = sp - en - (ex[d] if new else 0.0)
+            spare[i] = sp - en - (ex[d] if new else 0.0) - (ep * g.base if per_move else 0.0)
             if new:
                 claim_at[d] = t + ep
                 pending[i] = d
