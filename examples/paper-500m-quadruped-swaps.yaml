@@ -28,7 +28,7 @@ conventions:
   moves: physical
   start_explored: false
 solver:
-  time_limit_s: 20
+  time_limit_s: 120
 return:
   to: base          # the base station, which is the start (no base_station given)
   swap_s: 60        # a battery swap at the base takes one minute

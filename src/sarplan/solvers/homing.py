@@ -96,11 +96,12 @@ def robot_home(problem: Problem, robot: RobotSpec) -> HomeTable:
 def latest_departure(table: HomeTable, cell: int, step: int, battery_J: float, reserve_J: float,
                      deadline: int) -> int:
     """Last step a robot in ``cell`` at ``step`` with ``battery_J`` can leave and still reach a depot
-    by ``deadline`` with its reserve (waiting there pays the base energy); below ``step``: it cannot."""
+    by ``deadline`` with its reserve, on the way back with its sensors off (waiting there pays the
+    base energy); below ``step``: it cannot. (The planners budget the exploring on the way too.)"""
     if not np.isfinite(table.steps[cell]):
         return -1
     by_time = deadline - int(table.steps[cell])
-    slack = battery_J - reserve_J - float(table.cost_J()[cell])
+    slack = battery_J - reserve_J - float(table.motion_J[cell] + table.steps[cell] * table.base_epoch_J)
     if table.base_epoch_J <= 0:
         by_battery = by_time if slack >= -1e-6 else -1
     else:
