@@ -5,7 +5,9 @@ Rules (the paper's): a robot explores a cell when it arrives in a cell nobody ex
 before (sensors on only then); arrivals in the same epoch go to the robot listed first.
 The battery is recomputed from the route: every epoch pays the base energy, a move's
 motion energy is spread evenly over its epochs, exploring pays its energy in the epoch
-of arrival.
+of arrival. With a ``return`` section (docs/return.md) a robot that is done powers down (no
+base energy after its ``off_epoch``), a swap leg pays nothing and leaves the battery full, and
+return plans append each robot's way back to a depot after its last useful exploration.
 """
 
 from __future__ import annotations

@@ -7,7 +7,12 @@ who explores what and when (the paper's rule: sensors on when entering a cell no
 explored before), coverage per epoch, the epoch ERR is met, and every robot's battery
 (base energy every epoch, motion energy of each move spread over its epochs,
 exploring energy on arrival), which must never fall below the reserve (nor below the
-reserve plus the return energy at the end, when the mission asks). Every number must be
+reserve plus the return energy at the end, when the mission asks). With a ``return`` section
+(docs/return.md): nothing but waits after a robot's ``off_epoch`` and no base energy charged
+after it, swaps only at a depot, at least the swap time long, the battery full after them and
+reset nowhere else, nothing explored after the mission end, every robot at a depot at the end
+(``meets_trt`` also needs it there by TRT) and each point of no return the one its route and
+battery give. Every number must be
 finite: NaN or an infinity anywhere in a plan is an error (comparisons are written so that
 NaN fails them).
 

@@ -120,7 +120,10 @@ def check_document(doc, mission, problem: Problem | None, plan: Plan | None, pro
     if plan is not None:
         rep = _check_plan(doc.plan, plan, problem, mission_required, s.feasible, out)
         if require_trt and rep is not None and rep.mission_epochs is not None and not rep.meets_trt:
-            out.shortfalls.append(f"ERR is met at epoch {rep.mission_epochs}, after the TRT of "
+            late = rep.mission_epochs <= problem.trt_epochs  # ERR in time, the robots back too late
+            out.shortfalls.append(f"the robots are back at a depot at step {plan.end}, after the TRT of "
+                                  f"{problem.trt_epochs} steps" if late else
+                                  f"ERR is met at epoch {rep.mission_epochs}, after the TRT of "
                                   f"{problem.trt_epochs} epochs")
     out.plan_report = rep
     _check_max_coverage_plan(doc, s, mission_required, full, problem_of, mission.trt_epochs, out)
