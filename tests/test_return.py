@@ -270,3 +270,26 @@ def test_round_trip_range_rules_a_mission_out():
     assert out.status is Status.INFEASIBLE and out.reason.startswith("return:"), out.reason
     _, p2, out2 = _solve(battery_J=1200.0, trt_s=1000)
     assert "return" not in out2.reason
+
+
+def test_large_planner_flies_sorties_where_batteries_bind():
+    kw = dict(tfs=3, trt_s=3000.0, area={"width_m": 300, "height_m": 300, "cell_size_m": 10}, err_percent=50,
+              fleet=[{"profile": "quadruped", "overrides": {"max_speed_mps": 1.0}}],
+              conventions={"moves": "physical", "start_explored": False})
+    _, p0 = make_problem(3, **kw)
+    assert solve(p0, SolverOptions(method="large", time_limit_s=5)).status is Status.INFEASIBLE
+    _, p = make_problem(3, **kw, **{"return": {"to": "base", "swap_s": 60}})
+    out = solve(p, SolverOptions(method="large", time_limit_s=10))
+    assert out.plan is not None, out.reason
+    assert validate_plan(p, out.plan).ok
+    assert all(any(g.swap for g in r.legs) for r in out.plan.routes)
+
+
+def test_back_after_trt_does_not_meet_trt():
+    _, p, out = _solve(ret="base", trt_s=400)
+    plan = replace(out.plan, n_explorable=p.basis_cells)
+    assert validate_plan(p, plan).meets_trt
+    late = replace(p, trt_epochs=plan.end - 1)
+    assert plan.mission_epochs <= late.trt_epochs
+    rep = validate_plan(late, plan)
+    assert not rep.meets_trt
