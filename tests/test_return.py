@@ -50,12 +50,22 @@ def test_return_plan_ends_at_the_base_by_trt_with_reserve():
 
 def test_every_extension_keeps_a_way_home_in_time():
     # a TRT just long enough: the planner must stop exploring in time to get back
-    _, p, out = _solve(ret="base", trt_s=260, battery_J=72000.0)
+    import random
+
+    from sarplan.solvers.constructive import greedy_walks
+
+    _, p, out = _solve(ret="base", trt_s=200, battery_J=72000.0)
     assert out.plan is not None, out.reason
     assert out.plan.end <= p.trt_epochs
     table = robot_home(p, p.robots[0])
     for g in out.plan.routes[0].legs:
         assert g.start_epoch + g.epochs + table.steps[g.dst] <= p.trt_epochs
+    hard = replace(p, required_cells=p.n_explorable)  # walks that would go on to the horizon
+    for seed in range(5):
+        t = 0
+        for src, dst, steps in greedy_walks(hard, p.trt_epochs, random.Random(seed))[0]:
+            t += steps
+            assert t + table.steps[dst] <= p.trt_epochs
 
 
 def test_swaps_change_a_battery_bound_answer():
@@ -211,6 +221,8 @@ def test_plan_file_round_trip_and_tampering(tmp_path):
     out = tmp_path / "out"
     res = _run("plan", mission, "--out", str(out))
     assert res.returncode == 0, res.stderr
+    assert "Back at a depot by" in res.stdout and "after 1 battery swap(s)" in res.stdout
+    assert "wheeled-1: turns for home at" in res.stdout
     doc = json.loads((out / "plan.json").read_text())
     robot = doc["plan"]["robots"][0]
     assert doc["plan"]["end_epochs"] >= doc["plan"]["mission_epochs"]
@@ -293,3 +305,60 @@ def test_back_after_trt_does_not_meet_trt():
     assert plan.mission_epochs <= late.trt_epochs
     rep = validate_plan(late, plan)
     assert not rep.meets_trt
+
+
+def test_power_down_saves_a_robot_that_cannot_idle_to_the_end():
+    # the second robot's battery cannot pay its idle power to TRT: kept powered, no plan can keep
+    # its reserve; powered down once done, it need not (and the bound must allow that plan)
+    fleet = [{"profile": "wheeled", "count": 1, "overrides": {"max_speed_mps": 1.0, "battery_J": 9000.0}},
+             {"profile": "wheeled", "count": 1, "overrides": {"max_speed_mps": 1.0, "battery_J": 400.0}}]
+    kw = dict(_kw(trt_s=1000, tfs=2), fleet=fleet)
+    _, p0 = make_problem(2, **kw)
+    assert solve(p0, SolverOptions(time_limit_s=3)).status is Status.INFEASIBLE
+    _, p = make_problem(2, **kw, **{"return": {"to": "stay"}})
+    out = solve(p, SolverOptions(time_limit_s=3))
+    assert out.plan is not None and validate_plan(p, out.plan).ok, out.reason
+    assert lower_bound(p).lower_bound_epochs <= out.plan.mission_epochs
+
+
+def test_a_plan_to_the_edge_of_the_range_is_inside_the_round_trip_set():
+    from sarplan.solvers.bounds import round_trip_cells
+
+    _, p = make_problem(1, **_kw(ret="base", trt_s=1000))
+    table = robot_home(p, p.robots[0])
+    far = int(np.nanargmax(np.where(np.isfinite(table.steps), table.steps, -1)))
+    out_legs, here = [], p.robots[0].start_cell
+    path = [far] + table.path(far)  # far -> ... -> depot; drive it backwards to reach far
+    for cell in reversed(path[:-1]):
+        out_legs.append((here, cell, int(p.costs[p.robots[0].profile].epochs[p.costs[p.robots[0].profile].index[(here, cell)]])))
+        here = cell
+    info = SolveInfo(Status.FEASIBLE, "test", None, 0.0)
+    probe = assemble_plan(replace(p, required_cells=p.n_explorable), [out_legs], info, trim=False)
+    spent = probe.routes[0].energy_J
+    tight = replace(p, robots=(replace(p.robots[0], battery_J=spent + p.robots[0].reserve_J + 1.0),),
+                    required_cells=int((probe.explored_epoch >= 0).sum()))
+    plan = replace(assemble_plan(tight, [out_legs], info, trim=False), n_explorable=p.basis_cells)
+    assert plan.routes[0].end_cell in p.depots and validate_plan(tight, plan).valid
+    assert plan.explored_epoch[far] >= 0
+    assert round_trip_cells(tight, tight.horizon_epochs)[far]
+
+
+def test_coverage_bound_counts_only_round_trip_cells():
+    from sarplan.solvers.bounds import round_trip_cells
+
+    # with swaps no battery term bounds the coverage: only the round trips on a full battery do
+    _, p = make_problem(1, **_kw(battery_J=1200.0, trt_s=1000, ret={"to": "base", "swap_s": 30}))
+    mask = round_trip_cells(p, p.horizon_epochs) & p.grid.explorable
+    assert mask.sum() < p.n_explorable
+    assert lower_bound(p).ub_coverage.max() <= mask.sum()
+
+
+def test_battery_check_refuses_a_route_away_from_the_depots():
+    from sarplan.solvers.timeline import battery_ok
+
+    _, p = make_problem(1, **_kw(trt_s=400))
+    _, q = make_problem(1, **_kw(trt_s=400, ret={"to": "stay"}))
+    plan = solve(p, SolverOptions(time_limit_s=2)).plan
+    away = replace(p, depots=(p.robots[0].start_cell,))
+    assert plan.routes[0].end_cell != p.robots[0].start_cell
+    assert battery_ok(p, plan) and not battery_ok(away, plan)
