@@ -140,8 +140,8 @@ class Executor:
         out = []
         for leg in legs:
             if leg.src != leg.dst or leg.explores or leg.swap:
-                out.append(Task(leg.src, leg.dst, (offset_step + leg.start_epoch) * self.step_s, leg.epochs * self.step_s,
-                                leg.swap))
+                depart = (offset_step + leg.start_epoch) * self.step_s
+                out.append(Task(leg.src, leg.dst, depart, leg.epochs * self.step_s, leg.swap))
         return out
 
     # --- the online API

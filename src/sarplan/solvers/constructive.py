@@ -7,8 +7,8 @@ along the quickest path to the nearest unexplored cell nobody has claimed. A mov
 only taken if the battery can pay it, its base energy and an estimate of the base energy
 of the rest of the mission while staying above the reserve (and the return energy, when
 the mission asks; in a return plan, the way back to a depot by the horizon, and with swaps a
-robot short of battery flies home, swaps and comes back out: docs/return.md). Randomised tie-breaking and robot orders give many different walks;
-the best (earliest ERR, then least energy) is kept. Its plans are incumbents and warm
+robot short of battery flies home, swaps and comes back out: docs/return.md). Randomised
+tie-breaking and robot orders give many different walks; the best (earliest ERR, then least energy) is kept. Its plans are incumbents and warm
 starts for the exact solvers.
 """
 

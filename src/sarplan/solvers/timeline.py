@@ -137,9 +137,9 @@ def _homed(problem: Problem, raw_routes: list[list[RawLeg]], first: "_Pass") -> 
         for robot, legs, full in zip(problem.robots, kept, routes):
             legs = list(full[: max(len(legs), len(leading_wait(robot)))])
             here = legs[-1][1] if legs else robot.start_cell
-            table = robot_home(problem, robot)
-            for nxt in table.path(here):
-                legs.append((here, nxt, int(problem.costs[robot.profile].epochs[problem.costs[robot.profile].index[(here, nxt)]])))
+            costs = problem.costs[robot.profile]
+            for nxt in robot_home(problem, robot).path(here):
+                legs.append((here, nxt, int(costs.epochs[costs.index[(here, nxt)]])))
                 here = nxt
             homed.append(legs)
         result = _explore_pass(problem, homed)

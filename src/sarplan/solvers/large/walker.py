@@ -17,7 +17,10 @@ Battery is a hard budget: at planning length ``T`` the robot's spare energy is
 move spends its motion energy plus, if it enters a fresh cell, the exploring energy; a
 move is taken only if the spare stays >= the return energy of its destination (when
 asked; in a return plan the way back to the nearest depot, ``solvers.homing``, which must
-also end by the horizon; ``assemble_plan`` then adds that way back). So every route is battery-feasible for any mission of at most ``T`` epochs.
+also end by the horizon; ``assemble_plan`` then adds that way back). So every route is
+battery-feasible for any mission of at most ``T`` epochs. With battery swaps (docs/return.md)
+the base energy is paid move by move instead, and a robot refused a move for its battery flies
+home, swaps and comes back out with a full battery.
 Entering a fresh cell always explores it (the rule ``assemble_plan`` and the validator
 apply), so the walker never enters one it cannot pay for; and a robot never arrives in a
 cell another robot has claimed before that robot gets there (it would steal the
