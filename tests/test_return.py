@@ -248,6 +248,7 @@ def test_executor_swaps_and_powers_down_as_planned():
     m, p = make_problem(1, trt_s=2500, **kw)
     plan = solve(p, SolverOptions(work_limit=2000, energy_tiebreak=False)).plan
     assert plan is not None and any(g.swap for g in plan.routes[0].legs)
+    assert validate_plan(p, replace(plan, n_explorable=p.basis_cells)).ok  # continuous timing too
     ex = Executor(p, plan, m, replan_options=SolverOptions(work_limit=2000, energy_tiebreak=False))
     ex.advance(plan.end * p.epoch_s + 60.0)
     tr = ex.trace
