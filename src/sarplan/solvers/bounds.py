@@ -26,6 +26,13 @@ maps to one with these durations whose every arrival is no later (a sum of value
 down is at most the sum rounded down), and its base energy over ``T`` steps is at most the
 real one, so a mission time ruled out here is ruled out for the real times too.
 
+**Finishing** (``return`` section, docs/return.md). When robots that are done power down
+(``Problem.power_down``) nothing pays ``T * base`` for sure: the energy terms then charge each
+explored cell the base energy of its quickest entry instead (a robot is powered while it
+moves). A battery swap refills a battery, so with swaps only the time terms bound the mission.
+With a return to depots, a cell no robot can explore on a round trip back to a depot (in time
+and on one battery) is left out of the reachable cells (``round_trip_cells``).
+
 **Potentials.** The energy terms price a cell by its exploring energy plus the cheapest
 *reduced* motion energy of an arc into it. A potential ``P`` (J per cell) is *feasible*
 when ``e(u, v) - P(v) + P(u) >= 0`` for every moving arc; then the motion energy of any
@@ -133,6 +140,7 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
     grid = problem.grid
     explorable = grid.explorable
     T = np.arange(horizon + 1)
+    battery = battery and problem.swap_steps is None  # a swap refills it: only time bounds hold
     done = problem.explored_at_start
     at0 = int(done.sum())
     # earliest epoch at which any robot can be in each cell (a wait explores the start cell);
@@ -143,6 +151,8 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
         d[r.start_cell] = 0 if problem.start_explored else 1
         first = np.minimum(first, d + _lag(r))
     first[done] = np.inf  # already counted in at0
+    if problem.returns:  # a cell no robot can explore and still get back to a depot is out of reach
+        first[~round_trip_cells(problem, horizon)] = np.inf
     first = first[explorable]
     reach = np.searchsorted(np.sort(first[np.isfinite(first)]), T, side="right")
     # min over t <= T of reach(t) + sum_r ceil((T - t) / e_r)
@@ -169,6 +179,44 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
 
 
 FAN_POINTS = 2_000  # most t tried in the fan-out bound's min-plus (see coverage_upper_bound)
+
+
+def round_trip_cells(problem: Problem, horizon: int) -> np.ndarray:
+    """Return plans: flat bool mask of the cells some robot can explore and still reach a depot.
+
+    Robot ``r`` explores ``c`` only on a walk start -> c -> depot (or depot -> c -> depot after a
+    swap) that ends by ``horizon``, on the bound durations, and whose battery ``B_r - reserve_r``
+    (the full charge after a swap) pays at least each arc's motion energy plus its duration's base
+    energy (it is powered while it moves) and the cell's exploring energy. Those least energies and
+    times are shortest paths, so a cell outside the mask is in no valid plan.
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    n = problem.grid.n_cells
+    depots = list(problem.depots)
+    ok = np.zeros(n, dtype=bool)
+    for key in {r.profile for r in problem.robots}:
+        c = problem.costs[key]
+        moving = c.src != c.dst
+        src, dst = c.src[moving], c.dst[moving]
+        steps = c.bound_durations[moving].astype(float)
+        joules = c.energy_J[moving] + steps * c.base_epoch_J + 1e-12
+        fwd_t, back_t = (csr_matrix((steps + 1e-12, ij), shape=(n, n)) for ij in ((src, dst), (dst, src)))
+        fwd_e, back_e = (csr_matrix((joules, ij), shape=(n, n)) for ij in ((src, dst), (dst, src)))
+        home_t = dijkstra(back_t, indices=depots, min_only=True)
+        home_e = dijkstra(back_e, indices=depots, min_only=True)
+        trips = [(r.start_cell, r.battery_J - r.reserve_J, _lag(r)) for r in problem.robots if r.profile == key]
+        if problem.swap_steps is not None:
+            reserve = min(r.reserve_J for r in problem.robots if r.profile == key)
+            trips += [(d, problem.full_J.get(key, 0.0) - reserve, 0) for d in depots]
+        for start, spare, lag in trips:
+            t = dijkstra(fwd_t, indices=start)
+            t[start] = 0.0
+            e = dijkstra(fwd_e, indices=start)
+            e[start] = 0.0
+            ok |= (t + lag + home_t <= horizon + 1e-9) & (e + home_e + c.explore_J <= spare + 1e-6)
+    return ok
 
 
 def _fan_points(reach: np.ndarray, horizon: int) -> np.ndarray:
@@ -255,14 +303,14 @@ def _fleet_energy_capacity(problem: Problem, T: np.ndarray, pool: np.ndarray | N
         price = np.full(cells.size, np.inf)
         offset = 0.0
         for key in keys:
-            price = np.minimum(price, tables[key][j].price_J[cells])
-        ex_min = np.min([problem.costs[key].explore_J[cells] for key in keys], axis=0)
+            price = np.minimum(price, tables[key][j].price_J[cells] + _powered_J(problem, key)[cells])
+        ex_min = np.min([problem.costs[key].explore_J[cells] + _wait_base_J(problem, key) for key in keys], axis=0)
         price = np.where(waits, np.minimum(price, ex_min), price)
         spare = np.zeros(T.size)
         dead = np.zeros(T.size, dtype=bool)
         for i, r in enumerate(problem.robots):
             c = problem.costs[r.profile]
-            avail = r.battery_J - r.reserve_J - T * c.base_epoch_J
+            avail = r.battery_J - r.reserve_J - _base_to_T(problem, c, T)
             dead |= avail < 0
             use = np.ones(T.size, dtype=bool) if pool is None else pool[i]
             spare += np.where(use, np.maximum(avail, 0.0), 0.0)
@@ -273,6 +321,26 @@ def _fleet_energy_capacity(problem: Problem, T: np.ndarray, pool: np.ndarray | N
         cap = np.where(dead, -np.inf, np.maximum(cap, 0.0))
         best = np.minimum(best, cap)
     return best
+
+
+def _base_to_T(problem: Problem, costs: ArcCosts, T: np.ndarray) -> np.ndarray:
+    """Base energy every robot pays by ``T`` whatever it does: ``T * base``; none when robots that
+    are done power down (``Problem.power_down``: then ``_powered_J`` prices it per explored cell)."""
+    return 0.0 * T if problem.power_down else T * costs.base_epoch_J
+
+
+def _powered_J(problem: Problem, key: str) -> np.ndarray:
+    """Per cell, base energy a robot that powers down when done still pays to explore it: it is
+    powered while it moves, and it enters the cell by an arc of at least the quickest entry."""
+    _, entry_ep = _profile_prices(problem, problem.costs[key])
+    if not problem.power_down:
+        return np.zeros(entry_ep.size)
+    return entry_ep * problem.costs[key].base_epoch_J
+
+
+def _wait_base_J(problem: Problem, key: str) -> float:
+    """The base energy of the one-step wait that explores an unexplored start (power down)."""
+    return problem.costs[key].base_epoch_J if problem.power_down else 0.0
 
 
 def _offset(problem: Problem, robot, P: np.ndarray) -> float:
@@ -316,10 +384,11 @@ def _robot_caps(problem: Problem, robot, T: np.ndarray):
     ent = ent[np.isfinite(ent)]
     need_t = np.concatenate([[0.0], np.cumsum(ent)])
     cap = np.searchsorted(need_t, np.maximum(T - _lag(robot), 0) + 1e-9, side="right") - 1.0
-    avail = robot.battery_J - robot.reserve_J - T * costs.base_epoch_J
+    avail = robot.battery_J - robot.reserve_J - _base_to_T(problem, costs, T)
     by_energy = np.full(T.size, np.inf)
     for tab in tables:
-        price = np.where(wait, costs.explore_J[cells], tab.price_J[cells])
+        price = np.where(wait, costs.explore_J[cells] + _wait_base_J(problem, robot.profile),
+                         tab.price_J[cells] + _powered_J(problem, robot.profile)[cells])
         price = np.sort(price[np.isfinite(price)])
         need_J = np.concatenate([[0.0], np.cumsum(price)])
         off = _offset(problem, robot, tab.potential)
@@ -406,6 +475,11 @@ def explain_unreachable(problem: Problem, horizon: int) -> str:
             f"blocked area: only {n_reach} of {problem.n_explorable} explorable cells can be "
             f"reached from the start (ERR needs {need})"
         )
+    if problem.returns:
+        trip = int((round_trip_cells(problem, horizon) & grid.explorable & ~problem.explored_at_start).sum())
+        if trip + int(problem.explored_at_start.sum()) < need:
+            return (f"return: only {trip} cells can be explored on a round trip back to a depot within "
+                    f"{problem.span(horizon)} and a battery (ERR needs {need})")
     no_batt = int(max(coverage_upper_bound(problem, horizon, battery=False).max(), 0))
     with_batt = int(max(coverage_upper_bound(problem, horizon, battery=True).max(), 0))
     if no_batt < need:

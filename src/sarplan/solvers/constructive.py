@@ -6,8 +6,9 @@ the quickest move and, among those, the cell with the fewest unexplored neighbou
 along the quickest path to the nearest unexplored cell nobody has claimed. A move is
 only taken if the battery can pay it, its base energy and an estimate of the base energy
 of the rest of the mission while staying above the reserve (and the return energy, when
-the mission asks). Randomised tie-breaking and robot orders give many different walks;
-the best (earliest ERR, then least energy) is kept. Its plans are incumbents and warm
+the mission asks; in a return plan, the way back to a depot by the horizon, and with swaps a
+robot short of battery flies home, swaps and comes back out: docs/return.md). Randomised
+tie-breaking and robot orders give many different walks; the best (earliest ERR, then least energy) is kept. Its plans are incumbents and warm
 starts for the exact solvers.
 """
 
@@ -20,6 +21,7 @@ import time
 
 
 from sarplan.problem import return_energy
+from sarplan.solvers.homing import WayHome
 from sarplan.solvers.timeline import RawLeg, assemble_plan, battery_ok, explored_at_start, leading_wait, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
 
@@ -58,6 +60,7 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
             pending[i] = r.start_cell
             claimed.add(r.start_cell)
             battery[i] -= graphs[r.profile].explore[r.start_cell]
+    homes = [WayHome(problem, r, horizon) for r in problem.robots] if problem.returns else None
     need = problem.required_cells
     order = list(range(k))
     t = min(free_at, default=0)
@@ -82,9 +85,15 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
             # the fleet, but never past the horizon (a mission that cannot end later cannot cost more)
             remaining_est = min(math.ceil((need - n_explored) / k) * g.quickest, horizon - t)
             reserve = problem.robots[i].reserve_J + g.base * remaining_est
+            short = []  # a move refused for its battery (a return plan may swap and come back)
 
             def affordable(dst, ep, en, new):
                 cost = en + ep * g.base + (g.explore[dst] if new else 0.0)
+                if homes is not None:
+                    ok_t, ok_b = homes[i].can(dst, t + ep, battery[i] - cost)
+                    if ok_t and not ok_b:
+                        short.append(dst)
+                    return ok_t and ok_b
                 keep = reserve + (backs[i][dst] if backs[i] is not None else 0.0)
                 return battery[i] - cost >= keep
 
@@ -105,6 +114,19 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
                     if not affordable(dst, ep, en, fresh(dst)):
                         dst = None
                         paths[i].clear()
+                if dst is None and homes is not None:
+                    trip = homes[i].sortie(here, t, bool(short) or fresh_left(g, here, fresh))
+                    if trip is None:  # done: the assembly takes it home
+                        idle = idle_steps(free_at, i, t, horizon)
+                        if short or not affordable(here, idle, 0.0, False):
+                            free_at[i] = horizon
+                            continue
+                        dst, ep, en = here, idle, 0.0
+                    else:
+                        legs[i].extend(trip.legs)
+                        cell[i], free_at[i], battery[i] = trip.depot, t + trip.steps, trip.battery_J
+                        paths[i].clear()
+                        continue
                 if dst is None:
                     dst, ep, en = here, idle_steps(free_at, i, t, horizon), 0.0
                 move = (dst, ep, en)
@@ -123,6 +145,11 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
             free_at[i] = t + ep
         t = min(free_at)  # the next arrival: nothing happens in between
     return legs
+
+
+def fresh_left(g: _Graph, here: int, fresh) -> bool:
+    """True when a fresh cell is next to ``here`` (the robot stopped for want of battery, not of work)."""
+    return any(fresh(d) for d in g.nbrs[here])
 
 
 def idle_steps(free_at: list[int], i: int, t: int, horizon: int) -> int:

@@ -120,7 +120,10 @@ def check_document(doc, mission, problem: Problem | None, plan: Plan | None, pro
     if plan is not None:
         rep = _check_plan(doc.plan, plan, problem, mission_required, s.feasible, out)
         if require_trt and rep is not None and rep.mission_epochs is not None and not rep.meets_trt:
-            out.shortfalls.append(f"ERR is met at epoch {rep.mission_epochs}, after the TRT of "
+            late = rep.mission_epochs <= problem.trt_epochs  # ERR in time, the robots back too late
+            out.shortfalls.append(f"the robots are back at a depot at step {plan.end}, after the TRT of "
+                                  f"{problem.trt_epochs} steps" if late else
+                                  f"ERR is met at epoch {rep.mission_epochs}, after the TRT of "
                                   f"{problem.trt_epochs} epochs")
     out.plan_report = rep
     _check_max_coverage_plan(doc, s, mission_required, full, problem_of, mission.trt_epochs, out)
@@ -190,6 +193,10 @@ def _check_plan(pd, plan: Plan, problem: Problem, mission_required: int, feasibl
         target = mission_required
     if pd.fleet_size != len(pd.robots):
         err(f"plan.fleet_size: {pd.fleet_size} claimed, the plan has {len(pd.robots)} robots")
+    for ri, r in enumerate(pd.robots):  # swaps name legs of the route, each once, in order
+        if list(r.swap_legs) != sorted(set(r.swap_legs)) or any(i >= len(r.legs) for i in r.swap_legs):
+            err(f"plan.robots.{ri}.swap_legs: {list(r.swap_legs)[:6]} are not distinct leg indices in order "
+                f"(the route has {len(r.legs)} legs)")
     rep = validate_plan(replace(problem, required_cells=min(target, mission_required)), plan)
     if rep.shortfalls:  # the plan's own target is not met by its routes: a false claim
         rep.errors.remove(rep.shortfalls[0])

@@ -16,7 +16,11 @@ Battery is a hard budget: at planning length ``T`` the robot's spare energy is
 ``B - reserve - T * base`` (base energy of every epoch is set aside up front), and each
 move spends its motion energy plus, if it enters a fresh cell, the exploring energy; a
 move is taken only if the spare stays >= the return energy of its destination (when
-asked). So every route is battery-feasible for any mission of at most ``T`` epochs.
+asked; in a return plan the way back to the nearest depot, ``solvers.homing``, which must
+also end by the horizon; ``assemble_plan`` then adds that way back). So every route is
+battery-feasible for any mission of at most ``T`` epochs. With battery swaps (docs/return.md)
+the base energy is paid move by move instead, and a robot refused a move for its battery flies
+home, swaps and comes back out with a full battery.
 Entering a fresh cell always explores it (the rule ``assemble_plan`` and the validator
 apply), so the walker never enters one it cannot pay for; and a robot never arrives in a
 cell another robot has claimed before that robot gets there (it would steal the
@@ -33,6 +37,7 @@ import time
 import numpy as np
 
 from sarplan.problem import return_energy
+from sarplan.solvers.homing import WayHome, robot_home
 from sarplan.solvers.constructive import idle_steps
 from sarplan.solvers.large.graph import Adjacency, epochs_field
 from sarplan.solvers.timeline import RawLeg, explored_at_start, leading_wait
@@ -87,10 +92,18 @@ def walk(
         to_region.append(f.tolist())
     graphs = [adj[r.profile] for r in problem.robots]
     spare = [r.battery_J - r.reserve_J - T_plan * graphs[i].base for i, r in enumerate(problem.robots)]
+    # with swaps a battery pays only its own sortie's base energy: paid move by move, not set aside for T
+    per_move = problem.returns and problem.swap_steps is not None
+    if per_move:
+        spare = [r.battery_J - r.reserve_J - r.free_from * graphs[i].base for i, r in enumerate(problem.robots)]
     backs = []
     for r in problem.robots:
         b = return_energy(problem, r)
         backs.append(b.tolist() if b is not None else None)
+    # return plans: steps of each robot's way back to a depot, which must end by the horizon
+    homes = [robot_home(problem, r).steps.tolist() for r in problem.robots] if problem.returns else None
+    # with battery swaps, a robot short of battery flies home, swaps and comes back out
+    ways = [WayHome(problem, r, horizon) for r in problem.robots] if homes and problem.swap_steps else None
     cell = [r.start_cell for r in problem.robots]
     free_at = [r.free_from for r in problem.robots]  # a busy robot departs when it is free
     pending = [-1] * k
@@ -134,11 +147,19 @@ def walk(
             out = g.out
             straight = g.quick * STRAIGHT_SLACK  # a neighbour this quick is a straight move, not a diagonal
 
+            home = homes[i] if homes is not None else None
+            refused = []  # moves refused for their battery (a swap sortie may help)
+
             def ok(d: int, ep: int, en: float, new: bool) -> bool:
                 if not new and claim_at[d] >= 0 and claim_at[d] >= t + ep:
                     return False  # would arrive first in a cell someone else budgeted to explore
-                cost = en + (ex[d] if new else 0.0)
-                return sp - cost >= (back[d] if back is not None else 0.0) - 1e-9
+                if home is not None and not t + ep + home[d] <= horizon:
+                    return False  # could not be back at a depot by the horizon
+                cost = en + (ex[d] if new else 0.0) + (ep * g.base if per_move else 0.0)
+                if sp - cost >= (back[d] if back is not None else 0.0) - 1e-9:
+                    return True
+                refused.append(d)
+                return False
 
             move = None
             if to_region[i][here] == 0:
@@ -203,6 +224,15 @@ def walk(
                     else:
                         paths[i] = []
                         stuck[i] = True
+            if move is None and ways is not None and refused:
+                trip = ways[i].sortie(here, t, True)
+                if trip is not None:  # home, swap, and out again with a full battery
+                    legs[i].extend(trip.legs)
+                    cell[i], free_at[i], paths[i] = trip.depot, t + trip.steps, []
+                    spare[i] = trip.battery_J - problem.robots[i].reserve_J
+                    if not per_move:
+                        spare[i] -= max(0, T_plan - free_at[i]) * g.base
+                    continue
             if move is None:
                 move = (here, 1 if fresh(here) else idle_steps(free_at, i, t, horizon), 0.0)
                 if fresh(here) and not ok(here, 1, 0.0, True):
@@ -213,7 +243,7 @@ def walk(
                             break
             d, ep, en = move
             new = fresh(d)
-            spare[i] = sp - en - (ex[d] if new else 0.0)
+            spare[i] = sp - en - (ex[d] if new else 0.0) - (ep * g.base if per_move else 0.0)
             if new:
                 claim_at[d] = t + ep
                 pending[i] = d
