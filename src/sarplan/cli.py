@@ -498,6 +498,11 @@ def simulate(
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "summary.json").write_text(text + "\n")
+        # -- plots of the runs (sarplan.report.simplots): motion energy boxes, planned against executed --
+        from sarplan.report.simplots import write_sim_plots
+
+        write_sim_plots(out_dir, summaries, json.loads(plan_json)["summary"])
+        # -- end plots --
     if as_json:
         sys.stdout.write(json.dumps({"aggregate": agg, "runs": summaries}, sort_keys=True, default=str) + "\n")
         return

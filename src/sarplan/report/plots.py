@@ -42,7 +42,8 @@ def colours(n: int) -> np.ndarray:
     return cmap(np.arange(n) % cmap.N)
 
 
-def _save(fig, folder: Path, stem: str) -> list[str]:
+def save_figure(fig, folder: Path, stem: str) -> list[str]:
+    """Write ``fig`` as ``stem``.png and ``stem``.svg into ``folder`` and close it; the names."""
     names = []
     for fmt in FORMATS:
         fig.savefig(folder / f"{stem}.{fmt}", dpi=DPI, metadata=SVG_META if fmt == "svg" else None)
@@ -203,5 +204,5 @@ def write_plots(view, folder: Path | str) -> list[str]:
         return []
     names = []
     for stem, draw in (("coverage", coverage_figure), ("map", map_figure), ("robot_curves", curves_figure)):
-        names += _save(draw(view), folder, stem)
+        names += save_figure(draw(view), folder, stem)
     return names
