@@ -53,7 +53,7 @@ def test_output_files(planned):
         assert battery == sorted(battery, reverse=True) and battery[-1] > 0
         explored = [float(r["explored_fraction"]) for r in mine]
         assert explored == sorted(explored) and explored[-1] >= 0.75
-    assert (out / "plan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     cov = list(csv.DictReader((out / "coverage.csv").open()))
     assert int(cov[-1]["explored_cells"]) >= 19 and int(cov[-1]["epoch"]) == s["mission_epochs"]
 

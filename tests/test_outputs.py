@@ -72,16 +72,16 @@ def test_stale_files_of_an_earlier_run_are_removed(placed_result, abstract_resul
     (tmp_path / "notes.txt").write_text("the user's own file")
     write_outputs(placed_result, tmp_path)
     write_outputs(abstract_result, tmp_path)  # an unplaced mission: no GeoJSON, no GeoTIFFs
-    assert _sarplan_files(tmp_path) == {"plan.json", "paths.csv", "coverage.csv", "plan.png", *REPORT_FILES} | \
+    assert _sarplan_files(tmp_path) == {"plan.json", "paths.csv", "coverage.csv", *REPORT_FILES} | \
         _robot_files(abstract_result)  # the placed run's robot files (other robots) are gone too
-    write_outputs(no_plan_result, tmp_path)  # no plan: no paths.csv, coverage.csv, plan.png
+    write_outputs(no_plan_result, tmp_path)  # no plan: no paths.csv, coverage.csv, plots
     assert _sarplan_files(tmp_path) == {"plan.json"}
     assert json.loads((tmp_path / "plan.json").read_text())["files"] == ["plan.json"]
     assert (tmp_path / "notes.txt").read_text() == "the user's own file"  # not ours: left alone
 
 
-def _broken_figure(result, path):
-    Path(path).write_bytes(b"half a png")
+def _broken_figure(view, folder):
+    (Path(folder) / "map.png").write_bytes(b"half a png")
     raise RuntimeError("the figure failed")
 
 
@@ -89,14 +89,14 @@ def test_failure_mid_way_leaves_the_earlier_set_intact(placed_result, abstract_r
     write_outputs(placed_result, tmp_path)
     before = _snapshot(tmp_path)
     with pytest.raises(RuntimeError, match="the figure failed"):
-        write_outputs(abstract_result, tmp_path, figure=_broken_figure)  # after plan.json, CSVs, GeoTIFFs
+        write_outputs(abstract_result, tmp_path, draw=_broken_figure)  # after plan.json, CSVs, GeoTIFFs
     assert _snapshot(tmp_path) == before  # same files, bytes and mtimes; no staging folder left
 
 
 def test_failure_into_a_new_folder_leaves_nothing(abstract_result, tmp_path):
     out = tmp_path / "new" / "out"
     with pytest.raises(RuntimeError):
-        write_outputs(abstract_result, out, figure=_broken_figure)
+        write_outputs(abstract_result, out, draw=_broken_figure)
     assert not out.exists()
 
 
@@ -143,22 +143,4 @@ def test_plan_run_that_finds_no_plan_exits_3_and_leaves_only_its_plan_json(tmp_p
     r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(m), "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 3, r.stderr  # goal not met
-    assert _sarplan_files(out) == {"plan.json"}  # the earlier paths.csv, coverage.csv, plan.png are gone
-
-
-def test_plan_picture_of_a_best_effort_without_a_bound_says_so_in_words(tmp_path, monkeypatch):
-    # the most cells 2 robots explore with 400 J batteries: a plan, but no bound in epochs;
-    # the picture's title must not print Python's None
-    import matplotlib.axes
-
-    from sarplan.report.figures import plan_figure
-    from sarplan.solvers import SolverOptions
-
-    fleet = [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0, "battery_J": 400}}]
-    r = plan_mission(parse_mission(mission_dict(tfs=2, fleet=fleet)), SolverOptions(time_limit_s=10, work_limit=5))
-    assert r.chosen is r.max_coverage and r.chosen.outcome.lower_bound_epochs is None
-    titles = []
-    real = matplotlib.axes.Axes.set_title
-    monkeypatch.setattr(matplotlib.axes.Axes, "set_title", lambda ax, text, *a, **k: (titles.append(text), real(ax, text, *a, **k))[1])
-    assert plan_figure(r, tmp_path / "plan.png") is not None
-    assert titles and not any("None" in t for t in titles), titles
+    assert _sarplan_files(out) == {"plan.json"}  # the earlier paths.csv, coverage.csv, plots are gone

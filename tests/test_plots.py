@@ -128,3 +128,121 @@ def test_planned_against_executed_draws_the_plan_and_every_run():
     for s in summary["runs"]:
         t = [0.0] + sorted(s["coverage_times_s"])
         assert any(np.allclose(line.get_xdata(), t) for line in steps), f"run {s['run']} not drawn"
+
+
+# --- one map plot, one coverage plot (no plan.png) ---------------------------------------
+def _view(which: str):
+    """The run view of a shared run, read back from its plan.json (as ``sarplan report`` does)."""
+    from sarplan.grid import build_grid
+    from sarplan.io import read_text_file
+    from sarplan.mission import load_mission
+    from sarplan.problem import build_problem, fleet_costs
+    from sarplan.report.document import read_plan_document
+    from sarplan.report.samples import document_view
+
+    mission_file, out, _ = shared_run(which)
+    mission = load_mission(mission_file)
+    grid, _ = build_grid(mission)
+    full = build_problem(mission, mission.spec.tfs, grid, fleet_costs(mission, grid))
+    doc = read_plan_document(read_text_file(out / "plan.json", "plan file"), "plan.json")
+    return document_view(doc, mission, grid, full.basis_cells, full.costs)
+
+
+def test_a_run_writes_no_plan_png_and_removes_an_old_one(tmp_path):
+    from report_runs import sarplan
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "plan.png").write_bytes(b"\x89PNG an earlier version's picture")
+    r = sarplan("plan", shared_run("abstract")[0], "--out", out, "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert not (out / "plan.png").exists()
+    assert {"map.png", "coverage.png"} <= {p.name for p in out.iterdir()}
+    assert "plan.png" not in shared_run("placed")[2]["files"]
+
+
+@pytest.mark.parametrize("which", ["placed", "abstract"])
+def test_map_tints_each_cell_by_the_time_it_is_explored(which):
+    from sarplan.report.plots import EXPLORED_CMAP, map_figure
+
+    view = _view(which)
+    _, _, doc = shared_run(which)
+    fig = map_figure(view)
+    tinted = [im for im in fig.axes[0].get_images() if im.get_cmap().name == EXPLORED_CMAP]
+    assert len(tinted) == 1
+    drawn = np.ma.filled(tinted[0].get_array().astype(float), np.nan).reshape(-1)
+    explored = np.asarray(doc["plan"]["explored_epoch"])
+    expected = np.where(explored >= 0, explored * doc["summary"]["step_s"], np.nan)
+    assert np.allclose(drawn, expected, equal_nan=True)
+    assert any(ax.get_ylabel().startswith("time the cell is explored") for ax in fig.axes[1:])  # its colour bar
+
+
+def test_map_marks_the_cells_no_robot_can_reach():
+    from sarplan.report.plots import map_figure
+
+    view = _view("placed")
+    g = shared_run("placed")[2]["summary"]["grid"]
+    assert g["explorable_cells"] > g["reachable_cells"]  # the run has cells cut off by buildings
+    fig = map_figure(view)
+    masks = [im for im in fig.axes[0].get_images() if im.get_cmap().name == "unreachable" and
+             np.isfinite(np.ma.filled(im.get_array().astype(float), np.nan)).sum()
+             == g["explorable_cells"] - g["reachable_cells"]]
+    assert masks, "the unreachable cells are not drawn"
+    assert "cannot be reached" in [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+
+
+def test_best_effort_without_a_bound_says_so_in_words(monkeypatch):
+    # the most cells 2 robots explore with 400 J batteries: a plan, but no bound;
+    # the plots' titles must say so and never print Python's None
+    from conftest import mission_dict
+    from sarplan.fleet import plan_mission
+    from sarplan.mission import parse_mission
+    from sarplan.report.plots import coverage_figure, map_figure
+    from sarplan.report.samples import run_view
+    from sarplan.solvers import SolverOptions
+
+    fleet = [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0, "battery_J": 400}}]
+    r = plan_mission(parse_mission(mission_dict(tfs=2, fleet=fleet)), SolverOptions(time_limit_s=10, work_limit=5))
+    assert r.chosen is r.max_coverage and r.chosen.outcome.lower_bound_epochs is None
+    view = run_view(r)
+    titles = [coverage_figure(view).axes[0].get_title(), map_figure(view).axes[0].get_title()]
+    assert not any("None" in t for t in titles), titles
+    assert "best effort" in titles[1]
+    bound = r.coverage_bound_cells
+    assert (f"no plan explores more than {bound} cells by TRT" if bound is not None else "no proven bound") in titles[0]
+
+
+# --- coverage plots: every fleet size tried, or said plainly --------------------------------
+def _footnote(fig) -> str:
+    return " ".join(t.get_text() for t in fig.texts)
+
+
+def test_rerendered_coverage_marks_a_fleet_size_whose_curve_plan_json_lacks():
+    import dataclasses
+
+    from sarplan.report.plots import coverage_figure
+
+    view = _view("abstract")
+    s = view.summary
+    shown = next(e for e in s["per_fleet_size"] if e["mission_time_s"] is not None)
+    other = {**shown, "fleet_size": shown["fleet_size"] + 1, "mission_time_s": shown["mission_time_s"] - 10,
+             "explored_fraction": 0.8}  # a larger fleet tried whose plan plan.json does not hold
+    view = dataclasses.replace(view, summary={**s, "per_fleet_size": s["per_fleet_size"] + [other]})
+    fig = coverage_figure(view)
+    marks = [ln for ln in fig.axes[0].lines if ln.get_label().startswith(f"{other['fleet_size']} robots")]
+    assert len(marks) == 1 and marks[0].get_label().endswith("end only")
+    assert (marks[0].get_xdata()[0], marks[0].get_ydata()[0]) == pytest.approx((other["mission_time_s"], 80.0))
+    note = _footnote(fig)
+    assert "the plans plan.json holds" in note and f"{other['fleet_size']} robots" in note and "not stored" in note
+
+
+def test_coverage_footnote_names_the_fleet_sizes_without_a_plan():
+    from sarplan.report.plots import coverage_figure
+
+    view = _view("abstract")
+    none = [e["fleet_size"] for e in view.summary["per_fleet_size"] if e["mission_time_s"] is None]
+    assert none  # the paper's 50 m example rules out 1 and 2 robots
+    note = _footnote(coverage_figure(view))
+    assert "every fleet size tried that has a plan" in note
+    for k in none:
+        assert f"{k} robot" in note.split("no plan with", 1)[1]

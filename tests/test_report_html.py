@@ -111,7 +111,7 @@ def test_report_command_rerenders_a_finished_run(run_copy):
     written = json.loads(r.stdout)["written"]
     doc = json.loads((run / "plan.json").read_text())
     assert {str(Path(p).relative_to(run)) for p in written} == set(doc["files"]) - {
-        "plan.json", "paths.csv", "coverage.csv", "plan.png"}
+        "plan.json", "paths.csv", "coverage.csv"}
     assert (run / "report.html").is_file() and (run / "map.png").read_bytes()[:4] == b"\x89PNG"
     assert r.stderr == ""
 

@@ -4,7 +4,7 @@ The output files of a run are one set (``write_outputs``): they are all written 
 staging folder inside the output folder and moved into place only when every one of them
 was written, plan.json last; files an earlier run left there that the new set does not
 have (GeoJSON and GeoTIFFs of a placed mission, paths.csv, plots, report.html and the
-per-robot exports in robots/ of a run that had a plan) are removed, and plan.json lists the files of its set. A failed or interrupted run
+per-robot exports in robots/ of a run that had a plan, plan.png of earlier versions) are removed, and plan.json lists the files of its set. A failed or interrupted run
 leaves the earlier set as it was. Files get the mode the umask gives (0644 typically).
 """
 
@@ -28,9 +28,10 @@ from sarplan.types import Leg, Plan, RobotRoute, SolveInfo, Status
 
 REPORT_FILES = ("coverage.png", "coverage.svg", "map.png", "map.svg", "robot_curves.png", "robot_curves.svg",
                 "report.html")  # plots and the HTML report of a run with a plan (sarplan.report.plots, .html)
-OUTPUT_FILES = ("plan.json", "paths.csv", "coverage.csv", "plan.png", *REPORT_FILES, "mission.kml", "paths.geojson",
+OUTPUT_FILES = ("plan.json", "paths.csv", "coverage.csv", *REPORT_FILES, "mission.kml", "paths.geojson",
                 "cells.geojson", "elevation.tif", "slope.tif")  # every fixed-name file sarplan writes into an output
 # folder; a run with a plan also writes per-robot exports into robots/ (sarplan.export.robot_files)
+LEGACY_FILES = ("plan.png",)  # written by earlier versions (now map.png and coverage.png): removed as stale
 STAGING_PREFIX = ".sarplan-staging-"
 
 
@@ -205,7 +206,7 @@ def expected_files(has_plan: bool, placed: bool, robot_ids=()) -> list[str]:
 
     names = ["plan.json"]
     if has_plan:
-        names += ["paths.csv", "coverage.csv", "plan.png", *REPORT_FILES]
+        names += ["paths.csv", "coverage.csv", *REPORT_FILES]
     if placed:
         names += (["paths.geojson", "mission.kml"] if has_plan else []) + ["cells.geojson", "elevation.tif", "slope.tif"]
     return [n for n in OUTPUT_FILES if n in names] + (robot_files(robot_ids) if has_plan else [])
@@ -354,18 +355,18 @@ def paths_geojson(plan: Plan, grid, epoch_s: float) -> dict:
     return {"type": "FeatureCollection", "features": feats}
 
 
-def write_outputs(result: MissionResult, out_dir: Path | str, figure=None) -> list[Path]:
+def write_outputs(result: MissionResult, out_dir: Path | str, draw=None) -> list[Path]:
     """Write a run's output set into ``out_dir``: plan.json, paths.csv, coverage.csv,
-    plan.png, the plots (PNG and SVG), report.html and the per-robot exports (robots/); on a
+    the plots (PNG and SVG), report.html and the per-robot exports (robots/); on a
     placed area also paths.geojson, mission.kml, cells.geojson (WGS84) and elevation.tif /
     slope.tif (planning CRS). Returns the paths written (docs/reports.md).
 
     All files are written into a staging folder inside ``out_dir`` first and moved into
     place only when all were written (plan.json last); sarplan's files from an earlier run
     that are not in the new set are removed; other files in the folder are left alone. On
-    any failure the earlier set stays as it was. ``figure(result, path)`` draws plan.png
-    (default ``sarplan.report.figures.plan_figure``). An empty path is refused
-    (``InputError``): it would mean the current folder.
+    any failure the earlier set stays as it was. ``draw(view, folder)`` writes the plots,
+    report.html and exports (default ``sarplan.report.html.write_report``). An empty path is
+    refused (``InputError``): it would mean the current folder.
     """
     if out_dir is None or not str(out_dir).strip():
         raise InputError("--out: the output folder is an empty path (give a folder, e.g. --out out/mission)")
@@ -379,7 +380,7 @@ def write_outputs(result: MissionResult, out_dir: Path | str, figure=None) -> li
         raise InputError(f"--out {out_dir}: cannot create the output folder: {exc.strerror or exc}") from None
     done = False
     try:
-        _write_set(result, stage, names, figure)
+        _write_set(result, stage, names, draw)
         from sarplan.solvers.backend import sigint_stops
 
         with sigint_stops():  # Ctrl-C waits for the set to be in place (milliseconds), then stops the run
@@ -394,7 +395,7 @@ def write_outputs(result: MissionResult, out_dir: Path | str, figure=None) -> li
     return [out_dir / n for n in names]
 
 
-def _write_set(result: MissionResult, stage: Path, names: list[str], figure) -> None:
+def _write_set(result: MissionResult, stage: Path, names: list[str], draw) -> None:
     """Every file of the set into the (private, empty) staging folder."""
     m = result.mission
     epoch_s = m.step_s
@@ -420,13 +421,11 @@ def _write_set(result: MissionResult, stage: Path, names: list[str], figure) -> 
 
         write_terrain_geotiffs(grid, stage)
     if plan is not None:
-        if figure is None:
-            from sarplan.report.figures import plan_figure as figure
-        figure(result, stage / "plan.png")
-        from sarplan.report.html import write_report
         from sarplan.report.samples import run_view
 
-        write_report(run_view(result), stage)
+        if draw is None:
+            from sarplan.report.html import write_report as draw
+        draw(run_view(result), stage)
     missing = [n for n in names if not (stage / n).is_file()]
     if missing:
         raise RuntimeError(f"output set incomplete: {', '.join(missing)} not written")
@@ -440,7 +439,7 @@ def _move_into_place(stage: Path, out_dir: Path, names: list[str]) -> None:
         if name != "plan.json":
             (out_dir / name).parent.mkdir(exist_ok=True)
             os.replace(stage / name, out_dir / name)
-    for name in OUTPUT_FILES:
+    for name in OUTPUT_FILES + LEGACY_FILES:
         if name not in names:
             (out_dir / name).unlink(missing_ok=True)
     robots = out_dir / ROBOT_DIR

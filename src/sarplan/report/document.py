@@ -175,7 +175,7 @@ class PlanDoc(_Doc):
     robots: list[RobotDoc]
 
 
-FixedName = Literal["plan.json", "paths.csv", "coverage.csv", "plan.png", "coverage.png", "coverage.svg", "map.png",
+FixedName = Literal["plan.json", "paths.csv", "coverage.csv", "coverage.png", "coverage.svg", "map.png",
                     "map.svg", "robot_curves.png", "robot_curves.svg", "report.html", "mission.kml", "paths.geojson",
                     "cells.geojson", "elevation.tif", "slope.tif"]
 RobotFile = Annotated[StrictStr, Field(pattern=r"^robots/[A-Za-z0-9][A-Za-z0-9._-]*\.(path\.json|path\.yaml|nav2\.yaml|waypoints\.csv)$")]

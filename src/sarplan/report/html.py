@@ -314,7 +314,7 @@ def rerender(run_dir, mission_file, progress=None) -> list[str]:
     rep, _, _ = check_plan_file(doc, mission, grid, full.costs, str(plan_file))
     if not rep.valid:  # a hand-edited route or claim: drawing it would show a plan that is not true
         raise InputError("\n".join(f"{plan_file}: invalid: {e}" for e in rep.errors[:10]))
-    view = document_view(doc, mission, grid, full.basis_cells)
+    view = document_view(doc, mission, grid, full.basis_cells, full.costs)
     stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=run_dir))
     try:
         names = write_report(view, stage, progress)

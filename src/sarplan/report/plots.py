@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -33,6 +34,10 @@ CURVES_WIDTH_IN, CURVES_PANEL_IN = 8.0, 2.2
 MAX_LABELS = 12  # numbered waypoints per robot on the map (every n-th when there are more)
 BLOCKED_COLOUR = "#5b3a29"  # buildings and other blocked cells
 BLOCKED_CMAP = matplotlib.colors.ListedColormap([BLOCKED_COLOUR])
+UNREACHABLE_COLOUR = "#d6604d"  # explorable cells no robot of the fleet can reach
+UNREACHABLE_CMAP = matplotlib.colors.ListedColormap([UNREACHABLE_COLOUR], name="unreachable")
+EXPLORED_CMAP = "viridis"  # cells tinted by the time they are explored
+EXPLORED_ALPHA = 0.45
 SVG_META = {"Date": None}  # reproducible SVGs: no creation date
 
 
@@ -52,24 +57,59 @@ def save_figure(fig, folder: Path, stem: str) -> list[str]:
     return names
 
 
+def _bound_text(s: dict) -> str:
+    """The shown plan's status and proven bound, in words."""
+    mc = s.get("max_coverage") or {}
+    if not s["feasible"] and mc.get("bound_cells") is not None and s.get("best_effort") is None:
+        return f"status {s['status']}; no plan explores more than {mc['bound_cells']} cells by TRT"
+    if s["lower_bound_s"] is None:
+        return f"status {s['status']}; no proven bound"
+    return f"status {s['status']}; proven bound {s['lower_bound_s']:.0f} s"
+
+
+def _label(k: int) -> str:
+    return f"{k} robot{'s' if k > 1 else ''}"
+
+
+def _other_sizes(view, ax) -> str:
+    """Mark the fleet sizes tried whose curve is not drawn; the footnote saying what is shown."""
+    drawn = {c.fleet_size for c in view.curves}
+    ends = [e for e in view.summary["per_fleet_size"] if e["fleet_size"] not in drawn and e["mission_time_s"] is not None]
+    none = [e for e in view.summary["per_fleet_size"] if e["mission_time_s"] is None]
+    for e in ends:
+        ax.plot(e["mission_time_s"], 100 * e["explored_fraction"], "o", ms=7, mfc="white", mec="grey", zorder=4,
+                label=f"{_label(e['fleet_size'])}: end only")
+    notes = ["lines: " + ("every fleet size tried that has a plan" if not ends else "the plans plan.json holds")]
+    if ends:
+        notes.append("circles: where the plans of " + ", ".join(_label(e["fleet_size"]) for e in ends)
+                     + " end (their curves are not stored in plan.json)")
+    if none:
+        notes.append("no plan with " + ", ".join(f"{_label(e['fleet_size'])} ({e['status']})" for e in none))
+    return "; ".join(notes)
+
+
 def coverage_figure(view):
-    """Explored share over time, one line per fleet size with a plan; ERR and TRT marked."""
+    """Explored share over time, one line per fleet size with a plan; ERR and TRT marked; the
+    fleet sizes tried without a drawn curve marked or named."""
     s = view.summary
     fig, ax = plt.subplots(figsize=COVERAGE_SIZE_IN)
     for c in sorted(view.curves, key=lambda c: c.fleet_size):
-        ax.step(c.time_s, c.percent, where="post", lw=2.2 if c.chosen else 1.2,
-                label=f"{c.fleet_size} robot{'s' if c.fleet_size > 1 else ''}" + (" (shown plan)" if c.chosen else ""))
+        ax.step(c.time_s, c.percent, where="post", lw=2.2 if c.chosen else 1.2, zorder=3 if c.chosen else 2,
+                label=_label(c.fleet_size) + (" (shown plan)" if c.chosen else ""))
+    footnote = _other_sizes(view, ax)
     ax.axhline(100 * s["err_fraction"], color="tab:red", ls="--", lw=1, label=f"ERR {100 * s['err_fraction']:g} %")
     ax.axvline(s["trt_s"], color="black", ls=":", lw=1, label=f"TRT {s['trt_s']:g} s")
-    ax.set_xlim(0, max([s["trt_s"]] + [float(c.time_s[-1]) for c in view.curves]) * 1.03)
+    ends = [float(c.time_s[-1]) for c in view.curves] + [e["mission_time_s"] or 0.0 for e in s["per_fleet_size"]]
+    ax.set_xlim(0, max([s["trt_s"]] + ends) * 1.03)
     ax.set_ylim(0, 100)
     ax.set_xlabel("time from the mission start (s)")
     basis = "reachable" if s["conventions"]["err_of"] == "reachable" else "explorable"
     ax.set_ylabel(f"explored (% of {basis} cells)")
-    ax.set_title(f"{view.name}: explored area over time", fontsize=11)
+    ax.set_title(f"{view.name}: explored area over time\n{_bound_text(s)}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
+    fig.text(0.01, 0.01, textwrap.fill(footnote, 150), fontsize=7, color="dimgrey", va="bottom")
+    fig.tight_layout(rect=(0, 0.04 + 0.025 * (len(footnote) > 150), 1, 1))
     return fig
 
 
@@ -95,7 +135,21 @@ def _background(ax, grid) -> None:
         ax.imshow(np.ones((1, 1)), extent=ext, cmap="gray", vmin=0, vmax=1.1)
     if grid.blocked.any():
         ax.imshow(np.where(grid.blocked, 1.0, np.nan), origin="lower", extent=ext, cmap=BLOCKED_CMAP, vmin=0, vmax=1,
-                  interpolation="nearest", alpha=0.9)
+                  interpolation="nearest", alpha=0.9, zorder=2)
+
+
+def _explored(ax, view):
+    """Cells tinted by the time the shown plan explores them; unreachable cells in red. The image."""
+    grid, ext = view.grid, _extent(view.grid)
+    when = view.plan.explored_epoch.reshape(grid.rows, grid.cols).astype(float) * view.step_s
+    when[view.plan.explored_epoch.reshape(grid.rows, grid.cols) < 0] = np.nan
+    im = ax.imshow(when, origin="lower", extent=ext, cmap=EXPLORED_CMAP, alpha=EXPLORED_ALPHA, interpolation="nearest",
+                   zorder=1)
+    if view.unreachable is not None and view.unreachable.any():
+        ax.imshow(np.where(view.unreachable, 1.0, np.nan), origin="lower", extent=ext, cmap=UNREACHABLE_CMAP, vmin=0,
+                  vmax=1, alpha=0.5, interpolation="nearest", zorder=1)
+        ax.plot([], [], "s", color=UNREACHABLE_COLOUR, alpha=0.6, ms=8, label="cannot be reached")
+    return im
 
 
 def _path(ax, rs, colour) -> None:
@@ -138,15 +192,16 @@ def map_figure(view):
     grid, s = view.grid, view.summary
     fig, ax = plt.subplots(figsize=MAP_SIZE_IN)
     _background(ax, grid)
+    im = _explored(ax, view) if view.plan is not None else None
     if view.samples is not None:
         for rs, colour in zip(view.samples.robots, colours(len(view.samples.robots))):
             _path(ax, rs, colour)
     x0, y0 = grid.origin_xy
+    ax.plot(view.base_xy[0] + x0, view.base_xy[1] + y0, "^", ms=20, mfc="none", mec="red", mew=2.5,
+            label="base station", zorder=5)  # open, so a start in the same cell shows through
     starts = np.array(sorted(set(view.start_xy))) if view.start_xy else np.empty((0, 2))
     if starts.size:
-        ax.plot(starts[:, 0] + x0, starts[:, 1] + y0, "*", ms=16, mfc="gold", mec="black", label="start", zorder=5)
-    ax.plot(view.base_xy[0] + x0, view.base_xy[1] + y0, "^", ms=11, mfc="red", mec="black", label="base station",
-            zorder=5)
+        ax.plot(starts[:, 0] + x0, starts[:, 1] + y0, "*", ms=14, mfc="gold", mec="black", label="start", zorder=6)
     if grid.blocked.any():
         ax.plot([], [], "s", color=BLOCKED_COLOUR, ms=8, label="blocked")
     ext = _extent(grid)
@@ -160,8 +215,10 @@ def map_figure(view):
     ax.tick_params(labelsize=7)
     _scale_bar(ax, grid)
     _north_arrow(ax)
-    ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
-    answer = f"{s['fleet_size']} robots" if s["feasible"] else "best effort (goal not met)"
+    if im is not None:
+        fig.colorbar(im, ax=ax, shrink=0.7, pad=0.02, label="time the cell is explored (s)")
+    ax.legend(loc="upper left", fontsize=7, framealpha=0.85, markerscale=0.6)
+    answer = _label(s["fleet_size"]) if s["feasible"] else "best effort (goal not met)"
     ax.set_title(f"{view.name}: {answer}\nnumbered markers: order of the places each robot visits", fontsize=10)
     if grid.crs is not None:
         fig.text(0.01, 0.005, "Terrain and obstacles: see data/README.md (© OpenStreetMap contributors; DEM "

@@ -160,6 +160,7 @@ class RunView:
     base_xy: tuple[float, float]  # base station, local metres from the SW corner
     start_xy: tuple[tuple[float, float], ...]  # start of each robot of the plan (local metres)
     notes: tuple[str, ...] = ()
+    unreachable: np.ndarray | None = None  # (rows, cols) bool: explorable cells no robot of the fleet can reach
 
     @property
     def name(self) -> str:
@@ -189,19 +190,29 @@ def run_view(result) -> RunView:
         if extra is not None and extra.outcome.plan is not None and extra not in plans:
             plans.append(extra)
     curves = tuple(_curve(e.outcome.plan, m.step_s, e is chosen) for e in plans)
-    return _view(summary(result), m, grid, plan, curves, base_station_xy(m, grid))
+    costs = result.tried[-1].problem.costs if result.tried else None
+    return _view(summary(result), m, grid, plan, curves, base_station_xy(m, grid), costs)
 
 
-def _view(s: dict, mission, grid: Grid, plan: Plan | None, curves, base_xy) -> RunView:
+def _unreachable(mission, grid: Grid, costs) -> np.ndarray | None:
+    """Explorable cells no robot of the fleet can reach, as a (rows, cols) mask (None without costs)."""
+    from sarplan.problem import reachable_cells
+
+    if costs is None:
+        return None
+    return (grid.explorable & ~reachable_cells(mission, grid, costs)).reshape(grid.rows, grid.cols)
+
+
+def _view(s: dict, mission, grid: Grid, plan: Plan | None, curves, base_xy, costs=None) -> RunView:
     centres = grid.centres_xy()
     starts = tuple(tuple(map(float, centres[r.start_cell])) for r in plan.routes) if plan else ()
     return RunView(summary=s, grid=grid, plan=plan, step_s=mission.step_s,
                    samples=route_samples(plan, grid, mission.step_s) if plan else None,
                    curves=tuple(curves), robots=_robot_infos(mission), base_xy=tuple(map(float, base_xy)),
-                   start_xy=starts, notes=tuple(s.get("notes", ())))
+                   start_xy=starts, notes=tuple(s.get("notes", ())), unreachable=_unreachable(mission, grid, costs))
 
 
-def document_view(doc, mission, grid: Grid, basis_cells: int) -> RunView:
+def document_view(doc, mission, grid: Grid, basis_cells: int, costs=None) -> RunView:
     """The view of a finished run: its parsed plan file ``doc`` and the mission it answers.
 
     Only the plans the file holds have curves (the chosen plan and the most-coverage one)."""
@@ -216,4 +227,5 @@ def document_view(doc, mission, grid: Grid, basis_cells: int) -> RunView:
             plans.append(replace(p, n_explorable=basis_cells))
     s = doc.summary.model_dump()
     curves = [_curve(p, mission.step_s, k == 0) for k, p in enumerate(plans)]
-    return _view(s, mission, grid, plans[0] if doc.plan is not None else None, curves, base_station_xy(mission, grid))
+    return _view(s, mission, grid, plans[0] if doc.plan is not None else None, curves, base_station_xy(mission, grid),
+                 costs)
