@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+from datetime import datetime, timedelta
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -71,13 +72,39 @@ def test_kml_has_a_folder_per_robot_with_timed_tracks_inside_the_area(placed):
         coords = [tuple(map(float, c.text.split())) for c in tracks[0].iter(f"{GX}coord")]
         steps = _waypoints(r, doc["plan"]["mission_epochs"])
         assert len(whens) == len(coords) == len(steps)
-        assert whens == sorted(whens) and len(set(whens)) == len(whens)
-        last = whens[-1]
-        assert last.endswith("Z") and abs(np.datetime64(last[:-1]) - np.datetime64(whens[0][:-1])) == \
-            np.timedelta64(int(round(steps[-1] * step_s * 1e6)), "us")
+        times = [datetime.fromisoformat(w) for w in whens]  # xsd:dateTime, UTC ("Z" or "+00:00")
+        assert all(t.utcoffset() == timedelta(0) for t in times)
+        assert times == sorted(times) and len(set(times)) == len(times)
+        assert times[-1] - times[0] == timedelta(microseconds=int(round(steps[-1] * step_s * 1e6)))
         for lon, lat, _ in coords:
             assert area.contains(Point(lon, lat))
             assert not any(b.contains(Point(lon, lat)) for b in blocked), "a robot drives through a building"
+
+
+def test_kml_area_folder_holds_the_outline_blocked_cells_start_and_base(placed):
+    doc = _doc(placed)
+    area = _area(doc)
+    root = ET.parse(placed[1] / "mission.kml").getroot()
+    assert root.tag == f"{KML}kml"
+    folder = next(f for f in root.iter(f"{KML}Folder") if f.findtext(f"{KML}name") == "area")
+    marks = list(folder.iter(f"{KML}Placemark"))
+    names = [m.findtext(f"{KML}name") for m in marks]
+    blocked = [m for m in marks if m.findtext(f"{KML}name").startswith("blocked")]
+    cells = json.loads((placed[1] / "cells.geojson").read_text())["features"]
+    assert doc["summary"]["grid"]["blocked_cells"] > 0 and len(blocked) >= 1
+    total = sum(Polygon([tuple(map(float, c.split(",")[:2])) for c in
+                         m.findtext(f".//{KML}outerBoundaryIs//{KML}coordinates").split()]).area for m in blocked)
+    one_cell = np.mean([Polygon(f["geometry"]["coordinates"][0]).area for f in cells])
+    assert total == pytest.approx(doc["summary"]["grid"]["blocked_cells"] * one_cell, rel=0.02)  # every blocked cell
+    assert names.count("start") == 1 and names.count("base station") == 1
+    assert len(marks) == 1 + len(blocked) + 2  # the outline, the blocked polygons, start, base station
+    for m in marks:
+        if m.find(f"{KML}Point") is not None:
+            lon, lat = map(float, m.findtext(f".//{KML}coordinates").split(",")[:2])
+            assert area.contains(Point(lon, lat))
+    for r in doc["plan"]["robots"]:
+        robot = next(f for f in root.iter(f"{KML}Folder") if f.findtext(f"{KML}name") == r["robot_id"])
+        assert len(list(robot.iter(f"{KML}Placemark"))) == 1
 
 
 def test_ros_paths_have_one_stamped_pose_per_waypoint(placed):

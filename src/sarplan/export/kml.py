@@ -1,4 +1,4 @@
-"""``mission.kml`` for Google Earth (through simplekml): the plan on the map, with time.
+"""``mission.kml`` for Google Earth (through fastkml): the plan on the map, with time.
 
 One folder per robot holds its timed track (``gx:Track``: a ``when`` and a lon/lat/elevation
 per waypoint, clamped to the ground: Google Earth's terrain is not the mission's DEM); the
@@ -11,11 +11,14 @@ from __future__ import annotations
 
 from datetime import datetime, timedelta
 
+import warnings
+
 import numpy as np
-import simplekml
 
 COLOURS = ("ff1f77b4", "ff0e7fff", "ff2ca02c", "ff2827d6", "ffbd6794", "ff4b568c", "ffc277e3", "ff7f7f7f",
            "ff22bdbc", "ffcfbe17")  # tab10 as KML aabbggrr
+KML_NS = "http://www.opengis.net/kml/2.2"
+BLOCKED_KML_COLOUR = "a0404040"  # aabbggrr: dark grey, partly transparent
 EDGE_POINTS = 16  # vertices per side of the area outline (the planning CRS is not lon/lat-straight)
 
 
@@ -45,34 +48,68 @@ def blocked_polygons(grid):
     return [] if merged.is_empty else list(getattr(merged, "geoms", [merged]))
 
 
-def _area_folder(doc, view) -> None:
+def _fastkml():
+    """fastkml's modules, writing through the standard library's ElementTree with KML as the
+    default namespace (``<kml xmlns=...>``, as Google Earth writes it). Its note that lxml is
+    missing (it then writes without pretty printing) is not shown."""
+    import xml.etree.ElementTree as ElementTree
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*lxml.*", category=UserWarning)
+        from fastkml import config, containers, features, geometry, gx, kml, styles
+    config.set_etree_implementation(ElementTree)
+    ElementTree.register_namespace("", KML_NS)
+    return containers, features, geometry, gx, kml, styles
+
+
+def _polygon(name: str, outer, inner, style):
+    """A placemark of a polygon (lon/lat rings) with its style."""
+    from pygeoif.geometry import Polygon
+
+    _, features, _, _, _, _ = _fastkml()
+    return features.Placemark(name=name, geometry=Polygon(outer, inner), styles=[style])
+
+
+def _area_folder(view):
+    """The folder "area": outline, blocked cells, start cells and base station."""
+    from pygeoif.geometry import Point
+
+    containers, features, _, _, _, styles = _fastkml()
     grid = view.grid
-    area = doc.newfolder(name="area")
-    outline = area.newpolygon(name=f"{view.name}: area", outerboundaryis=_outline(grid))
-    outline.style.polystyle.fill = 0
-    outline.style.linestyle.width = 2
+    marks = [_polygon(f"{view.name}: area", _outline(grid), [],
+                      styles.Style(styles=[styles.PolyStyle(fill=False), styles.LineStyle(width=2)]))]
     for k, poly in enumerate(blocked_polygons(grid)):
-        p = area.newpolygon(name=f"blocked {k + 1}", outerboundaryis=_lonlat(grid, poly.exterior.coords),
-                            innerboundaryis=[_lonlat(grid, ring.coords) for ring in poly.interiors])
-        p.style.polystyle.color = "a0404040"
+        marks.append(_polygon(f"blocked {k + 1}", _lonlat(grid, poly.exterior.coords),
+                              [_lonlat(grid, ring.coords) for ring in poly.interiors],
+                              styles.Style(styles=[styles.PolyStyle(color=BLOCKED_KML_COLOUR)])))
     for k, xy in enumerate(dict.fromkeys(view.start_xy)):
-        area.newpoint(name="start" if k == 0 else f"start {k + 1}", coords=_lonlat(grid, [xy]))
-    area.newpoint(name="base station", coords=_lonlat(grid, [view.base_xy]))
+        marks.append(features.Placemark(name="start" if k == 0 else f"start {k + 1}",
+                                        geometry=Point(*_lonlat(grid, [xy])[0])))
+    marks.append(features.Placemark(name="base station", geometry=Point(*_lonlat(grid, [view.base_xy])[0])))
+    return containers.Folder(name="area", features=marks)
+
+
+def _robot_folder(rs, colour: str, t0: datetime):
+    """A robot's folder: its timed track (gx:Track), clamped to the ground."""
+    from fastkml.enums import AltitudeMode
+    from fastkml.times import KmlDateTime
+
+    containers, features, _, gx, _, styles = _fastkml()
+    track = gx.Track(altitude_mode=AltitudeMode.clamp_to_ground,
+                     whens=[KmlDateTime(t0 + timedelta(seconds=round(float(t), 3))) for t in rs.time_s],
+                     coords=[(round(float(a), 8), round(float(b), 8), round(float(z), 2))
+                             for a, b, z in zip(rs.lon, rs.lat, rs.elevation_m)])
+    mark = features.Placemark(name=f"{rs.robot_id} route", kml_geometry=track,
+                              description=f"{len(rs)} waypoints, {rs.time_s[-1]:.1f} s, "
+                                          f"{rs.energy_J[-1] / 1000:.2f} kJ spent",
+                              styles=[styles.Style(styles=[styles.LineStyle(color=colour, width=3)])])
+    return containers.Folder(name=rs.robot_id, features=[mark])
 
 
 def mission_kml(view, t0: datetime) -> str:
     """The KML document of a placed run with a plan (text)."""
-    kml = simplekml.Kml(name=f"sarplan: {view.name}")
-    _area_folder(kml, view)
-    for k, rs in enumerate(view.samples.robots):
-        folder = kml.newfolder(name=rs.robot_id)
-        track = folder.newgxtrack(name=f"{rs.robot_id} route", altitudemode=simplekml.AltitudeMode.clamptoground)
-        track.newwhen([(t0 + timedelta(seconds=float(t))).isoformat(timespec="milliseconds").replace("+00:00", "Z")
-                        for t in rs.time_s])
-        track.newgxcoord([(round(float(a), 8), round(float(b), 8), round(float(z), 2))
-                          for a, b, z in zip(rs.lon, rs.lat, rs.elevation_m)])
-        track.style.linestyle.color = COLOURS[k % len(COLOURS)]
-        track.style.linestyle.width = 3
-        track.description = (f"{len(rs)} waypoints, {rs.time_s[-1]:.1f} s, "
-                             f"{rs.energy_J[-1] / 1000:.2f} kJ spent")
-    return kml.kml()
+    containers, _, _, _, kml, _ = _fastkml()
+    folders = [_area_folder(view)] + [_robot_folder(rs, COLOURS[k % len(COLOURS)], t0)
+                                      for k, rs in enumerate(view.samples.robots)]
+    doc = containers.Document(name=f"sarplan: {view.name}", features=folders)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + kml.KML(features=[doc]).to_string(prettyprint=False) + "\n"
