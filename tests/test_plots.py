@@ -98,10 +98,12 @@ def test_energy_boxes_draw_the_traces_energy_at_each_share():
     folder, summary, doc = _simulated()
     basis = basis_cells(doc["summary"])
     runs = [load_run(folder, s) for s in summary["runs"]]
-    fig = energy_figure({"m": runs}, {"m": basis}, "t")
+    err = doc["summary"]["err_fraction"]
+    fig = energy_figure({"m": runs}, {"m": basis}, "t", err)
     medians = sorted(line.get_ydata()[0] for line in fig.axes[0].lines if line.get_gid() == "median")
+    assert "(ERR)" in " ".join(t.get_text() for t in fig.axes[0].get_xticklabels())
     expected = []
-    for share in range(10, 101, 10):
+    for share in sorted(set(range(10, 101, 10)) | {math.floor(100 * err + 1e-9)}):
         need = math.ceil(share / 100 * basis - 1e-9)
         at = [sorted(s["coverage_times_s"])[need - 1] for s in summary["runs"] if len(s["coverage_times_s"]) >= need]
         if at:
@@ -205,7 +207,12 @@ def test_best_effort_without_a_bound_says_so_in_words(monkeypatch):
     r = plan_mission(parse_mission(mission_dict(tfs=2, fleet=fleet)), SolverOptions(time_limit_s=10, work_limit=5))
     assert r.chosen is r.max_coverage and r.chosen.outcome.lower_bound_epochs is None
     view = run_view(r)
-    titles = [coverage_figure(view).axes[0].get_title(), map_figure(view).axes[0].get_title()]
+    cov = coverage_figure(view)
+    titles = [cov.axes[0].get_title(), map_figure(view).axes[0].get_title()]
+    k = r.chosen.fleet_size
+    shown = [t.get_text() for t in cov.axes[0].get_legend().get_texts() if "(shown plan)" in t.get_text()]
+    assert shown == [f"{k} robots, most explored by TRT (shown plan)"]
+    assert f"{k} robots (" not in _footnote(cov).partition("no plan with")[2]  # drawn, so not "no plan"
     assert not any("None" in t for t in titles), titles
     assert "best effort" in titles[1]
     bound = r.coverage_bound_cells
@@ -246,3 +253,26 @@ def test_coverage_footnote_names_the_fleet_sizes_without_a_plan():
     assert "every fleet size tried that has a plan" in note
     for k in none:
         assert f"{k} robot" in note.split("no plan with", 1)[1]
+
+
+@pytest.mark.parametrize("which", ["placed", "abstract"])
+def test_robot_curves_legend_covers_no_line_and_the_reserve_shows_only_when_kept(which):
+    from sarplan.report.plots import curves_figure
+
+    view = _view(which)
+    fig = curves_figure(view)
+    fig.canvas.draw()
+    speed = fig.axes[0]
+    box = speed.get_legend().get_window_extent()
+    for line in speed.lines:
+        x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+        vx, vy = np.repeat(x, 2)[:-1], np.repeat(y, 2)[1:]  # the drawn steps ("pre": up to the new value first)
+        f = np.linspace(0, 1, 40)[:, None]  # points along every segment, not only the corners
+        px = (vx[:-1] + f * np.diff(vx)).ravel()
+        py = (vy[:-1] + f * np.diff(vy)).ravel()
+        xy = speed.transData.transform(np.column_stack((px, py)))
+        inside = (xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0) & (xy[:, 1] < box.y1)
+        assert not inside.any(), f"the legend hides part of {line.get_label()}"
+    kept = any(i.reserve_J > 0 for i in view.robots.values())
+    battery = fig.axes[3].get_legend()
+    assert (battery is not None and "reserve" in [t.get_text() for t in battery.get_texts()]) == kept

@@ -29,3 +29,80 @@ def test_cli_writes_the_page_and_refuses_an_unknown_experiment(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "sarplan.cli", "reproduce", "--only", "gazebo", "--out", str(out)],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "--only: unknown experiment 'gazebo'" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_experiments_write_their_figures_and_the_page_links_them(tmp_path):
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    figures = tmp_path / "figures"
+    result = reproduce.run(["fleet-sizing", "break-even"], figures_dir=figures)
+    stems = {p.path.stem for p in result.figures}
+    for name in ("paper-50m-wheeled", "paper-50m-quadruped", "paper-500m-wheeled", "paper-500m-quadruped"):
+        assert {f"coverage-{name}-epochs", f"coverage-{name}-continuous"} <= stems
+    assert {p.name for p in figures.iterdir()} == {p.path.name for p in result.figures}
+    page = reproduce.markdown(result, tmp_path)
+    links = [line.split("](", 1)[1].rstrip(")") for line in page.splitlines() if line.startswith("![")]
+    assert sorted(links) == sorted(f"figures/{p.path.name}" for p in result.figures)  # relative to the page
+    for link in links:
+        img = mpimg.imread(tmp_path / link)[..., :3]
+        assert img.shape[:2] == (450, 800) and img.std() > 0.05
+        assert len(np.unique((img * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 50
+    assert "## Figures" in page and "### fleet-sizing" in page
+    assert "### break-even" not in page  # an experiment without pictures gets no heading
+
+
+def test_flat_against_uneven_is_flown_and_drawn(tmp_path):
+    figs = reproduce.Figures(tmp_path)
+    figs.experiment = "execution"
+    rows = reproduce.execution_terrain(figs, runs=2)
+    assert len(rows) == 1 and "flat: 3 robots: ERR met in 2 of 2 runs" in rows[0].epochs
+    assert "uneven A (Tibidabo)" in rows[0].epochs
+    assert {p.path.name for p in figs.written} == {"sim-energy-flat-uneven.png",
+                                                     "sim-coverage-paper-terrain-flat-wheeled.png",
+                                                     "sim-coverage-paper-terrain-tibidabo-wheeled.png"}
+    assert all(p.path.stat().st_size > 10_000 for p in figs.written)
+
+
+def test_without_a_figures_folder_nothing_is_drawn(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = reproduce.run(["fleet-sizing"])
+    assert result.figures == [] and not list(tmp_path.iterdir())
+    assert "## Figures" not in reproduce.markdown(result)
+
+
+# --- progress on stderr, --quiet, --json: the long commands --------------------------------
+def _cli(*args, terminal: bool = False):
+    import os
+
+    env = {**os.environ, "FORCE_COLOR": "1", "TTY_COMPATIBLE": "1"} if terminal else None
+    return subprocess.run([sys.executable, "-m", "sarplan.cli", *map(str, args)], capture_output=True, text=True,
+                          env=env, timeout=600)
+
+
+def test_reproduce_shows_progress_quiet_silences_it_json_prints_one_object(tmp_path):
+    import json
+
+    out = tmp_path / "paper.md"
+    shown = _cli("reproduce", "--only", "break-even,fleet-sizing", "--out", out, terminal=True)
+    assert shown.returncode == 0, shown.stderr
+    assert "experiment" in shown.stderr  # the bar, on stderr
+    assert "experiment" not in shown.stdout
+    quiet = _cli("reproduce", "--only", "break-even", "--out", out, "--quiet", "--json", terminal=True)
+    assert quiet.returncode == 0 and quiet.stderr == ""
+    doc = json.loads(quiet.stdout)  # the whole of stdout is one object
+    assert quiet.stdout.count("\n") == 1 and doc["page"] == str(out)
+    assert doc["rows"][0]["epochs"] == "2.14 s" and doc["figures"] == []
+
+
+def test_plan_progress_goes_to_stderr_and_json_keeps_stdout_to_one_object(tmp_path):
+    import json
+
+    from conftest import EXAMPLES
+
+    loud = _cli("plan", EXAMPLES / "paper-50m-wheeled.yaml", "--json")
+    assert loud.returncode == 0, loud.stderr
+    assert "fleet size" in loud.stderr
+    assert json.loads(loud.stdout)["fleet_size"] == 3 and loud.stdout.count("\n") == 1
+    quiet = _cli("plan", EXAMPLES / "paper-50m-wheeled.yaml", "--json", "--quiet")
+    assert quiet.returncode == 0 and quiet.stderr == "" and json.loads(quiet.stdout)["fleet_size"] == 3

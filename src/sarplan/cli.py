@@ -541,11 +541,14 @@ def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
 
 @app.command()
 def reproduce(
-    out_file: Path = typer.Option(Path("docs/paper.md"), "--out", help="the page to write"),
+    out_file: Path = typer.Option(Path("docs/paper.md"), "--out", help="the page to write (figures go to figures/ beside it)"),
     only: Optional[str] = typer.Option(None, "--only", help="comma-separated experiments (default: all)"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress on stderr"),
+    as_json: bool = typer.Option(False, "--json", help="print what was found and written as one JSON object on stdout"),
 ) -> None:
     """Re-run the paper's evaluation that sarplan can run and write the comparison page (docs/paper.md)."""
+    from dataclasses import asdict
+
     from rich.progress import Progress
 
     from sarplan import reproduce as rep
@@ -558,15 +561,20 @@ def reproduce(
         def step(name: str, done: int) -> None:
             bar.update(task, description=f"experiment {name}", completed=done)
 
-        result = rep.run(names, progress=step)
+        result = rep.run(names, progress=step, figures_dir=out_file.parent / rep.FIGURES_DIR)
         bar.update(task, completed=len(names or rep.EXPERIMENTS))
     try:
-        write_atomic(out_file, rep.markdown(result))
+        write_atomic(out_file, rep.markdown(result, out_file.parent))
     except OSError as exc:
         raise InputError(f"--out {out_file}: cannot write: {exc.strerror or exc}") from None
+    if as_json:
+        sys.stdout.write(json.dumps({"page": str(out_file), "rows": [asdict(r) for r in result.rows],
+                                     "figures": [str(p.path) for p in result.figures],
+                                     "seconds": result.seconds}) + "\n")
+        return
     for r in result.rows:
         out.print(f"{_u(r.experiment)}: paper {_u(r.paper)}; epochs {_u(r.epochs)}; continuous {_u(r.continuous)}")
-    out.print(f"wrote {out_file}")
+    out.print(f"wrote {_u(str(out_file))} and {len(result.figures)} figures in {_u(str(out_file.parent / rep.FIGURES_DIR))}")
 
 
 # ---- physics: drive plans in the MuJoCo engine (docs/physics.md) ----

@@ -31,6 +31,7 @@ DPI = 100
 COVERAGE_SIZE_IN = (8.0, 4.5)  # 800 x 450 px
 MAP_SIZE_IN = (8.0, 8.0)  # 800 x 800 px
 CURVES_WIDTH_IN, CURVES_PANEL_IN = 8.0, 2.2
+CURVES_LEGEND_ROOM = 1.35  # the speed panel's height over the top speed: the robots' legend sits above the lines
 MAX_LABELS = 12  # numbered waypoints per robot on the map (every n-th when there are more)
 BLOCKED_COLOUR = "#5b3a29"  # buildings and other blocked cells
 BLOCKED_CMAP = matplotlib.colors.ListedColormap([BLOCKED_COLOUR])
@@ -75,11 +76,13 @@ def _other_sizes(view, ax) -> str:
     """Mark the fleet sizes tried whose curve is not drawn; the footnote saying what is shown."""
     drawn = {c.fleet_size for c in view.curves}
     ends = [e for e in view.summary["per_fleet_size"] if e["fleet_size"] not in drawn and e["mission_time_s"] is not None]
-    none = [e for e in view.summary["per_fleet_size"] if e["mission_time_s"] is None]
+    none = [e for e in view.summary["per_fleet_size"] if e["mission_time_s"] is None and e["fleet_size"] not in drawn]
     for e in ends:
         ax.plot(e["mission_time_s"], 100 * e["explored_fraction"], "o", ms=7, mfc="white", mec="grey", zorder=4,
                 label=f"{_label(e['fleet_size'])}: end only")
-    notes = ["lines: " + ("every fleet size tried that has a plan" if not ends else "the plans plan.json holds")]
+    efforts = [c for c in view.curves if c.kind]
+    notes = ["lines: " + ("every fleet size tried that has a plan" if not ends else "the plans plan.json holds")
+             + (" and the best effort" if efforts and not ends else "")]
     if ends:
         notes.append("circles: where the plans of " + ", ".join(_label(e["fleet_size"]) for e in ends)
                      + " end (their curves are not stored in plan.json)")
@@ -95,7 +98,7 @@ def coverage_figure(view):
     fig, ax = plt.subplots(figsize=COVERAGE_SIZE_IN)
     for c in sorted(view.curves, key=lambda c: c.fleet_size):
         ax.step(c.time_s, c.percent, where="post", lw=2.2 if c.chosen else 1.2, zorder=3 if c.chosen else 2,
-                label=_label(c.fleet_size) + (" (shown plan)" if c.chosen else ""))
+                label=_label(c.fleet_size) + (f", {c.kind}" if c.kind else "") + (" (shown plan)" if c.chosen else ""))
     footnote = _other_sizes(view, ax)
     ax.axhline(100 * s["err_fraction"], color="tab:red", ls="--", lw=1, label=f"ERR {100 * s['err_fraction']:g} %")
     ax.axvline(s["trt_s"], color="black", ls=":", lw=1, label=f"TRT {s['trt_s']:g} s")
@@ -240,7 +243,11 @@ def curves_figure(view):
         axes[3].plot(rs.time_s, 100 * rs.battery_J / cap, "-", color=colour)
         if info and info.reserve_J > 0:
             axes[3].axhline(100 * info.reserve_J / cap, color=colour, ls="--", lw=0.8)
-    axes[3].plot([], [], "k--", lw=0.8, label="reserve")
+    if any(view.robots[rs.robot_id].reserve_J > 0 for rs in robots if rs.robot_id in view.robots):
+        axes[3].plot([], [], "k--", lw=0.8, label="reserve")
+        axes[3].legend(fontsize=7, loc="lower left")
+    top = max((float(rs.speed_mps.max()) for rs in robots), default=0.0)
+    axes[0].set_ylim(0, max(top, 0.1) * CURVES_LEGEND_ROOM)  # room above the lines for the legend
     for ax, label in zip(axes, ("speed (m/s)", "elevation (m)", "energy spent (kJ)", "battery (% of full)")):
         ax.set_ylabel(label, fontsize=8)
         ax.grid(alpha=0.3)
@@ -248,7 +255,6 @@ def curves_figure(view):
     axes[3].set_xlabel("time from the mission start (s)")
     if robots:
         axes[0].legend(fontsize=7, loc="upper right", ncol=min(len(robots), 5))
-    axes[3].legend(fontsize=7, loc="lower left")
     axes[0].set_title(f"{view.name}: per robot over time", fontsize=11)
     fig.tight_layout()
     return fig

@@ -136,6 +136,11 @@ class Curve:
     time_s: np.ndarray
     percent: np.ndarray  # of the cells ERR is a share of
     chosen: bool  # the plan the outputs show
+    kind: str = ""  # "" (a fleet size tried), BEYOND_TRT or MOST_BY_TRT (the best efforts)
+
+
+BEYOND_TRT = "ERR beyond TRT"  # the best effort: the earliest the whole fleet meets ERR, after the TRT
+MOST_BY_TRT = "most explored by TRT"  # the best effort exploring the most cells by the TRT
 
 
 @dataclass(frozen=True)
@@ -167,9 +172,9 @@ class RunView:
         return self.summary["mission"]
 
 
-def _curve(plan: Plan, step_s: float, chosen: bool) -> Curve:
+def _curve(plan: Plan, step_s: float, chosen: bool, kind: str = "") -> Curve:
     steps = np.arange(plan.coverage.size)
-    return Curve(plan.fleet_size, steps * step_s, 100.0 * plan.coverage / max(plan.n_explorable, 1), chosen)
+    return Curve(plan.fleet_size, steps * step_s, 100.0 * plan.coverage / max(plan.n_explorable, 1), chosen, kind)
 
 
 def _robot_infos(mission) -> dict[str, RobotInfo]:
@@ -189,7 +194,10 @@ def run_view(result) -> RunView:
     for extra in (result.best_effort, result.max_coverage):
         if extra is not None and extra.outcome.plan is not None and extra not in plans:
             plans.append(extra)
-    curves = tuple(_curve(e.outcome.plan, m.step_s, e is chosen) for e in plans)
+    kinds = {id(result.best_effort): BEYOND_TRT, id(result.max_coverage): MOST_BY_TRT}
+    tried = {id(e) for e in result.tried}
+    curves = tuple(_curve(e.outcome.plan, m.step_s, e is chosen, "" if id(e) in tried else kinds.get(id(e), ""))
+                   for e in plans)
     costs = result.tried[-1].problem.costs if result.tried else None
     return _view(summary(result), m, grid, plan, curves, base_station_xy(m, grid), costs)
 
@@ -226,6 +234,9 @@ def document_view(doc, mission, grid: Grid, basis_cells: int, costs=None) -> Run
         if p is not None:
             plans.append(replace(p, n_explorable=basis_cells))
     s = doc.summary.model_dump()
-    curves = [_curve(p, mission.step_s, k == 0) for k, p in enumerate(plans)]
+    s_be = s.get("best_effort")
+    first = "" if s["feasible"] else BEYOND_TRT if s_be is not None else MOST_BY_TRT
+    curves = [_curve(p, mission.step_s, k == 0 and doc.plan is not None,
+                     first if k == 0 and doc.plan is not None else MOST_BY_TRT) for k, p in enumerate(plans)]
     return _view(s, mission, grid, plans[0] if doc.plan is not None else None, curves, base_station_xy(mission, grid),
                  costs)

@@ -84,15 +84,22 @@ def energy_at_shares(run: SimRun, basis: int, shares: list[int]) -> list[float |
     return out
 
 
-def shares_reached(groups: dict[str, list[SimRun]], basis: dict[str, int]) -> list[int]:
-    """The shares (every ``SHARE_STEP_PERCENT``) some run of some group reaches."""
+def err_share(err_fraction: float) -> int:
+    """ERR as a whole percentage (rounded down: the share a run must reach)."""
+    return int(math.floor(100 * err_fraction + 1e-9))
+
+
+def shares_reached(groups: dict[str, list[SimRun]], basis: dict[str, int], extra: tuple[int, ...] = ()) -> list[int]:
+    """The shares (every ``SHARE_STEP_PERCENT``, and ``extra`` ones such as ERR) some run of some group reaches."""
     best = max((r.coverage_times_s.size / basis[g] for g, runs in groups.items() for r in runs), default=0.0)
-    return list(range(SHARE_STEP_PERCENT, int(100 * best + 1e-9) + 1, SHARE_STEP_PERCENT))
+    every = set(range(SHARE_STEP_PERCENT, 101, SHARE_STEP_PERCENT)) | set(extra)
+    return sorted(p for p in every if 0 < p <= 100 * best + 1e-9)
 
 
-def energy_figure(groups: dict[str, list[SimRun]], basis: dict[str, int], title: str):
-    """Box plots of the fleet's motion energy (kJ) at each explored share, over the runs, per group."""
-    shares = shares_reached(groups, basis)
+def energy_figure(groups: dict[str, list[SimRun]], basis: dict[str, int], title: str, err_fraction: float | None = None):
+    """Box plots of the fleet's motion energy (kJ) at each explored share (and at ERR), over the runs, per group."""
+    err = err_share(err_fraction) if err_fraction is not None else None
+    shares = shares_reached(groups, basis, () if err is None else (err,))
     fig, ax = plt.subplots(figsize=SIM_SIZE_IN)
     n = max(len(groups), 1)
     width = 0.8 / n
@@ -106,7 +113,7 @@ def energy_figure(groups: dict[str, list[SimRun]], basis: dict[str, int], title:
         ax.boxplot([data[k] for k in pos], positions=[k + (g - (n - 1) / 2) * width for k in pos], widths=width * 0.85,
                    patch_artist=True, manage_ticks=False, boxprops={"facecolor": colour, "alpha": 0.5},
                    medianprops={"color": "black", "gid": "median"}, flierprops={"markersize": 3}, label=f"{label} ({len(runs)} runs)")
-    ax.set_xticks(range(len(shares)), [f"{s} %" for s in shares])
+    ax.set_xticks(range(len(shares)), [f"{s} %" + ("\n(ERR)" if s == err else "") for s in shares])
     ax.set_xlim(-0.6, len(shares) - 0.4)
     ax.set_xlabel("explored share reached (data at the base station)")
     ax.set_ylabel("motion energy spent, whole fleet (kJ)")
@@ -129,11 +136,11 @@ def coverage_figure(runs: list[SimRun], summaries: list[dict], basis: int, err_f
     for k, (run, s) in enumerate(zip(runs, summaries)):
         t = np.concatenate(([0.0], run.coverage_times_s))
         ax.step(t, 100 * np.arange(t.size) / basis, where="post", color="tab:orange", lw=0.7 if many else 1.2,
-                alpha=0.25 if many else 0.8, label="executed" + (f" ({len(runs)} runs)" if len(runs) > 1 else "")
-                if k == 0 else None)
+                alpha=0.25 if many else 0.9, zorder=3, label="executed" + (f" ({len(runs)} runs)" if len(runs) > 1
+                                                                            else "") if k == 0 else None)
     at = np.asarray(s0["coverage_at_s"], dtype=float)
-    ax.step(at, 100 * np.asarray(s0["coverage_planned"]) / basis, where="post", color="tab:blue", lw=2.2,
-            label="planned")
+    ax.step(at, 100 * np.asarray(s0["coverage_planned"]) / basis, where="post", color="tab:blue", lw=3.5, alpha=0.45,
+            zorder=2, label="planned")  # wide and pale, under the executed runs
     ax.axhline(100 * err_fraction, color="tab:red", ls="--", lw=1, label=f"ERR {100 * err_fraction:g} %")
     ax.axvline(s0["trt_s"], color="black", ls=":", lw=1, label=f"TRT {s0['trt_s']:g} s")
     ends = [float(r.coverage_times_s[-1]) for r in runs if r.coverage_times_s.size]
@@ -161,7 +168,8 @@ def write_sim_plots(folder: Path | str, summaries: list[dict], plan_summary: dic
     basis = basis_cells(plan_summary)
     name = plan_summary["mission"]
     names = save_figure(energy_figure({name: runs}, {name: basis},
-                                      f"{name}: motion energy by explored share, over {len(runs)} runs"),
+                                      f"{name}: motion energy by explored share, over {len(runs)} runs",
+                                      plan_summary["err_fraction"]),
                         folder, "sim_energy")
     names += save_figure(coverage_figure(runs, ok, basis, plan_summary["err_fraction"],
                                          f"{name}: explored share, planned against executed",
