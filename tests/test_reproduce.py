@@ -106,3 +106,27 @@ def test_plan_progress_goes_to_stderr_and_json_keeps_stdout_to_one_object(tmp_pa
     assert json.loads(loud.stdout)["fleet_size"] == 3 and loud.stdout.count("\n") == 1
     quiet = _cli("plan", EXAMPLES / "paper-50m-wheeled.yaml", "--json", "--quiet")
     assert quiet.returncode == 0 and quiet.stderr == "" and json.loads(quiet.stdout)["fleet_size"] == 3
+
+
+def _plan_file(tmp_path):
+    from conftest import EXAMPLES
+
+    out = tmp_path / "run"
+    r = _cli("plan", EXAMPLES / "paper-50m-wheeled.yaml", "--out", out, "--quiet")
+    assert r.returncode == 0, r.stderr
+    return EXAMPLES / "paper-50m-wheeled.yaml", out / "plan.json"
+
+
+def test_simulate_and_physics_show_progress_quiet_silences_it_json_prints_one_object(tmp_path):
+    import json
+
+    mission, plan = _plan_file(tmp_path)
+    for cmd, label, extra in (("simulate", "flying 2 runs", ["--runs", 2, "--out", tmp_path / "sim"]),
+                              ("physics", "driving the plan", [])):
+        shown = _cli(cmd, mission, "--plan", plan, "--json", *extra, terminal=True)
+        assert shown.returncode == 0, shown.stderr
+        assert label in shown.stderr, f"{cmd}: no progress on stderr"
+        json.loads(shown.stdout)  # still one object on stdout, the progress went to stderr
+        quiet = _cli(cmd, mission, "--plan", plan, "--json", "--quiet", *extra, terminal=True)
+        assert quiet.returncode == 0 and quiet.stderr == "", f"{cmd} --quiet: {quiet.stderr!r}"
+        assert quiet.stdout.count("\n") == 1 and isinstance(json.loads(quiet.stdout), dict)

@@ -47,6 +47,7 @@ import signal  # noqa: E402
 import tempfile  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
+from contextlib import contextmanager  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Optional  # noqa: E402
 
@@ -470,6 +471,7 @@ def simulate(
     as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout, nothing else"),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a Dask scheduler to run on"),
     nominal: bool = typer.Option(False, "--nominal", help="no run-to-run variation of speed, power and friction"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress on stderr"),
 ) -> None:
     """Fly a plan in a simulated mission with faults, replanning online; planned against executed."""
     from sarplan.execution.batch import SimJob, aggregate, load_inputs, run_many, summary_json
@@ -492,7 +494,8 @@ def simulate(
         load_inputs(jobs[0])  # bad input is reported here, once, naming the file and field
     except InputError as exc:
         raise InputError(str(exc).replace("events:", f"{events_file}:", 1).replace("plan file:", f"{plan_file or 'plan'}:", 1)) from None
-    summaries = run_many(jobs, scheduler)
+    with _busy(f"flying {runs} run{'s' if runs > 1 else ''}", quiet):  # progress on stderr (see _busy)
+        summaries = run_many(jobs, scheduler)
     agg = aggregate(summaries)
     text = summary_json(summaries, agg)
     if out_dir is not None:
@@ -588,19 +591,21 @@ def physics(
     seed: int = typer.Option(0, "--seed", min=0, help="seed of the terrain's random bumps (with --roughness)"),
     roughness: float = typer.Option(0.0, "--roughness", min=0.0, max=0.5, help="std (m) of seeded bumps added to the DEM"),
     calibrate: bool = typer.Option(False, "--calibrate", help="fit the profile's motion constants to reference runs"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress on stderr"),
 ) -> None:
     """Drive the plan in the MuJoCo engine: predicted against measured time and motion energy, per leg and mission."""
     from sarplan.physics import EngineConfig
 
     engine = EngineConfig(roughness_m=roughness)
     if calibrate:
-        _physics_calibrate(target, out_dir, engine, as_json)
+        _physics_calibrate(target, out_dir, engine, as_json, quiet)
         return
     from sarplan.physics import run_mission, write_result
 
     if plan_file is not None and not plan_file.is_file():
         raise InputError(f"--plan: no such plan file: {plan_file}")
-    res = run_mission(target, plan_file, seed=seed, engine=engine).result
+    with _busy("driving the plan in the MuJoCo engine", quiet):  # progress on stderr (see _busy)
+        res = run_mission(target, plan_file, seed=seed, engine=engine).result
     written = write_result(res, out_dir) if out_dir is not None else []
     tot = res.totals()
     if as_json:
@@ -636,13 +641,14 @@ def _print_physics(res, tot: dict, written: list[Path]) -> None:
         out.print(f"wrote {_u(p)}")
 
 
-def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: bool) -> None:
+def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: bool, quiet: bool = False) -> None:
     from sarplan.physics.calibrate import calibrate, write_calibrated
     from sarplan.profiles import load_profile
 
     profile = load_profile(target)
     try:
-        fit = calibrate(profile, engine=engine)
+        with _busy("calibrating against reference runs in the MuJoCo engine", quiet):
+            fit = calibrate(profile, engine=engine)
     except ValueError as exc:
         raise InputError(f"{target}: {exc}") from None
     path = out_file or Path(f"{profile.name}-calibrated.yaml")
@@ -659,6 +665,26 @@ def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: b
               f"{100 * fit.max_error:.2f} %")
     out.print(f"wrote {_u(path)}")
 # ---- end physics ----
+
+
+# ---- progress while a long step runs (simulate, physics) ----
+@contextmanager
+def _busy(label: str, quiet: bool):
+    """A spinner with the elapsed time on stderr while a long step runs; nothing with ``--quiet``.
+
+    Transient (gone when the step ends) and shown only where stderr is a terminal; nothing
+    is printed inside it, so stdout keeps only what the command prints after (one object
+    with ``--json``)."""
+    if quiet:
+        yield
+        return
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=err,
+                  transient=True, redirect_stdout=False, redirect_stderr=False) as bar:
+        bar.add_task(label, total=None)
+        yield
+# ---- end progress ----
 
 
 def main() -> None:
