@@ -238,10 +238,14 @@ def slope_energy(figs: Figures = Figures()) -> list[Row]:
                 e = r.answer or r.best_effort or r.chosen
                 per_site[site] = motion_energy(e.problem, e.outcome.plan) if e and e.outcome.plan else None
                 if figs.wanted and timing == "epochs" and site != "montserrat" and r.chosen is not None:
+                    from dataclasses import replace
+
                     from sarplan.report.plots import curves_figure
                     from sarplan.report.samples import run_view
 
-                    figs.add(curves_figure(run_view(r)), f"robot-{robot}-{site}",
+                    view = run_view(r)  # titled by what it shows, not by the example it was changed from
+                    view = replace(view, summary={**view.summary, "mission": f"one {robot} robot, {site} ground"})
+                    figs.add(curves_figure(view), f"robot-{robot}-{site}",
                              f"one {robot} robot on {site} ground (epoch timing): speed, elevation, energy and battery "
                              "over time (the paper's single-robot terrain figure)")
             flat = per_site["flat"]
