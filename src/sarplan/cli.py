@@ -47,6 +47,7 @@ import signal  # noqa: E402
 import tempfile  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
+from contextlib import contextmanager  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Optional  # noqa: E402
 
@@ -507,10 +508,12 @@ def simulate(
     nominal: bool = typer.Option(False, "--nominal", help="no run-to-run variation of speed, power and friction"),
     engine: str = typer.Option("model", "--engine", help="motion and energy: model (the cost tables' equations) "
                                "or mujoco (rigid-body physics, docs/physics.md)"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress on stderr"),
 ) -> None:
     """Fly a plan in a simulated mission with faults, replanning online; planned against executed."""
     if engine != "model":  # the physics engine's block (docs/physics.md)
-        _simulate_in_engine(engine, mission_file, plan_file, events_file, runs, seed, out_dir, as_json, scheduler, nominal)
+        _simulate_in_engine(engine, mission_file, plan_file, events_file, runs, seed, out_dir, as_json, scheduler, nominal,
+                            quiet)
         return
     from sarplan.execution.batch import SimJob, aggregate, load_inputs, run_many, summary_json
     from sarplan.io import load_yaml, read_text_file
@@ -532,12 +535,18 @@ def simulate(
         load_inputs(jobs[0])  # bad input is reported here, once, naming the file and field
     except InputError as exc:
         raise InputError(str(exc).replace("events:", f"{events_file}:", 1).replace("plan file:", f"{plan_file or 'plan'}:", 1)) from None
-    summaries = run_many(jobs, scheduler)
+    with _busy(f"flying {runs} run{'s' if runs > 1 else ''}", quiet):  # progress on stderr (see _busy)
+        summaries = run_many(jobs, scheduler)
     agg = aggregate(summaries)
     text = summary_json(summaries, agg)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "summary.json").write_text(text + "\n")
+        # -- plots of the runs (sarplan.report.simplots): motion energy boxes, planned against executed --
+        from sarplan.report.simplots import write_sim_plots
+
+        write_sim_plots(out_dir, summaries, json.loads(plan_json)["summary"])
+        # -- end plots --
     if as_json:
         sys.stdout.write(json.dumps({"aggregate": agg, "runs": summaries}, sort_keys=True, default=str) + "\n")
         return
@@ -576,11 +585,14 @@ def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
 
 @app.command()
 def reproduce(
-    out_file: Path = typer.Option(Path("docs/paper.md"), "--out", help="the page to write"),
+    out_file: Path = typer.Option(Path("docs/paper.md"), "--out", help="the page to write (figures go to figures/ beside it)"),
     only: Optional[str] = typer.Option(None, "--only", help="comma-separated experiments (default: all)"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress on stderr"),
+    as_json: bool = typer.Option(False, "--json", help="print what was found and written as one JSON object on stdout"),
 ) -> None:
     """Re-run the paper's evaluation that sarplan can run and write the comparison page (docs/paper.md)."""
+    from dataclasses import asdict
+
     from rich.progress import Progress
 
     from sarplan import reproduce as rep
@@ -593,15 +605,20 @@ def reproduce(
         def step(name: str, done: int) -> None:
             bar.update(task, description=f"experiment {name}", completed=done)
 
-        result = rep.run(names, progress=step)
+        result = rep.run(names, progress=step, figures_dir=out_file.parent / rep.FIGURES_DIR)
         bar.update(task, completed=len(names or rep.EXPERIMENTS))
     try:
-        write_atomic(out_file, rep.markdown(result))
+        write_atomic(out_file, rep.markdown(result, out_file.parent))
     except OSError as exc:
         raise InputError(f"--out {out_file}: cannot write: {exc.strerror or exc}") from None
+    if as_json:
+        sys.stdout.write(json.dumps({"page": str(out_file), "rows": [asdict(r) for r in result.rows],
+                                     "figures": [str(p.path) for p in result.figures],
+                                     "seconds": result.seconds}) + "\n")
+        return
     for r in result.rows:
         out.print(f"{_u(r.experiment)}: paper {_u(r.paper)}; epochs {_u(r.epochs)}; continuous {_u(r.continuous)}")
-    out.print(f"wrote {out_file}")
+    out.print(f"wrote {_u(str(out_file))} and {len(result.figures)} figures in {_u(str(out_file.parent / rep.FIGURES_DIR))}")
 
 
 # ---- physics: drive plans in the MuJoCo engine (docs/physics.md) ----
@@ -615,19 +632,21 @@ def physics(
     seed: int = typer.Option(0, "--seed", min=0, help="seed of the terrain's random bumps (with --roughness)"),
     roughness: float = typer.Option(0.0, "--roughness", min=0.0, max=0.5, help="std (m) of seeded bumps added to the DEM"),
     calibrate: bool = typer.Option(False, "--calibrate", help="fit the profile's motion constants to reference runs"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress on stderr"),
 ) -> None:
     """Drive the plan in the MuJoCo engine: predicted against measured time and motion energy, per leg and mission."""
     from sarplan.physics import EngineConfig
 
     engine = EngineConfig(roughness_m=roughness)
     if calibrate:
-        _physics_calibrate(target, out_dir, engine, as_json)
+        _physics_calibrate(target, out_dir, engine, as_json, quiet)
         return
     from sarplan.physics import run_mission, write_result
 
     if plan_file is not None and not plan_file.is_file():
         raise InputError(f"--plan: no such plan file: {plan_file}")
-    res = run_mission(target, plan_file, seed=seed, engine=engine).result
+    with _busy("driving the plan in the MuJoCo engine", quiet):  # progress on stderr (see _busy)
+        res = run_mission(target, plan_file, seed=seed, engine=engine).result
     written = write_result(res, out_dir) if out_dir is not None else []
     tot = res.totals()
     if as_json:
@@ -663,13 +682,14 @@ def _print_physics(res, tot: dict, written: list[Path]) -> None:
         out.print(f"wrote {_u(p)}")
 
 
-def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: bool) -> None:
+def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: bool, quiet: bool = False) -> None:
     from sarplan.physics.calibrate import calibrate, write_calibrated
     from sarplan.profiles import load_profile
 
     profile = load_profile(target)
     try:
-        fit = calibrate(profile, engine=engine)
+        with _busy("calibrating against reference runs in the MuJoCo engine", quiet):
+            fit = calibrate(profile, engine=engine)
     except ValueError as exc:
         raise InputError(f"{target}: {exc}") from None
     path = out_file or Path(f"{profile.name}-calibrated.yaml")
@@ -688,7 +708,7 @@ def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: b
                                                else f"{fit.climb_limit_deg:.1f} deg"))
     out.print(f"wrote {_u(path)}")
 def _simulate_in_engine(engine: str, mission_file: Path, plan_file, events_file, runs: int, seed: int, out_dir,
-                        as_json: bool, scheduler, nominal: bool) -> None:
+                        as_json: bool, scheduler, nominal: bool, quiet: bool = False) -> None:
     """``sarplan simulate --engine mujoco``: the plan driven in the MuJoCo engine (``Engine(grid, runs).run()``),
     each robot's motion and energy the engine's; reported as ``sarplan physics`` does."""
     if engine != "mujoco":
@@ -702,7 +722,8 @@ def _simulate_in_engine(engine: str, mission_file: Path, plan_file, events_file,
         raise InputError(f"--plan: no such plan file: {plan_file}")
     from sarplan.physics import run_mission, write_result
 
-    res = run_mission(mission_file, plan_file, seed=seed).result
+    with _busy("driving the plan in the engine", quiet):
+        res = run_mission(mission_file, plan_file, seed=seed).result
     written = write_result(res, out_dir) if out_dir is not None else []
     tot = res.totals()
     if as_json:
@@ -712,6 +733,26 @@ def _simulate_in_engine(engine: str, mission_file: Path, plan_file, events_file,
     if res.refused:
         raise typer.Exit(EXIT_NOT_MET)
 # ---- end physics ----
+
+
+# ---- progress while a long step runs (simulate, physics) ----
+@contextmanager
+def _busy(label: str, quiet: bool):
+    """A spinner with the elapsed time on stderr while a long step runs; nothing with ``--quiet``.
+
+    Transient (gone when the step ends) and shown only where stderr is a terminal; nothing
+    is printed inside it, so stdout keeps only what the command prints after (one object
+    with ``--json``)."""
+    if quiet:
+        yield
+        return
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=err,
+                  transient=True, redirect_stdout=False, redirect_stderr=False) as bar:
+        bar.add_task(label, total=None)
+        yield
+# ---- end progress ----
 
 
 def main() -> None:

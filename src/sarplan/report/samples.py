@@ -136,6 +136,11 @@ class Curve:
     time_s: np.ndarray
     percent: np.ndarray  # of the cells ERR is a share of
     chosen: bool  # the plan the outputs show
+    kind: str = ""  # "" (a fleet size tried), BEYOND_TRT or MOST_BY_TRT (the best efforts)
+
+
+BEYOND_TRT = "ERR beyond TRT"  # the best effort: the earliest the whole fleet meets ERR, after the TRT
+MOST_BY_TRT = "most explored by TRT"  # the best effort exploring the most cells by the TRT
 
 
 @dataclass(frozen=True)
@@ -160,15 +165,16 @@ class RunView:
     base_xy: tuple[float, float]  # base station, local metres from the SW corner
     start_xy: tuple[tuple[float, float], ...]  # start of each robot of the plan (local metres)
     notes: tuple[str, ...] = ()
+    unreachable: np.ndarray | None = None  # (rows, cols) bool: explorable cells no robot of the fleet can reach
 
     @property
     def name(self) -> str:
         return self.summary["mission"]
 
 
-def _curve(plan: Plan, step_s: float, chosen: bool) -> Curve:
+def _curve(plan: Plan, step_s: float, chosen: bool, kind: str = "") -> Curve:
     steps = np.arange(plan.coverage.size)
-    return Curve(plan.fleet_size, steps * step_s, 100.0 * plan.coverage / max(plan.n_explorable, 1), chosen)
+    return Curve(plan.fleet_size, steps * step_s, 100.0 * plan.coverage / max(plan.n_explorable, 1), chosen, kind)
 
 
 def _robot_infos(mission) -> dict[str, RobotInfo]:
@@ -188,20 +194,33 @@ def run_view(result) -> RunView:
     for extra in (result.best_effort, result.max_coverage):
         if extra is not None and extra.outcome.plan is not None and extra not in plans:
             plans.append(extra)
-    curves = tuple(_curve(e.outcome.plan, m.step_s, e is chosen) for e in plans)
-    return _view(summary(result), m, grid, plan, curves, base_station_xy(m, grid))
+    kinds = {id(result.best_effort): BEYOND_TRT, id(result.max_coverage): MOST_BY_TRT}
+    tried = {id(e) for e in result.tried}
+    curves = tuple(_curve(e.outcome.plan, m.step_s, e is chosen, "" if id(e) in tried else kinds.get(id(e), ""))
+                   for e in plans)
+    costs = result.tried[-1].problem.costs if result.tried else None
+    return _view(summary(result), m, grid, plan, curves, base_station_xy(m, grid), costs)
 
 
-def _view(s: dict, mission, grid: Grid, plan: Plan | None, curves, base_xy) -> RunView:
+def _unreachable(mission, grid: Grid, costs) -> np.ndarray | None:
+    """Explorable cells no robot of the fleet can reach, as a (rows, cols) mask (None without costs)."""
+    from sarplan.problem import reachable_cells
+
+    if costs is None:
+        return None
+    return (grid.explorable & ~reachable_cells(mission, grid, costs)).reshape(grid.rows, grid.cols)
+
+
+def _view(s: dict, mission, grid: Grid, plan: Plan | None, curves, base_xy, costs=None) -> RunView:
     centres = grid.centres_xy()
     starts = tuple(tuple(map(float, centres[r.start_cell])) for r in plan.routes) if plan else ()
     return RunView(summary=s, grid=grid, plan=plan, step_s=mission.step_s,
                    samples=route_samples(plan, grid, mission.step_s) if plan else None,
                    curves=tuple(curves), robots=_robot_infos(mission), base_xy=tuple(map(float, base_xy)),
-                   start_xy=starts, notes=tuple(s.get("notes", ())))
+                   start_xy=starts, notes=tuple(s.get("notes", ())), unreachable=_unreachable(mission, grid, costs))
 
 
-def document_view(doc, mission, grid: Grid, basis_cells: int) -> RunView:
+def document_view(doc, mission, grid: Grid, basis_cells: int, costs=None) -> RunView:
     """The view of a finished run: its parsed plan file ``doc`` and the mission it answers.
 
     Only the plans the file holds have curves (the chosen plan and the most-coverage one)."""
@@ -215,5 +234,9 @@ def document_view(doc, mission, grid: Grid, basis_cells: int) -> RunView:
         if p is not None:
             plans.append(replace(p, n_explorable=basis_cells))
     s = doc.summary.model_dump()
-    curves = [_curve(p, mission.step_s, k == 0) for k, p in enumerate(plans)]
-    return _view(s, mission, grid, plans[0] if doc.plan is not None else None, curves, base_station_xy(mission, grid))
+    s_be = s.get("best_effort")
+    first = "" if s["feasible"] else BEYOND_TRT if s_be is not None else MOST_BY_TRT
+    curves = [_curve(p, mission.step_s, k == 0 and doc.plan is not None,
+                     first if k == 0 and doc.plan is not None else MOST_BY_TRT) for k, p in enumerate(plans)]
+    return _view(s, mission, grid, plans[0] if doc.plan is not None else None, curves, base_station_xy(mission, grid),
+                 costs)
