@@ -10,6 +10,7 @@ so that a typo (1e308, a missing decimal point) is an error, not a hang or a cra
 from __future__ import annotations
 
 # --- sizes that bound memory and time -------------------------------------------------
+MAX_ROBOT_COST = 1e12  # fleet.N.cost (any currency or unit)
 MAX_TFS = 200  # robots: every fleet size 1..TFS may be solved, each with the time limit
 MAX_TRT_EPOCHS = 10_000  # the TRT in epochs (trt_epochs, or trt_s / epoch_s)
 # the longest horizon planned (max_horizon_epochs; the default best effort, max(4 TRT,

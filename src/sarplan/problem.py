@@ -175,8 +175,9 @@ def build_problem(
                 robot_id=member.robot_id,
                 profile=keys[i],
                 start_cell=start,
-                battery_J=member.profile.battery_J * spec.battery.initial_percent / 100.0,
+                battery_J=member_charge_J(mission, member),
                 reserve_J=member.profile.battery_J * spec.battery.reserve_percent / 100.0,
+                free_from=free_from_steps(mission, member),
             )
         )
     return_J = {}
@@ -200,6 +201,18 @@ def build_problem(
         err_basis_cells=basis,
         continuous=mission.continuous,
     )
+
+
+def member_charge_J(mission: Mission, member) -> float:
+    """A robot's charge at the start (J): its own, else battery.initial_percent of its battery."""
+    if member.charge_J is not None:
+        return member.charge_J
+    return member.profile.battery_J * mission.spec.battery.initial_percent / 100.0
+
+
+def free_from_steps(mission: Mission, member) -> int:
+    """Planning steps before a robot still on its way is free to move (``available_from_s``, rounded up)."""
+    return int(math.ceil(member.available_from_s / mission.step_s - 1e-9))
 
 
 def problem_of_robots(mission: Mission, grid: Grid, costs: dict[str, ArcCosts], robot_ids, source: str,

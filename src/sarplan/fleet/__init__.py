@@ -28,7 +28,8 @@ import numpy as np
 
 from sarplan.grid import build_grid
 from sarplan.mission import Mission
-from sarplan.problem import build_problem, err_basis_cells, fleet_costs, member_cost_keys, reachable_cells
+from sarplan.problem import (build_problem, err_basis_cells, fleet_costs, member_charge_J, member_cost_keys,
+                             reachable_cells)
 from sarplan.solvers import SolveOutcome, SolverOptions, solve
 from sarplan.solvers.bounds import BoundResult, coverage_upper_bound, lower_bound
 from sarplan.solvers.constructive import greedy_walks, legs_of
@@ -79,6 +80,7 @@ class MissionResult:
     reachable_cells: int = 0  # explorable cells some robot can reach from its start
     required_cells: int = 0  # cells ERR asks for
     solve_time_s: float = 0.0
+    composition: object = None  # the composition search (sarplan.fleet.composition.CompositionSearch), if run
 
     @property
     def feasible(self) -> bool:
@@ -145,6 +147,10 @@ def plan_mission(
     result = MissionResult(mission, grid, terrain)
     result.reachable_cells = int(reachable_cells(mission, grid, costs).sum())
     tfs, trt = mission.spec.tfs, mission.trt_epochs
+    if _by_composition(mission):
+        _plan_by_composition(result, sizing, options, deadline, solver, progress)
+        result.solve_time_s = time.perf_counter() - t0
+        return result
     screened = screen_by_bound(sizing, tfs, trt)
     for k in range(1, tfs + 1):
         problem = sizing.problem(k)
@@ -193,7 +199,7 @@ def sizing_order(mission: Mission, grid: Grid, costs: dict[str, ArcCosts]) -> tu
             return 0.0
         epochs = float(np.median(c.epochs[moving]))
         per_cell = float(np.median(c.energy_J[moving])) + float(np.median(c.explore_J)) + 1e-9
-        charge = member.profile.battery_J * (spec.battery.initial_percent - spec.battery.reserve_percent) / 100.0
+        charge = member_charge_J(mission, member) - member.profile.battery_J * spec.battery.reserve_percent / 100.0
         by_battery = max(0.0, charge - trt * c.base_epoch_J) / per_cell
         return min(trt / epochs, by_battery)
 
@@ -243,9 +249,83 @@ def _can_pad(problem: Problem, trt: int) -> bool:
 
 
 def _interchangeable(mission: Mission) -> bool:
-    """True when every robot of the fleet has the same figures and start (any k of them are alike)."""
-    starts = {m.start.model_dump_json() for m in mission.fleet}
-    return len(set(member_cost_keys(mission))) == 1 and len(starts) == 1
+    """True when every robot of the fleet has the same figures, start, charge, availability and
+    cost (any k of them are alike)."""
+    alike = {(m.start.model_dump_json(), member_charge_J(mission, m), m.available_from_s, m.cost)
+             for m in mission.fleet}
+    return len(set(member_cost_keys(mission))) == 1 and len(alike) == 1
+
+
+# --- fleet composition (sarplan.fleet.composition): which robots to send ---
+def _by_composition(mission: Mission) -> bool:
+    """The composition search sizes every fleet whose robots are not all alike (and not too many
+    compositions: then robots join in capability order, ``sizing_order``)."""
+    from sarplan.fleet.composition import MAX_COMPOSITIONS, composition_count, robot_classes
+
+    return not _interchangeable(mission) and composition_count(robot_classes(mission)) <= MAX_COMPOSITIONS
+
+
+def _plan_by_composition(result: MissionResult, sizing: _Sizing, options: SolverOptions, deadline: float,
+                         solver, progress) -> None:
+    """Fill ``result`` from the composition search: the answer, and the fleet sizes leading to it."""
+    from sarplan.fleet.composition import SearchContext, search_compositions
+
+    mission, trt = sizing.mission, sizing.mission.trt_epochs
+
+    def problem_of(members: tuple[int, ...]) -> Problem:
+        return build_problem(mission, len(members), sizing.grid, sizing.costs, members=members,
+                             basis_cells=sizing.basis)
+
+    ctx = SearchContext(problem_of, lower_bound, solver, _check, options, deadline, trt,
+                        alternatives=mission.spec.sizing.alternatives, progress=progress)
+    search = search_compositions(mission, ctx)
+    result.composition = search
+    result.required_cells = problem_of(next(iter(search.records.values())).robots).required_cells
+    target = search.answer if search.answer is not None else tuple(len(c.members) for c in search.classes)
+    result.tried = _chain(search, target, problem_of, options, deadline, solver, trt)
+    chain_proven = all(_proven_too_small(e.outcome, trt) for e in result.tried[:-1 if search.answer else None])
+    result.minimal_proven = chain_proven and search.minimal_proven
+    if search.answer is not None:
+        result.answer = _without_idle(result.tried[-1])
+    else:
+        order = tuple(i for c in search.classes for i in c.members)
+        _explain_and_best_efforts(result, replace(sizing, order=order), options, deadline, solver)
+    result.verdict = "feasible" if result.answer else "infeasible" if result.minimal_proven else "undecided"
+
+
+def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, deadline: float, solver,
+           trt: int) -> list[FleetSizeResult]:
+    """Fleet sizes 1 .. |target|, each the previous plus one robot of ``target`` (class by class,
+    most charge first): every one a composition of the search, with its own outcome; one never
+    solved nor ruled out by its own bound is bounded (and solved if the bound does not rule it out)."""
+    from sarplan.fleet.composition import _bound
+
+    steps = [k for k, n in enumerate(target) for _ in range(n)]
+    out, counts = [], [0] * len(target)
+    for k in steps:
+        counts[k] += 1
+        rec = search.records[tuple(counts)]
+        problem = rec.problem or problem_of(rec.robots)
+        if rec.outcome is None and _bound(search, _BoundOnly(problem_of), rec.counts):
+            b = search.bounds[rec.counts]
+            rec.status, rec.reason = "bound", b.reason
+            rec.outcome = SolveOutcome(Status.SKIPPED, None, None, 0.0, "bound: " + b.reason, "bound")
+        elif rec.outcome is None:
+            limit = max(MIN_SOLVE_S, 0.5 * (deadline - time.perf_counter()))
+            rec.outcome = solver(problem, replace(options, time_limit_s=limit))
+            _check(problem, rec.outcome)
+        rec.problem = problem
+        out.append(FleetSizeResult(rec.size, problem, rec.outcome))
+    return out
+
+
+@dataclass(frozen=True)
+class _BoundOnly:
+    """The part of a search context that bounding needs."""
+
+    problem_of: object
+    bound_of: object = lower_bound
+# --- end fleet composition ---
 
 
 def _proven_too_small(out: SolveOutcome, trt: int) -> bool:

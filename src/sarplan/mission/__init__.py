@@ -28,6 +28,10 @@ class FleetMember:
     profile: RobotProfile
     speed_mps: float
     start: Point
+    charge_J: float | None = None  # charge at the start (None: battery.initial_percent of the battery)
+    available_from_s: float = 0.0  # free to move from then on (a robot still on its way)
+    cost: float = 0.0  # per robot sent (fleet.N.cost)
+    group: int = 0  # index of its fleet group (for error messages)
 
 
 @dataclass(frozen=True)
@@ -153,20 +157,54 @@ def parse_mission(data: dict, source: str = "mission", base_dir: Path | None = N
                 f"{profile.max_speed_mps:g} m/s of profile {profile.name!r} "
                 f"(lower it, or raise it with fleet.{gi}.overrides.max_speed_mps)"
             )
-        count = group.count if group.count is not None else spec.tfs
-        for i in range(count):
-            fleet.append(
-                FleetMember(
-                    robot_id=f"{profile.name}-{len(fleet) + 1}",
-                    profile=profile,
-                    speed_mps=speed,
-                    start=group.start or spec.start,
-                )
-            )
+        fleet.extend(_group_members(spec, group, gi, profile, speed, fleet, source))
+    _check_robot_names(fleet, source)
     mission = Mission(spec=spec, source=source, base_dir=base_dir, fleet=tuple(fleet))
     _check_area_size(mission)
     _check_steps(mission)
     return mission
+
+
+def _group_members(spec: MissionSpec, group: FleetGroup, gi: int, profile: RobotProfile, speed: float,
+                   before: list[FleetMember], source: str) -> list[FleetMember]:
+    """The robots of fleet group ``gi``: named ``<profile>-<n>`` (numbered per profile) unless
+    the group lists them, each with its own charge, start and availability."""
+    from sarplan.mission.schema import RobotEntry
+
+    count = group.count if group.count is not None else spec.tfs
+    entries = group.robots or [RobotEntry() for _ in range(count)]
+    numbered = sum(1 for m in before if m.profile.name == profile.name)
+    out = []
+    for ri, entry in enumerate(entries):
+        where = f"fleet.{gi}.robots.{ri}"
+        charge = _charge_J(spec, entry, profile, where, source)
+        out.append(FleetMember(
+            robot_id=entry.name or f"{profile.name}-{numbered + ri + 1}", profile=profile, speed_mps=speed,
+            start=entry.start or group.start or spec.start, charge_J=charge,
+            available_from_s=entry.available_from_s, cost=group.cost, group=gi))
+    return out
+
+
+def _charge_J(spec: MissionSpec, entry, profile: RobotProfile, where: str, source: str) -> float:
+    """A robot's charge at the start (J): as given, else battery.initial_percent of its battery."""
+    if entry.charge_J is not None:
+        if entry.charge_J > profile.battery_J * (1 + 1e-12):
+            raise InputError(f"{source}: field '{where}.charge_J': {entry.charge_J:g} J is more than the "
+                             f"{profile.battery_J:g} J battery of profile {profile.name!r}")
+        return float(entry.charge_J)
+    percent = entry.charge_percent if entry.charge_percent is not None else spec.battery.initial_percent
+    return profile.battery_J * percent / 100.0
+
+
+def _check_robot_names(fleet: list[FleetMember], source: str) -> None:
+    """InputError naming the field when two robots of the fleet have one name."""
+    seen: dict[str, FleetMember] = {}
+    for m in fleet:
+        if m.robot_id in seen:
+            first = seen[m.robot_id]
+            raise InputError(f"{source}: field 'fleet.{m.group}.robots': robot name {m.robot_id!r} is given twice "
+                             f"(also in fleet.{first.group}); name every robot once")
+        seen[m.robot_id] = m
 
 
 def _check_steps(mission: Mission) -> None:

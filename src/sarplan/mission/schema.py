@@ -89,14 +89,53 @@ class TerrainFiles(_Strict):
     allow_partial_osm: StrictBool = False  # plan cells outside the OSM file's extent (as free ground)
 
 
+# --- fleet composition: each robot's name, charge, start and availability (docs/fleet.md) ---
+RobotName = Annotated[StrictStr, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")]  # also a file name (robots/)
+
+
+class RobotEntry(_Strict):
+    """One robot of a fleet group as it stands at the start of the mission."""
+
+    name: RobotName | None = None  # default: <profile>-<n>, numbered per profile
+    charge_percent: Real(ge=0, le=100) | None = None  # default: battery.initial_percent
+    charge_J: Real(ge=0, le=L.MAX_ENERGY_J) | None = None  # or the charge in joules (at most the profile's battery_J)
+    start: Point | None = None  # default: the group's start, else the mission's
+    available_from_s: Real(ge=0, le=L.MAX_TRT_S) = 0.0  # a robot still on its way: free to move from then on
+
+    @model_validator(mode="after")
+    def _one_charge(self) -> "RobotEntry":
+        if self.charge_percent is not None and self.charge_J is not None:
+            raise ValueError("give charge_percent or charge_J, not both")
+        return self
+
+
 class FleetGroup(_Strict):
-    """Robots of one profile; robots are added to the fleet in the order listed."""
+    """Robots of one profile available for the mission (the sizer picks which to send)."""
 
     profile: StrictStr = Field(min_length=1, description="bundled profile name or path to a profile YAML")
-    count: Whole(ge=1, le=L.MAX_TFS) | None = None  # default: all of TFS (single group)
+    count: Whole(ge=1, le=L.MAX_TFS) | None = None  # default: len(robots), else all of TFS (single group)
     speed_mps: Speed | None = None  # default: the mission's speed_mps
     start: Point | None = None  # default: the mission's start
     overrides: dict = Field(default_factory=dict)  # replace profile figures, e.g. max_speed_mps
+    robots: Annotated[list[RobotEntry], Field(min_length=1, max_length=L.MAX_TFS)] | None = None
+    cost: Real(ge=0, le=L.MAX_ROBOT_COST) = 0.0  # per robot sent: breaks ties between fleets of as many robots
+
+    @model_validator(mode="after")
+    def _count_of_robots(self) -> "FleetGroup":
+        if self.robots is not None:
+            if self.count is not None and self.count != len(self.robots):
+                raise ValueError(f"count is {self.count} but {len(self.robots)} robots are listed")
+            object.__setattr__(self, "count", len(self.robots))
+        return self
+
+
+class Sizing(_Strict):
+    """How the sizer chooses among fleets of the least number of robots meeting ERR within TRT."""
+
+    prefer: Literal["time", "energy"] = "time"  # then the shortest mission, or the least energy
+    # after the answer, also the smallest fleets of the other compositions (the Pareto table)
+    alternatives: StrictBool = True
+# --- end fleet composition ---
 
 
 class Battery(_Strict):
@@ -171,6 +210,7 @@ class MissionSpec(_Strict):
     solver: Solver = Field(default_factory=Solver)
     # longest plan looked for when TRT cannot be met
     max_horizon_epochs: Whole(ge=1, le=L.MAX_HORIZON_EPOCHS) | None = None
+    sizing: Sizing = Field(default_factory=Sizing)  # which robots to send (docs/fleet.md)
 
     @model_validator(mode="after")
     def _checks(self) -> "MissionSpec":

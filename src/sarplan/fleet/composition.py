@@ -1,0 +1,295 @@
+"""Fleet composition: which of the available robots to send.
+
+Robots are grouped into *classes*: the same cost table (profile figures and speed), start
+cell, time free to move and cost per robot. Within a class a robot with more charge
+dominates one with less (any plan for the weaker one is a plan for the stronger, which
+spends the same energy from a fuller battery above the same reserve), so a composition is
+a count per class, sent as the most charged robots of each class: identical robots are
+never enumerated as permutations, and robots of one class never as different subsets.
+
+**Bounds prune compositions.** When every robot of the pool can wait at its start through
+TRT above its reserve, a plan for a composition is one for every larger composition (the
+added robots wait), so a composition the lower bound rules out rules out everything within
+it. The search bounds the whole pool first, then, per count vector of the other classes
+(largest first), bisects the count of the last class for the largest one the bound rules
+out; every composition within a ruled-out one is pruned without being bounded or solved.
+Otherwise (some robot cannot afford to wait) every composition is bounded on its own.
+
+**Solves.** Fleet sizes n = 1, 2, ...: every composition of n robots that is neither
+pruned nor a superset of a feasible composition is solved. The answer is the least n with
+a composition meeting ERR within TRT; among those, the least cost, then the shortest
+mission or the least energy (``sizing.prefer``), then the names. With
+``sizing.alternatives`` the search goes on to the smallest feasible fleets of the other
+compositions (the paper's "1 wheeled robot; 2 quadrupeds" from one mission), which with the
+answer form the Pareto table (robots x mission time x energy).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+from sarplan.problem import free_from_steps, member_charge_J, member_cost_keys
+from sarplan.solvers import SolveOutcome, SolverOptions
+from sarplan.solvers.bounds import BoundResult
+from sarplan.types import Problem, Status
+
+MAX_COMPOSITIONS = 20_000  # above this many compositions the sizer adds robots in capability order instead
+SOLVE_SHARE = 0.5  # share of the time left that the solves of one fleet size may use together
+MIN_SOLVE_S = 0.2  # no solve is given less than this
+
+# statuses of a composition (rows of the table: SOLVED + "bound")
+ANSWER, FEASIBLE, INFEASIBLE, UNDECIDED = "answer", "feasible", "infeasible", "undecided"
+BOUND, PRUNED, NOT_NEEDED, NOT_REACHED = "bound", "pruned", "not_needed", "not_reached"
+SOLVED = (ANSWER, FEASIBLE, INFEASIBLE, UNDECIDED)
+
+
+@dataclass(frozen=True)
+class RobotClass:
+    """Interchangeable robots but for their charge: one profile, start, availability and cost."""
+
+    label: str  # the profile name (the type a user reads)
+    members: tuple[int, ...]  # indices into mission.fleet, most charge first (then by name)
+
+
+@dataclass
+class CompositionRecord:
+    """One composition: how many robots of each class, which robots, and how it ended."""
+
+    counts: tuple[int, ...]
+    robots: tuple[int, ...]  # indices into mission.fleet, class by class
+    status: str = NOT_REACHED
+    problem: Problem | None = None
+    outcome: SolveOutcome | None = None
+    reason: str = ""
+    cost: float = 0.0
+
+    @property
+    def size(self) -> int:
+        """Robots sent."""
+        return sum(self.counts)
+
+    @property
+    def energy_J(self) -> float | None:
+        """Energy the plan's robots spend in all (None without a plan)."""
+        plan = self.outcome.plan if self.outcome else None
+        return None if plan is None else float(sum(r.energy_J for r in plan.routes))
+
+    @property
+    def mission_epochs(self) -> int | None:
+        """The plan's mission time in planning steps (None without a plan)."""
+        plan = self.outcome.plan if self.outcome else None
+        return None if plan is None else plan.mission_epochs
+
+
+@dataclass
+class CompositionSearch:
+    """Every composition of the pool and what the search proved about it."""
+
+    classes: tuple[RobotClass, ...]
+    prefer: str
+    monotone: bool  # every robot can wait through TRT: a bound rules out what lies within
+    records: dict[tuple[int, ...], CompositionRecord] = field(default_factory=dict)
+    bounds: dict[tuple[int, ...], BoundResult] = field(default_factory=dict)
+    tops: list[tuple[int, ...]] = field(default_factory=list)  # compositions ruled out by their own bound
+    answer: tuple[int, ...] | None = None
+    bound_time_s: float = 0.0
+
+    def within(self, counts: tuple[int, ...], top: tuple[int, ...]) -> bool:
+        """True when ``counts`` sends at most as many robots of each class as ``top``."""
+        return all(c <= t for c, t in zip(counts, top))
+
+    def pruned(self, counts: tuple[int, ...]) -> bool:
+        """Ruled out by a bound: its own, or (monotone) that of a composition it lies within."""
+        if counts in self.bounds and self.bounds[counts].lower_bound_epochs is None:
+            return True
+        return self.monotone and any(self.within(counts, t) for t in self.tops)
+
+    def of_size(self, n: int) -> list[CompositionRecord]:
+        """The compositions of ``n`` robots, least cost first, then in class order."""
+        return sorted((r for r in self.records.values() if r.size == n), key=lambda r: (r.cost, r.counts[::-1]))
+
+    @property
+    def rows(self) -> list[CompositionRecord]:
+        """The table: every composition solved or ruled out by its own bound, fewest robots first."""
+        shown = [r for r in self.records.values() if r.status in SOLVED or r.status == BOUND]
+        return sorted(shown, key=lambda r: (r.size, r.counts[::-1]))
+
+    def count(self, *statuses: str) -> int:
+        """Compositions with one of these statuses."""
+        return sum(1 for r in self.records.values() if r.status in statuses)
+
+    @property
+    def minimal_proven(self) -> bool:
+        """Every composition of fewer robots than the answer (of any size without one) is proven impossible."""
+        limit = self.records[self.answer].size if self.answer is not None else math.inf
+        return all(r.status in (INFEASIBLE, BOUND, PRUNED) for r in self.records.values() if r.size < limit)
+
+    def pareto(self) -> set[tuple[int, ...]]:
+        """Feasible compositions no other feasible one beats in robots, mission time and energy at once."""
+        feas = [r for r in self.records.values() if r.status in (ANSWER, FEASIBLE)]
+        key = {r.counts: (r.size, r.mission_epochs, r.energy_J) for r in feas}
+
+        def beaten(a):
+            return any(all(x <= y for x, y in zip(key[b], key[a])) and key[b] != key[a] for b in key)
+
+        return {c for c in key if not beaten(c)}
+
+
+def robot_classes(mission) -> tuple[RobotClass, ...]:
+    """The pool's classes, in an order that does not depend on how the fleet is listed."""
+    keys = member_cost_keys(mission)
+    groups: dict[tuple, list[int]] = {}
+    for i, m in enumerate(mission.fleet):
+        sig = (m.profile.name, keys[i], m.start.model_dump_json(), free_from_steps(mission, m), m.cost)
+        groups.setdefault(sig, []).append(i)
+    out = []
+    for sig in sorted(groups):
+        members = sorted(groups[sig], key=lambda i: (-member_charge_J(mission, mission.fleet[i]),
+                                                     mission.fleet[i].robot_id))
+        out.append(RobotClass(sig[0], tuple(members)))
+    return tuple(out)
+
+
+def composition_count(classes: tuple[RobotClass, ...]) -> int:
+    """Compositions of the pool (count vectors but the empty one)."""
+    return math.prod(len(c.members) + 1 for c in classes) - 1
+
+
+@dataclass(frozen=True)
+class SearchContext:
+    """What the search needs from the sizer: problems, solving, checking, the clock."""
+
+    problem_of: Callable[[tuple[int, ...]], Problem]  # fleet indices -> the problem for them (within TRT)
+    bound_of: Callable[[Problem], BoundResult]
+    solver: Callable
+    check: Callable[[Problem, SolveOutcome], None]  # raises if a solver's plan is invalid
+    options: SolverOptions
+    deadline: float
+    trt: int
+    alternatives: bool = True
+    progress: Callable | None = None  # progress(n, outcome) after each solve
+
+
+def search_compositions(mission, ctx: SearchContext) -> CompositionSearch:
+    """Bound, prune and solve the compositions of the mission's fleet (module docstring)."""
+    classes = robot_classes(mission)
+    s = CompositionSearch(classes, mission.spec.sizing.prefer, monotone=False)
+    for counts in itertools.product(*(range(len(c.members) + 1) for c in classes)):
+        if sum(counts):
+            robots = tuple(i for c, k in zip(classes, counts) for i in c.members[:k])
+            s.records[counts] = CompositionRecord(counts, robots, cost=sum(mission.fleet[i].cost for i in robots))
+    full = tuple(len(c.members) for c in classes)
+    s.monotone = _can_wait(ctx.problem_of(s.records[full].robots), ctx.trt)
+    t0 = time.perf_counter()
+    _bound_phase(s, ctx, full)
+    s.bound_time_s = time.perf_counter() - t0
+    for r in s.records.values():
+        if s.pruned(r.counts):
+            own = s.bounds.get(r.counts)
+            r.status = BOUND if own is not None and own.lower_bound_epochs is None else PRUNED
+            r.reason = own.reason if r.status == BOUND else "lies within a composition the bound rules out"
+    _solve_phase(s, ctx, sum(full))
+    return s
+
+
+def _bound(s: CompositionSearch, ctx: SearchContext, counts: tuple[int, ...]) -> bool:
+    """Bound one composition (once); True when the bound rules it out."""
+    if counts not in s.bounds:
+        s.bounds[counts] = ctx.bound_of(ctx.problem_of(s.records[counts].robots))
+        if s.bounds[counts].lower_bound_epochs is None:
+            s.tops.append(counts)
+    return s.bounds[counts].lower_bound_epochs is None
+
+
+def _bound_phase(s: CompositionSearch, ctx: SearchContext, full: tuple[int, ...]) -> None:
+    """Rule out compositions by the bound, bounding as few as monotonicity allows."""
+    if not s.monotone:
+        for counts in s.records:
+            _bound(s, ctx, counts)
+        return
+    if _bound(s, ctx, full):
+        return
+    last = full[-1]
+    heads = sorted(itertools.product(*(range(n + 1) for n in full[:-1])), reverse=True)
+    for head in heads:
+        known = max((c for c in range(last + 1) if sum(head) + c and s.pruned(head + (c,))), default=-1)
+        lo, hi = known + 1, last
+        while lo <= hi:  # the largest count of the last class the bound rules out
+            mid = (lo + hi) // 2
+            if sum(head) + mid == 0:
+                lo = mid + 1
+            elif _bound(s, ctx, head + (mid,)):
+                lo = mid + 1
+            else:
+                hi = mid - 1
+
+
+def _solve_phase(s: CompositionSearch, ctx: SearchContext, pool: int) -> None:
+    """Solve fleet sizes 1, 2, ...: the least one with a feasible composition is the answer."""
+    feasible: list[tuple[int, ...]] = []
+    for n in range(1, pool + 1):
+        if s.answer is not None and not ctx.alternatives:
+            break
+        todo = []
+        for r in s.of_size(n):
+            if r.status in (BOUND, PRUNED):
+                continue
+            if any(s.within(f, r.counts) for f in feasible):
+                r.status, r.reason = NOT_NEEDED, "contains a smaller composition that meets the goal"
+            else:
+                todo.append(r)
+        for j, r in enumerate(todo):
+            left = ctx.deadline - time.perf_counter()
+            if left < MIN_SOLVE_S:
+                return  # the rest stay not_reached
+            limit = max(MIN_SOLVE_S, SOLVE_SHARE * left / (len(todo) - j))
+            _solve_one(s, ctx, r, limit)
+            if r.status == FEASIBLE:
+                feasible.append(r.counts)
+        if s.answer is None:
+            best = [r for r in todo if r.status == FEASIBLE]
+            if best:
+                s.answer = min(best, key=lambda r: _preference(mission_names(r, ctx), r, s.prefer)).counts
+                s.records[s.answer].status = ANSWER
+
+
+def mission_names(r: CompositionRecord, ctx: SearchContext) -> tuple[str, ...]:
+    """The robot names of a composition, sorted (the last tie-break)."""
+    return tuple(sorted(rb.robot_id for rb in r.problem.robots)) if r.problem else ()
+
+
+def _preference(names: tuple[str, ...], r: CompositionRecord, prefer: str) -> tuple:
+    """Order among feasible compositions of one size: cost, then time or energy, then the other, then names."""
+    t, e = r.mission_epochs, round(r.energy_J, 3)
+    return (r.cost, t, e, names) if prefer == "time" else (r.cost, e, t, names)
+
+
+def _solve_one(s: CompositionSearch, ctx: SearchContext, r: CompositionRecord, limit: float) -> None:
+    """Solve one composition within ``limit`` seconds and record how it ended."""
+    r.problem = ctx.problem_of(r.robots)
+    out = ctx.solver(r.problem, replace(ctx.options, time_limit_s=limit))
+    ctx.check(r.problem, out)
+    r.outcome = out
+    plan = out.plan
+    if plan is not None and plan.mission_epochs <= ctx.trt:
+        r.status = FEASIBLE
+    elif out.status in (Status.INFEASIBLE, Status.SKIPPED) or (
+            out.lower_bound_epochs is not None and out.lower_bound_epochs > ctx.trt):
+        r.status, r.reason = INFEASIBLE, out.reason or "proven unable to meet ERR within TRT"
+    else:
+        r.status, r.reason = UNDECIDED, out.reason or "no plan within TRT found, none proven impossible"
+    if ctx.progress:
+        ctx.progress(r.size, out)
+
+
+def _can_wait(problem: Problem, trt: int) -> bool:
+    """True when every robot can stay powered at its start for TRT steps above its reserve."""
+    return all(r.battery_J - r.reserve_J >= trt * problem.costs[r.profile].base_epoch_J for r in problem.robots)
+
+
+__all__ = ["RobotClass", "CompositionRecord", "CompositionSearch", "SearchContext", "robot_classes",
+           "search_compositions", "composition_count", "MAX_COMPOSITIONS"]
