@@ -236,6 +236,7 @@ def _print_summary(s: dict, written: list[Path]) -> None:
         f"ERR {100 * s['err_fraction']:g} % "
         f"= {g['required_cells']} cells, {trt}, TFS {s['tfs']}"
     )
+    _print_composition(s)  # fleet composition: the robots to send, then the table of compositions
     t = Table(title="fleet sizes tried")
     for col in ("robots", "status", "epochs", "time (s)", "explored", "bound" + (" (s)" if cont else ""), "gap",
                 "energy per robot (kJ)", "solve (s)", "method"):
@@ -287,6 +288,45 @@ def _print_summary(s: dict, written: list[Path]) -> None:
     for note in s.get("notes", []):
         out.print(f"note: {_u(note)}")
     _print_written(written)
+
+
+# --- fleet composition: the commander's answer (summary.composition) ---
+def _print_composition(s: dict) -> None:
+    """'send wheeled-1, quadruped-1; ...' and the table of the compositions tried (docs/fleet.md)."""
+    c = s.get("composition")
+    if c is None:
+        return
+    reserve = s["tfs"] - len(s["robots"])
+    if s["feasible"]:
+        out.print(f"[bold]send {_u(', '.join(s['robots']))}[/bold]; ERR {100 * s['err_fraction']:g} % in "
+                  f"{_when(s, s['mission_epochs'], s['mission_time_s'])} (<= TRT {s['trt_s']:g} s), "
+                  f"{reserve} robot(s) in reserve" + ("" if c["minimal_proven"] else
+                                                     " (fewer robots not proven impossible)"))
+    else:
+        out.print(f"[bold red]no composition of the {s['tfs']} robots meets ERR within TRT[/bold red]"
+                  + ("" if c["minimal_proven"] else " (some undecided)"))
+    t = Table(title=f"compositions (least robots, then {c['prefer']}; * on the Pareto front)")
+    for col in ("robots", "sent", "status", "time (s)", "energy (kJ)", "cost", "reserve"):
+        t.add_column(col, justify="left" if col in ("sent", "status") else "right")
+    for r in c["rows"]:
+        t.add_row(str(len(r["robots"])), _u(_composition_label(r["robots"], c["classes"])),
+                  _u(r["status"]) + (" *" if r["pareto"] else ""), _fmt(r["mission_time_s"], 1),
+                  "-" if r["energy_J"] is None else f"{r['energy_J'] / 1000:.1f}", f"{r['cost']:g}", str(r["reserve"]))
+    out.print(t)
+    out.print(f"{c['compositions']} compositions: {c['solved']} solved, {c['ruled_out_by_bound']} ruled out by the bound "
+              f"({c['bounds']} bounds computed), {c['not_needed']} not needed (contain a smaller one that meets the "
+              f"goal), {c['undecided']} undecided, {c['not_reached']} not reached in the time limit")
+
+
+def _composition_label(robots: list[str], classes: list[dict]) -> str:
+    """'2 quadruped (quadruped-1, quadruped-2) + 1 wheeled (wheeled-1)'."""
+    parts = []
+    for k in classes:
+        sent = [r for r in k["robots"] if r in robots]
+        if sent:
+            parts.append(f"{len(sent)} {k['type']} ({', '.join(sent)})")
+    return " + ".join(parts)
+# --- end fleet composition ---
 
 
 def _print_written(written: list[Path]) -> None:

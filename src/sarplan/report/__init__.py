@@ -128,6 +128,8 @@ def summary(result: MissionResult) -> dict:
         "solve_time_s": round(result.solve_time_s, 4),
         "notes": _notes(result),
     }
+    if result.composition is not None:
+        out["composition"] = composition_summary(result)
     if result.best_effort is not None:
         be = result.best_effort
         out["best_effort"] = {**_fleet_entry(be, epoch_s, trt, result.required_cells), "meets_err": bool(be.outcome.plan.meets_err)}
@@ -142,6 +144,42 @@ def summary(result: MissionResult) -> dict:
             "bound_cells": result.coverage_bound_cells,
         }
     return out
+
+
+def composition_summary(result: MissionResult) -> dict:
+    """The composition search (``summary.composition``): the robots to send, the table of the
+    compositions solved or ruled out by their own bound, and how many ended which way."""
+    from sarplan.fleet import composition as C
+
+    search, m = result.composition, result.mission
+    step_s, tfs = m.step_s, len(m.fleet)
+    names = lambda idx: [m.fleet[i].robot_id for i in idx]  # noqa: E731
+    pareto = search.pareto()
+    rows = [{
+        "robots": names(r.robots),
+        "status": r.status,
+        "mission_time_s": None if r.mission_epochs is None else r.mission_epochs * step_s,
+        "energy_J": None if r.energy_J is None else round(r.energy_J, 3),
+        "cost": r.cost,
+        "reserve": tfs - r.size,
+        "pareto": r.counts in pareto,
+        "reason": r.reason,
+    } for r in search.rows]
+    return {
+        "prefer": search.prefer,
+        "classes": [{"type": c.label, "robots": names(c.members)} for c in search.classes],
+        "answer": names(search.records[search.answer].robots) if search.answer is not None else None,
+        "rows": rows,
+        "compositions": len(search.records),
+        "bounds": len(search.bounds),
+        "solved": search.count(*C.SOLVED),
+        "ruled_out_by_bound": search.count(C.BOUND, C.PRUNED),
+        "not_needed": search.count(C.NOT_NEEDED),
+        "undecided": search.count(C.UNDECIDED),
+        "not_reached": search.count(C.NOT_REACHED),
+        "monotone": search.monotone,
+        "minimal_proven": search.minimal_proven,
+    }
 
 
 def _notes(result: MissionResult) -> list[str]:

@@ -112,6 +112,42 @@ class MaxCoverageDoc(_Doc):
     bound_cells: Optional[Int]
 
 
+class CompositionRowDoc(_Doc):
+    """One composition solved or ruled out by its own bound (``summary.composition.rows``)."""
+
+    robots: list[StrictStr]
+    status: Literal["answer", "feasible", "infeasible", "undecided", "bound"]
+    mission_time_s: Optional[NonNeg]
+    energy_J: Optional[NonNeg]
+    cost: NonNeg
+    reserve: Int  # robots of the pool left at base
+    pareto: StrictBool
+    reason: StrictStr
+
+
+class CompositionClassDoc(_Doc):
+    type: StrictStr
+    robots: list[StrictStr]  # most charge first
+
+
+class CompositionDoc(_Doc):
+    """The composition search: which robots to send and what was proven of the others."""
+
+    prefer: Literal["time", "energy"]
+    classes: list[CompositionClassDoc]
+    answer: Optional[list[StrictStr]]
+    rows: list[CompositionRowDoc]
+    compositions: Int
+    bounds: Int
+    solved: Int
+    ruled_out_by_bound: Int
+    not_needed: Int
+    undecided: Int
+    not_reached: Int
+    monotone: StrictBool
+    minimal_proven: StrictBool
+
+
 class SummaryDoc(_Doc):
     """The answer (what ``sarplan plan --json`` prints)."""
 
@@ -146,6 +182,7 @@ class SummaryDoc(_Doc):
     notes: list[StrictStr]
     best_effort: Optional[BestEffortDoc] = None
     max_coverage: Optional[MaxCoverageDoc] = None
+    composition: Optional[CompositionDoc] = None  # present when the fleet's robots are not all alike
 
 
 Leg = tuple[Int, Int, Int, PosInt, StrictBool]  # start_epoch, from_cell, to_cell, epochs, explores

@@ -289,6 +289,10 @@ def _check_tried(s, pd, plan, rep, ok_plan, full: Problem, trt, epoch_s, problem
     before = s.per_fleet_size[:-1] if s.feasible else s.per_fleet_size
     proven = all(_proven_too_small(e, trt) for e in before)
     alike = len({(r.profile, r.start_cell) for r in full.robots}) == 1
+    if s.composition is not None:  # the composition search proves (or not) every smaller composition
+        proven = proven and s.composition.minimal_proven
+        alike = True
+        _check_composition(s, full, problem_of, trt, out)
     claim.eq("minimal_fleet_proven", s.minimal_fleet_proven, proven and (alike or not s.feasible))
     verdict = "feasible" if s.feasible else "infeasible" if proven else "undecided"
     claim.eq("verdict", s.verdict, verdict)
@@ -324,6 +328,122 @@ def _source_entry(s):
     if s.max_coverage is not None and s.max_coverage.fleet_size is not None:
         return s.max_coverage, "max_coverage"
     return None, ""
+
+
+# --- fleet composition: summary.composition ---
+def _composition_classes(full: Problem, costs_of: dict[str, float]) -> list[list[str]]:
+    """The pool's classes re-derived from the mission: robots alike but for their charge
+    (cost table, start, time free, cost), each most charge first (then by name)."""
+    groups: dict[tuple, list] = {}
+    for r in full.robots:
+        groups.setdefault((r.profile, r.start_cell, r.free_from, costs_of[r.robot_id]), []).append(r)
+    return sorted(([r.robot_id for r in sorted(g, key=lambda r: (-r.battery_J, r.robot_id))]
+                   for g in groups.values()), key=lambda ids: ids[0])
+
+
+def _check_composition(s, full: Problem, problem_of, trt: int, out) -> None:
+    """The composition block: its classes, that each row sends the most charged robots of each
+    class, that rows said ruled out by the bound are, the answer (fewest robots, then the
+    preference), the Pareto flags, and that every smaller composition is proven impossible
+    when it claims so."""
+    from sarplan.solvers.bounds import lower_bound
+
+    c, err = s.composition, out.errors.append
+    costs_of = problem_of.costs_of
+    classes = _composition_classes(full, costs_of)
+    if sorted(sorted(k.robots) for k in c.classes) != sorted(sorted(k) for k in classes) or any(
+            list(k.robots) not in classes for k in c.classes):
+        err(f"summary.composition.classes: the mission's robots alike but for their charge are {classes[:4]}")
+        return
+    counts_of = _counts_reader(classes)
+    rows = []
+    for i, row in enumerate(c.rows):
+        where = f"summary.composition.rows.{i}"
+        counts = counts_of(row.robots)
+        if counts is None:
+            err(f"{where}.robots: not the most charged robots of each class ({row.robots[:6]})")
+            continue
+        if row.reserve != len(full.robots) - len(row.robots):
+            err(f"{where}.reserve: {row.reserve} claimed, {len(full.robots) - len(row.robots)} robots stay at base")
+        if abs(row.cost - sum(costs_of[r] for r in row.robots)) > 1e-9 * max(1.0, row.cost):
+            err(f"{where}.cost: {row.cost:g} claimed, its robots cost {sum(costs_of[r] for r in row.robots):g}")
+        has_plan = row.status in ("answer", "feasible")
+        if (row.mission_time_s is not None) != has_plan or (row.energy_J is not None) != has_plan:
+            err(f"{where}: a mission time and an energy are given exactly for a composition meeting the goal")
+            continue
+        if row.status == "bound" and lower_bound(problem_of(row.robots, f"{where}.robots")).lower_bound_epochs is not None:
+            err(f"{where}.status: 'bound', but the lower bound does not rule out {row.robots[:6]}")
+        rows.append((counts, row))
+    _check_composition_answer(s, c, rows, err)
+    if c.minimal_proven:
+        _check_composition_proof(c, rows, classes, full, trt, err)
+
+
+def _counts_reader(classes: list[list[str]]):
+    """robots -> count per class, or None when they are not the most charged of each class."""
+    def counts(robots):
+        got = set(robots)
+        if len(got) != len(robots):
+            return None
+        out = tuple(sum(1 for r in k if r in got) for k in classes)
+        return out if got == {r for k, n in zip(classes, out) for r in k[:n]} and sum(out) else None
+    return counts
+
+
+def _check_composition_answer(s, c, rows, err) -> None:
+    """The answer row: the summary's robots, fewest robots, then cost and the preference; the Pareto flags."""
+    feas = [(k, r) for k, r in rows if r.status in ("answer", "feasible")]
+    answers = [(k, r) for k, r in rows if r.status == "answer"]
+    if len(answers) != (1 if s.feasible else 0) or (c.answer is None) == s.feasible:
+        err(f"summary.composition.answer: {len(answers)} answer rows and answer {c.answer!r} for a "
+            f"{'feasible' if s.feasible else 'not feasible'} summary")
+        return
+    if answers:
+        _, a = answers[0]
+        if list(a.robots) != list(c.answer) or not set(s.robots) <= set(a.robots):
+            err(f"summary.composition.answer: {c.answer[:6]} is not the answer row's robots, or does not hold "
+                f"summary.robots {s.robots[:6]}")
+        if s.mission_time_s is not None and abs(a.mission_time_s - s.mission_time_s) > 1e-6 * max(1.0, a.mission_time_s):
+            err(f"summary.composition.answer: mission time {a.mission_time_s:g} s, the summary says {s.mission_time_s:g} s")
+        pick = (lambda r: (r.cost, r.mission_time_s, r.energy_J)) if c.prefer == "time" else (
+            lambda r: (r.cost, r.energy_J, r.mission_time_s))
+        better = [r for _, r in feas if len(r.robots) < len(a.robots) or (
+            len(r.robots) == len(a.robots) and pick(r) < pick(a))]
+        if better:
+            err(f"summary.composition.answer: {better[0].robots[:6]} also meets the goal with fewer robots, or as "
+                f"many and a better {c.prefer} (or cost)")
+    key = {i: (len(r.robots), r.mission_time_s, r.energy_J) for i, (_, r) in enumerate(feas)}
+    for i, (_, r) in enumerate(feas):
+        beaten = any(all(x <= y for x, y in zip(key[j], key[i])) and key[j] != key[i] for j in key)
+        if r.pareto == beaten:
+            err(f"summary.composition.rows: {r.robots[:6]} pareto {str(r.pareto).lower()}, but it is "
+                f"{'' if beaten else 'not '}beaten in robots, time and energy at once")
+    for _, r in rows:
+        if r.pareto and r.status not in ("answer", "feasible"):
+            err(f"summary.composition.rows: {r.robots[:6]} on the Pareto front without meeting the goal")
+
+
+def _check_composition_proof(c, rows, classes, full: Problem, trt: int, err) -> None:
+    """Every composition of fewer robots than the answer (all, without one) lies within a row
+    proven impossible (by padding when every robot can wait through TRT, else is one)."""
+    import itertools
+
+    proven = [k for k, r in rows if r.status in ("bound", "infeasible")]
+    can_wait = all(r.battery_J - r.reserve_J >= trt * full.costs[r.profile].base_epoch_J for r in full.robots)
+    answer = next((k for k, r in rows if r.status == "answer"), None)
+    limit = sum(answer) - 1 if answer is not None else len(full.robots)
+    if can_wait != c.monotone:
+        err(f"summary.composition.monotone: {str(c.monotone).lower()} claimed, every robot can wait through "
+            f"TRT: {str(can_wait).lower()}")
+    sizes = range(limit, limit + 1) if can_wait else range(1, limit + 1)
+    for counts in itertools.product(*(range(len(k) + 1) for k in classes)):
+        if sum(counts) == 0 or sum(counts) not in sizes:
+            continue
+        if not any(counts == p or (can_wait and all(a <= b for a, b in zip(counts, p))) for p in proven):
+            err(f"summary.composition.minimal_proven: true, but the composition {counts} (per class) is not "
+                "within one proven impossible")
+            return
+# --- end fleet composition ---
 
 
 def _check_source(claim, where, chosen, s, pd, plan, rep, full: Problem, trt, plan_name: str = "plan") -> None:
@@ -498,6 +618,7 @@ def check_plan_file(doc, mission, grid, costs, source: str, require_trt: bool = 
                           problem_of_robots(mission, grid, costs, key, source, field))
         return built[key]
 
+    problem_of.costs_of = {m.robot_id: m.cost for m in mission.fleet}  # fleet.N.cost per robot (composition)
     plan = plan_from_document(doc)
     problem = None
     if plan is not None:
