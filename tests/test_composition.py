@@ -56,7 +56,8 @@ def names(mission, robots) -> frozenset:
 POOLS = {
     # every robot can wait through TRT: bounds rule out what lies within a ruled-out composition
     "monotone": pool([("w-full", 100), ("w-low", 1)], [("q-a", 100), ("q-b", 100)]),
-    # q-low cannot stay powered through TRT: every composition is bounded on its own
+    # q-low cannot stay powered through TRT: a bound that rules out a composition with it does
+    # not rule out the same without it
     "not monotone": pool([("w-full", 100), ("w-low", 1)], [("q-a", 100), ("q-low", 1.5)]),
 }
 
@@ -67,7 +68,8 @@ def test_search_agrees_with_brute_force(which):
     truth = brute_force(mission)
     result = plan_mission(mission)
     search = result.composition
-    assert search.monotone == (which == "monotone")
+    full = tuple(len(c.members) for c in search.classes)
+    assert (search.waitable == full) == (which == "monotone")
     smallest = min(len(s) for s, t in truth.items() if t is not None)
     assert result.answer is not None and len(result.answer.robot_ids) == smallest
     best_time = min(t for s, t in truth.items() if t is not None and len(s) == smallest)

@@ -7,13 +7,15 @@ spends the same energy from a fuller battery above the same reserve), so a compo
 a count per class, sent as the most charged robots of each class: identical robots are
 never enumerated as permutations, and robots of one class never as different subsets.
 
-**Bounds prune compositions.** When every robot of the pool can wait at its start through
-TRT above its reserve, a plan for a composition is one for every larger composition (the
-added robots wait), so a composition the lower bound rules out rules out everything within
-it. The search bounds the whole pool first, then, per count vector of the other classes
-(largest first), bisects the count of the last class for the largest one the bound rules
-out; every composition within a ruled-out one is pruned without being bounded or solved.
-Otherwise (some robot cannot afford to wait) every composition is bounded on its own.
+**Bounds prune compositions.** A plan for a composition is one for a larger composition
+whose added robots can wait at their start through TRT above their reserve (they wait), so
+a composition the lower bound rules out rules out every composition within it that differs
+only by such robots (within a class the robots that can wait are the most charged ones: a
+count per class, ``CompositionSearch.waitable``). The search bounds the whole pool first,
+then, per count vector of the other classes (largest first), bisects the count of the last
+class for the largest one the bound rules out; a composition within a ruled-out one is
+pruned without being bounded or solved. Any other composition is bounded just before it
+would be solved.
 
 **Solves.** Fleet sizes n = 1, 2, ...: every composition of n robots that is neither
 pruned nor a superset of a feasible composition is solved. The answer is the least n with
@@ -91,7 +93,7 @@ class CompositionSearch:
 
     classes: tuple[RobotClass, ...]
     prefer: str
-    monotone: bool  # every robot can wait through TRT: a bound rules out what lies within
+    waitable: tuple[int, ...]  # per class: its most charged robots that can wait through TRT
     records: dict[tuple[int, ...], CompositionRecord] = field(default_factory=dict)
     bounds: dict[tuple[int, ...], BoundResult] = field(default_factory=dict)
     tops: list[tuple[int, ...]] = field(default_factory=list)  # compositions ruled out by their own bound
@@ -102,11 +104,14 @@ class CompositionSearch:
         """True when ``counts`` sends at most as many robots of each class as ``top``."""
         return all(c <= t for c, t in zip(counts, top))
 
+    def covers(self, top: tuple[int, ...], counts: tuple[int, ...]) -> bool:
+        """True when ``top`` is ``counts`` plus robots that can wait through TRT (infeasible
+        ``top`` then means infeasible ``counts``)."""
+        return all(c == t or (c < t <= w) for c, t, w in zip(counts, top, self.waitable))
+
     def pruned(self, counts: tuple[int, ...]) -> bool:
-        """Ruled out by a bound: its own, or (monotone) that of a composition it lies within."""
-        if counts in self.bounds and self.bounds[counts].lower_bound_epochs is None:
-            return True
-        return self.monotone and any(self.within(counts, t) for t in self.tops)
+        """Ruled out by a bound: its own, or that of a composition covering it."""
+        return any(self.covers(t, counts) for t in self.tops)
 
     def of_size(self, n: int) -> list[CompositionRecord]:
         """The compositions of ``n`` robots, least cost first, then in class order."""
@@ -177,13 +182,13 @@ class SearchContext:
 def search_compositions(mission, ctx: SearchContext) -> CompositionSearch:
     """Bound, prune and solve the compositions of the mission's fleet (module docstring)."""
     classes = robot_classes(mission)
-    s = CompositionSearch(classes, mission.spec.sizing.prefer, monotone=False)
+    s = CompositionSearch(classes, mission.spec.sizing.prefer, waitable=())
     for counts in itertools.product(*(range(len(c.members) + 1) for c in classes)):
         if sum(counts):
             robots = tuple(i for c, k in zip(classes, counts) for i in c.members[:k])
             s.records[counts] = CompositionRecord(counts, robots, cost=sum(mission.fleet[i].cost for i in robots))
     full = tuple(len(c.members) for c in classes)
-    s.monotone = _can_wait(ctx.problem_of(s.records[full].robots), ctx.trt)
+    s.waitable = _waitable(classes, ctx.problem_of(s.records[full].robots), ctx.trt)
     t0 = time.perf_counter()
     _bound_phase(s, ctx, full)
     s.bound_time_s = time.perf_counter() - t0
@@ -206,11 +211,7 @@ def _bound(s: CompositionSearch, ctx: SearchContext, counts: tuple[int, ...]) ->
 
 
 def _bound_phase(s: CompositionSearch, ctx: SearchContext, full: tuple[int, ...]) -> None:
-    """Rule out compositions by the bound, bounding as few as monotonicity allows."""
-    if not s.monotone:
-        for counts in s.records:
-            _bound(s, ctx, counts)
-        return
+    """Rule out compositions by the bound, bounding as few as the covering allows."""
     if _bound(s, ctx, full):
         return
     last = full[-1]
@@ -240,6 +241,8 @@ def _solve_phase(s: CompositionSearch, ctx: SearchContext, pool: int) -> None:
                 continue
             if any(s.within(f, r.counts) for f in feasible):
                 r.status, r.reason = NOT_NEEDED, "contains a smaller composition that meets the goal"
+            elif _bound(s, ctx, r.counts):
+                r.status, r.reason = BOUND, s.bounds[r.counts].reason
             else:
                 todo.append(r)
         for j, r in enumerate(todo):
@@ -286,9 +289,16 @@ def _solve_one(s: CompositionSearch, ctx: SearchContext, r: CompositionRecord, l
         ctx.progress(r.size, out)
 
 
-def _can_wait(problem: Problem, trt: int) -> bool:
-    """True when every robot can stay powered at its start for TRT steps above its reserve."""
-    return all(r.battery_J - r.reserve_J >= trt * problem.costs[r.profile].base_epoch_J for r in problem.robots)
+def _waitable(classes: tuple[RobotClass, ...], full: Problem, trt: int) -> tuple[int, ...]:
+    """Per class, how many of its most charged robots can stay powered at their start through
+    TRT above their reserve (``full``: the problem of the whole pool, class by class)."""
+    can = [r.battery_J - r.reserve_J >= trt * full.costs[r.profile].base_epoch_J for r in full.robots]
+    out, at = [], 0
+    for c in classes:
+        flags = can[at: at + len(c.members)]
+        out.append(next((i for i, ok in enumerate(flags) if not ok), len(flags)))
+        at += len(c.members)
+    return tuple(out)
 
 
 __all__ = ["RobotClass", "CompositionRecord", "CompositionSearch", "SearchContext", "robot_classes",

@@ -177,7 +177,6 @@ def composition_summary(result: MissionResult) -> dict:
         "not_needed": search.count(C.NOT_NEEDED),
         "undecided": search.count(C.UNDECIDED),
         "not_reached": search.count(C.NOT_REACHED),
-        "monotone": search.monotone,
         "minimal_proven": search.minimal_proven,
     }
 

@@ -144,7 +144,6 @@ class CompositionDoc(_Doc):
     not_needed: Int
     undecided: Int
     not_reached: Int
-    monotone: StrictBool
     minimal_proven: StrictBool
 
 

@@ -424,25 +424,26 @@ def _check_composition_answer(s, c, rows, err) -> None:
 
 
 def _check_composition_proof(c, rows, classes, full: Problem, trt: int, err) -> None:
-    """Every composition of fewer robots than the answer (all, without one) lies within a row
-    proven impossible (by padding when every robot can wait through TRT, else is one)."""
+    """Every composition of fewer robots than the answer (all, without one) is covered by a row
+    proven impossible: the same, or it plus robots that can wait at their start through TRT
+    (a plan for it would be one for the row, the added robots waiting)."""
     import itertools
 
     proven = [k for k, r in rows if r.status in ("bound", "infeasible")]
-    can_wait = all(r.battery_J - r.reserve_J >= trt * full.costs[r.profile].base_epoch_J for r in full.robots)
+    by_id = {r.robot_id: r for r in full.robots}
+    waits = lambda r: r.battery_J - r.reserve_J >= trt * full.costs[r.profile].base_epoch_J  # noqa: E731
+    waitable = [next((i for i, rid in enumerate(k) if not waits(by_id[rid])), len(k)) for k in classes]
     answer = next((k for k, r in rows if r.status == "answer"), None)
     limit = sum(answer) - 1 if answer is not None else len(full.robots)
-    if can_wait != c.monotone:
-        err(f"summary.composition.monotone: {str(c.monotone).lower()} claimed, every robot can wait through "
-            f"TRT: {str(can_wait).lower()}")
-    sizes = range(limit, limit + 1) if can_wait else range(1, limit + 1)
     for counts in itertools.product(*(range(len(k) + 1) for k in classes)):
-        if sum(counts) == 0 or sum(counts) not in sizes:
+        if not 1 <= sum(counts) <= limit:
             continue
-        if not any(counts == p or (can_wait and all(a <= b for a, b in zip(counts, p))) for p in proven):
+        if not any(all(x == t or x < t <= w for x, t, w in zip(counts, p, waitable)) for p in proven):
             err(f"summary.composition.minimal_proven: true, but the composition {counts} (per class) is not "
-                "within one proven impossible")
+                "covered by one proven impossible")
             return
+
+
 # --- end fleet composition ---
 
 
