@@ -163,3 +163,13 @@ def test_paper_500m_answers_from_one_mission(examples_dir):
     assert by_robots[("quadruped-1",)].status in (C.BOUND, C.INFEASIBLE)
     assert by_robots[("quadruped-1", "quadruped-2")].status == C.FEASIBLE
     assert search.pareto() == {by_robots[("wheeled-1",)].counts, by_robots[("quadruped-1", "quadruped-2")].counts}
+
+
+def test_robots_alike_but_for_their_cost_send_the_cheap_ones():
+    d = pool([], [])
+    d.update(tfs=6, fleet=[{**WHEELED, "cost": 5.0, "robots": [{"name": f"dear-{i}"} for i in range(3)]},
+                           {**WHEELED, "robots": [{"name": f"cheap-{i}"} for i in range(3)]}])
+    d["sizing"] = {"alternatives": False}
+    result = plan_mission(parse_mission(d))
+    assert result.composition is not None
+    assert sorted(result.answer.robot_ids) == ["cheap-0", "cheap-1", "cheap-2"]

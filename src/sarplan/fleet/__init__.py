@@ -248,10 +248,10 @@ def _can_pad(problem: Problem, trt: int) -> bool:
     return all(r.battery_J - r.reserve_J >= trt * problem.costs[r.profile].base_epoch_J for r in problem.robots)
 
 
-def _interchangeable(mission: Mission) -> bool:
-    """True when every robot of the fleet has the same figures, start, charge, availability and
-    cost (any k of them are alike)."""
-    alike = {(m.start.model_dump_json(), member_charge_J(mission, m), m.available_from_s, m.cost)
+def _interchangeable(mission: Mission, cost: bool = False) -> bool:
+    """True when every robot of the fleet has the same figures, start, charge and availability
+    (any k of them are alike), and with ``cost`` the same cost."""
+    alike = {(m.start.model_dump_json(), member_charge_J(mission, m), m.available_from_s, m.cost if cost else 0)
              for m in mission.fleet}
     return len(set(member_cost_keys(mission))) == 1 and len(alike) == 1
 
@@ -262,7 +262,7 @@ def _by_composition(mission: Mission) -> bool:
     compositions: then robots join in capability order, ``sizing_order``)."""
     from sarplan.fleet.composition import MAX_COMPOSITIONS, composition_count, robot_classes
 
-    return not _interchangeable(mission) and composition_count(robot_classes(mission)) <= MAX_COMPOSITIONS
+    return not _interchangeable(mission, cost=True) and composition_count(robot_classes(mission)) <= MAX_COMPOSITIONS
 
 
 def _plan_by_composition(result: MissionResult, sizing: _Sizing, options: SolverOptions, deadline: float,

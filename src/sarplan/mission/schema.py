@@ -124,7 +124,7 @@ class FleetGroup(_Strict):
     def _count_of_robots(self) -> "FleetGroup":
         if self.robots is not None:
             if self.count is not None and self.count != len(self.robots):
-                raise ValueError(f"count is {self.count} but {len(self.robots)} robots are listed")
+                raise ValueError(f"count is {self.count} but {len(self.robots)} robot(s) are listed")
             object.__setattr__(self, "count", len(self.robots))
         return self
 

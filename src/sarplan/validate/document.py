@@ -288,7 +288,7 @@ def _check_tried(s, pd, plan, rep, ok_plan, full: Problem, trt, epoch_s, problem
     _check_skipped(s, full, trt, problem_of, out)
     before = s.per_fleet_size[:-1] if s.feasible else s.per_fleet_size
     proven = all(_proven_too_small(e, trt) for e in before)
-    alike = len({(r.profile, r.start_cell) for r in full.robots}) == 1
+    alike = len({(r.profile, r.start_cell, r.battery_J, r.free_from) for r in full.robots}) == 1
     if s.composition is not None:  # the composition search proves (or not) every smaller composition
         proven = proven and s.composition.minimal_proven
         alike = True
