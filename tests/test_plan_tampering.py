@@ -25,7 +25,10 @@ from conftest import EXAMPLES
 VALID, INVALID, BAD_INPUT, NOT_MET = 0, 1, 2, 3
 # What the file records about the run itself: not re-derivable, checked for type only.
 HISTORY = re.compile(r"^summary\.(solve_time_s|notes\.\d+|reason|per_fleet_size\.\d+\.(solve_time_s|reason|method)"
-                     r"|(best_effort|max_coverage)\.(solve_time_s|reason))$")
+                     r"|(best_effort|max_coverage)\.(solve_time_s|reason)"
+                     # the composition search: reasons, bounds computed, and the time and energy of the
+                     # compositions whose plans the file does not hold (checked against their bound and TRT)
+                     r"|composition\.(bounds|rows\.\d+\.(reason|mission_time_s|energy_J)))$")
 HUGE = 2**70
 
 

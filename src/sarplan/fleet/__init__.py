@@ -28,8 +28,8 @@ import numpy as np
 
 from sarplan.grid import build_grid
 from sarplan.mission import Mission
-from sarplan.problem import (build_problem, err_basis_cells, fleet_costs, member_charge_J, member_cost_keys,
-                             reachable_cells)
+from sarplan.problem import (build_problem, err_basis_cells, fleet_costs, free_from_steps, member_charge_J,
+                             member_cost_keys, reachable_cells)
 from sarplan.solvers import SolveOutcome, SolverOptions, solve
 from sarplan.solvers.bounds import BoundResult, coverage_upper_bound, lower_bound
 from sarplan.solvers.constructive import greedy_walks, legs_of
@@ -182,31 +182,32 @@ def plan_mission(
 
 
 def sizing_order(mission: Mission, grid: Grid, costs: dict[str, ArcCosts]) -> tuple[int, ...]:
-    """Order in which robots join the fleet: most cells it could explore by TRT first.
-
-    A robot's capacity is the smaller of its time (TRT over its typical move's epochs) and
-    its battery (charge above the reserve, after the base energy of TRT epochs, over a
-    typical cell's motion and exploring energy). Ties go by the robot's figures and start,
-    never by where the mission lists it.
-    """
+    """Order in which robots join the fleet: most cells it could explore by TRT first
+    (``robot_capacity``). Ties go by the robot's figures and start, never by where the
+    mission lists it."""
     keys = member_cost_keys(mission)
-    spec, trt = mission.spec, mission.trt_epochs
-
-    def capacity(i: int) -> float:
-        member, c = mission.fleet[i], costs[keys[i]]
-        moving = c.src != c.dst
-        if not moving.any():
-            return 0.0
-        epochs = float(np.median(c.epochs[moving]))
-        per_cell = float(np.median(c.energy_J[moving])) + float(np.median(c.explore_J)) + 1e-9
-        charge = member_charge_J(mission, member) - member.profile.battery_J * spec.battery.reserve_percent / 100.0
-        by_battery = max(0.0, charge - trt * c.base_epoch_J) / per_cell
-        return min(trt / epochs, by_battery)
 
     def start_of(i: int) -> str:
         return mission.fleet[i].start.model_dump_json()
 
-    return tuple(sorted(range(len(mission.fleet)), key=lambda i: (-round(capacity(i), 6), keys[i], start_of(i), i)))
+    return tuple(sorted(range(len(mission.fleet)),
+                        key=lambda i: (-round(robot_capacity(mission, costs, i), 6), keys[i], start_of(i), i)))
+
+
+def robot_capacity(mission: Mission, costs: dict[str, ArcCosts], i: int) -> float:
+    """Cells robot ``i`` of the fleet could explore by TRT, roughly: the smaller of its time (TRT
+    over its typical move's epochs) and its battery (its charge above the reserve, after the
+    base energy of TRT epochs, over a typical cell's motion and exploring energy)."""
+    spec, trt = mission.spec, mission.trt_epochs
+    member, c = mission.fleet[i], costs[member_cost_keys(mission)[i]]
+    moving = c.src != c.dst
+    if not moving.any():
+        return 0.0
+    epochs = float(np.median(c.epochs[moving]))
+    per_cell = float(np.median(c.energy_J[moving])) + float(np.median(c.explore_J)) + 1e-9
+    charge = member_charge_J(mission, member) - member.profile.battery_J * spec.battery.reserve_percent / 100.0
+    by_battery = max(0.0, charge - trt * c.base_epoch_J) / per_cell
+    return min(trt / epochs, by_battery)
 
 
 def screen_by_bound(sizing: _Sizing, tfs: int, trt: int, bound_of=lower_bound) -> dict[int, SolveOutcome]:
@@ -251,7 +252,7 @@ def _can_pad(problem: Problem, trt: int) -> bool:
 def _interchangeable(mission: Mission, cost: bool = False) -> bool:
     """True when every robot of the fleet has the same figures, start, charge and availability
     (any k of them are alike), and with ``cost`` the same cost."""
-    alike = {(m.start.model_dump_json(), member_charge_J(mission, m), m.available_from_s, m.cost if cost else 0)
+    alike = {(m.start.model_dump_json(), member_charge_J(mission, m), free_from_steps(mission, m), m.cost if cost else 0)
              for m in mission.fleet}
     return len(set(member_cost_keys(mission))) == 1 and len(alike) == 1
 
@@ -277,7 +278,8 @@ def _plan_by_composition(result: MissionResult, sizing: _Sizing, options: Solver
                              basis_cells=sizing.basis)
 
     ctx = SearchContext(problem_of, lower_bound, solver, _check, options, deadline, trt,
-                        alternatives=mission.spec.sizing.alternatives, progress=progress)
+                        alternatives=mission.spec.sizing.alternatives, progress=progress,
+                        capacity=lambda i: robot_capacity(mission, sizing.costs, i))
     search = search_compositions(mission, ctx)
     result.composition = search
     result.required_cells = problem_of(next(iter(search.records.values())).robots).required_cells
@@ -300,10 +302,10 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
     solved nor ruled out by its own bound is bounded (and solved if the bound does not rule it out)."""
     from sarplan.fleet.composition import _bound
 
-    steps = [k for k, n in enumerate(target) for _ in range(n)]
+    klass = {i: k for k, c in enumerate(search.classes) for i in c.members}
     out, counts = [], [0] * len(target)
-    for k in steps:
-        counts[k] += 1
+    for i in search.records[target].robots:  # most capable first, each class most charged first
+        counts[klass[i]] += 1
         rec = search.records[tuple(counts)]
         problem = rec.problem or problem_of(rec.robots)
         if rec.outcome is None and _bound(search, _BoundOnly(problem_of), rec.counts):

@@ -129,9 +129,11 @@ class CompositionSearch:
 
     @property
     def minimal_proven(self) -> bool:
-        """Every composition of fewer robots than the answer (of any size without one) is proven impossible."""
+        """Every composition of fewer robots than the answer (of any size without one) is proven
+        impossible: ruled out by a bound or a solve, or covered by one that is."""
         limit = self.records[self.answer].size if self.answer is not None else math.inf
-        return all(r.status in (INFEASIBLE, BOUND, PRUNED) for r in self.records.values() if r.size < limit)
+        proven = [r.counts for r in self.records.values() if r.status in (INFEASIBLE, BOUND)]
+        return all(any(self.covers(p, r.counts) for p in proven) for r in self.records.values() if r.size < limit)
 
     def pareto(self) -> set[tuple[int, ...]]:
         """Feasible compositions no other feasible one beats in robots, mission time and energy at once."""
@@ -177,18 +179,21 @@ class SearchContext:
     trt: int
     alternatives: bool = True
     progress: Callable | None = None  # progress(n, outcome) after each solve
+    capacity: Callable[[int], float] = lambda i: 0.0  # a fleet index -> cells it could explore by TRT
 
 
 def search_compositions(mission, ctx: SearchContext) -> CompositionSearch:
     """Bound, prune and solve the compositions of the mission's fleet (module docstring)."""
     classes = robot_classes(mission)
     s = CompositionSearch(classes, mission.spec.sizing.prefer, waitable=())
+    order = _joining_order(classes, ctx.capacity)
     for counts in itertools.product(*(range(len(c.members) + 1) for c in classes)):
         if sum(counts):
-            robots = tuple(i for c, k in zip(classes, counts) for i in c.members[:k])
+            chosen = {i for c, k in zip(classes, counts) for i in c.members[:k]}
+            robots = tuple(i for i in order if i in chosen)
             s.records[counts] = CompositionRecord(counts, robots, cost=sum(mission.fleet[i].cost for i in robots))
     full = tuple(len(c.members) for c in classes)
-    s.waitable = _waitable(classes, ctx.problem_of(s.records[full].robots), ctx.trt)
+    s.waitable = _waitable(classes, s.records[full].robots, ctx.problem_of(s.records[full].robots), ctx.trt)
     t0 = time.perf_counter()
     _bound_phase(s, ctx, full)
     s.bound_time_s = time.perf_counter() - t0
@@ -199,6 +204,15 @@ def search_compositions(mission, ctx: SearchContext) -> CompositionSearch:
             r.reason = own.reason if r.status == BOUND else "lies within a composition the bound rules out"
     _solve_phase(s, ctx, sum(full))
     return s
+
+
+def _joining_order(classes: tuple[RobotClass, ...], capacity) -> list[int]:
+    """The pool's robots most capable first (as the planners get them), each class's in its
+    charge order (so that every first few of a composition's robots are a composition)."""
+    key = {i: (-round(capacity(i), 6), k, pos) for k, c in enumerate(classes) for pos, i in enumerate(c.members)}
+    order = sorted(key, key=key.get)
+    slots = {k: iter(c.members) for k, c in enumerate(classes)}
+    return [next(slots[key[i][1]]) for i in order]
 
 
 def _bound(s: CompositionSearch, ctx: SearchContext, counts: tuple[int, ...]) -> bool:
@@ -289,16 +303,12 @@ def _solve_one(s: CompositionSearch, ctx: SearchContext, r: CompositionRecord, l
         ctx.progress(r.size, out)
 
 
-def _waitable(classes: tuple[RobotClass, ...], full: Problem, trt: int) -> tuple[int, ...]:
+def _waitable(classes: tuple[RobotClass, ...], robots: tuple[int, ...], full: Problem, trt: int) -> tuple[int, ...]:
     """Per class, how many of its most charged robots can stay powered at their start through
-    TRT above their reserve (``full``: the problem of the whole pool, class by class)."""
-    can = [r.battery_J - r.reserve_J >= trt * full.costs[r.profile].base_epoch_J for r in full.robots]
-    out, at = [], 0
-    for c in classes:
-        flags = can[at: at + len(c.members)]
-        out.append(next((i for i, ok in enumerate(flags) if not ok), len(flags)))
-        at += len(c.members)
-    return tuple(out)
+    TRT above their reserve (``full``: the problem of the whole pool, its robots ``robots``)."""
+    spec = dict(zip(robots, full.robots))
+    can = {i: r.battery_J - r.reserve_J >= trt * full.costs[r.profile].base_epoch_J for i, r in spec.items()}
+    return tuple(next((p for p, i in enumerate(c.members) if not can[i]), len(c.members)) for c in classes)
 
 
 __all__ = ["RobotClass", "CompositionRecord", "CompositionSearch", "SearchContext", "robot_classes",

@@ -289,6 +289,7 @@ def _check_tried(s, pd, plan, rep, ok_plan, full: Problem, trt, epoch_s, problem
     before = s.per_fleet_size[:-1] if s.feasible else s.per_fleet_size
     proven = all(_proven_too_small(e, trt) for e in before)
     alike = len({(r.profile, r.start_cell, r.battery_J, r.free_from) for r in full.robots}) == 1
+    _check_composition_present(s, full, problem_of, out)
     if s.composition is not None:  # the composition search proves (or not) every smaller composition
         proven = proven and s.composition.minimal_proven
         alike = True
@@ -355,6 +356,11 @@ def _check_composition(s, full: Problem, problem_of, trt: int, out) -> None:
             list(k.robots) not in classes for k in c.classes):
         err(f"summary.composition.classes: the mission's robots alike but for their charge are {classes[:4]}")
         return
+    for i, k in enumerate(c.classes):
+        if k.type != problem_of.types_of[k.robots[0]]:
+            err(f"summary.composition.classes.{i}.type: {k.type!r} claimed, its robots are "
+                f"{problem_of.types_of[k.robots[0]]!r}")
+    _check_composition_counts(c, classes, err)
     counts_of = _counts_reader(classes)
     rows = []
     for i, row in enumerate(c.rows):
@@ -371,12 +377,58 @@ def _check_composition(s, full: Problem, problem_of, trt: int, out) -> None:
         if (row.mission_time_s is not None) != has_plan or (row.energy_J is not None) != has_plan:
             err(f"{where}: a mission time and an energy are given exactly for a composition meeting the goal")
             continue
-        if row.status == "bound" and lower_bound(problem_of(row.robots, f"{where}.robots")).lower_bound_epochs is not None:
-            err(f"{where}.status: 'bound', but the lower bound does not rule out {row.robots[:6]}")
+        lb = lower_bound(problem_of(row.robots, f"{where}.robots")).lower_bound_epochs
+        if (row.status == "bound") != (lb is None):  # a composition is solved only when its bound allows it
+            err(f"{where}.status: {row.status!r}, but the lower bound {'does not rule' if lb is not None else 'rules'} "
+                f"out {row.robots[:6]}")
+        elif has_plan and not lb * full.epoch_s - 1e-6 <= row.mission_time_s <= trt * full.epoch_s + 1e-6:
+            err(f"{where}.mission_time_s: {row.mission_time_s:g} s, outside its lower bound "
+                f"{lb * full.epoch_s:g} s .. TRT {trt * full.epoch_s:g} s")
         rows.append((counts, row))
     _check_composition_answer(s, c, rows, err)
-    if c.minimal_proven:
-        _check_composition_proof(c, rows, classes, full, trt, err)
+    proof = _composition_proof(rows, classes, full, trt)
+    if c.minimal_proven != (proof == ""):
+        err(f"summary.composition.minimal_proven: plan file says {str(c.minimal_proven).lower()}, "
+            + (proof if proof else "every smaller composition is covered by one proven impossible"))
+
+
+def _check_composition_present(s, full: Problem, problem_of, out) -> None:
+    """A composition block exactly when the fleet's robots are not all alike (figures, start,
+    charge, time free, cost) and their compositions are not too many to search."""
+    import math
+
+    from sarplan.fleet.composition import MAX_COMPOSITIONS
+
+    classes = _composition_classes(full, problem_of.costs_of)
+    alike = len({(r.profile, r.start_cell, r.battery_J, r.free_from, problem_of.costs_of[r.robot_id])
+                 for r in full.robots}) == 1
+    searched = not alike and math.prod(len(k) + 1 for k in classes) - 1 <= MAX_COMPOSITIONS
+    if searched and s.composition is None:
+        out.errors.append("summary.composition: missing, but the fleet's robots are not all alike: the sizer "
+                          "searches their compositions")
+    elif not searched and s.composition is not None:
+        out.errors.append("summary.composition: given, but the fleet is sized by joining order (its robots are "
+                          "all alike, or too many compositions)")
+
+
+def _check_composition_counts(c, classes, err) -> None:
+    """The search's counts: as many compositions as the classes give, as many solved and
+    undecided as the rows say, every composition counted once."""
+    import math
+
+    total = math.prod(len(k) + 1 for k in classes) - 1
+    solved = sum(1 for r in c.rows if r.status != "bound")
+    for name, claimed, true in (("compositions", c.compositions, total), ("solved", c.solved, solved),
+                                ("undecided", c.undecided, sum(1 for r in c.rows if r.status == "undecided"))):
+        if claimed != true:
+            err(f"summary.composition.{name}: plan file says {claimed}, the true value is {true}")
+    parts = c.solved + c.ruled_out_by_bound + c.not_needed + c.not_reached
+    if parts != c.compositions:
+        err(f"summary.composition.ruled_out_by_bound: solved, ruled out, not needed and not reached add up to "
+            f"{parts}, not the {c.compositions} compositions (not_needed {c.not_needed}, not_reached {c.not_reached})")
+    if c.ruled_out_by_bound < len(c.rows) - solved or c.bounds < len(c.rows) - solved:
+        err(f"summary.composition.ruled_out_by_bound: {c.ruled_out_by_bound} (from {c.bounds} bounds), fewer than "
+            f"the {len(c.rows) - solved} rows ruled out by their bound")
 
 
 def _counts_reader(classes: list[list[str]]):
@@ -405,6 +457,10 @@ def _check_composition_answer(s, c, rows, err) -> None:
                 f"summary.robots {s.robots[:6]}")
         if s.mission_time_s is not None and abs(a.mission_time_s - s.mission_time_s) > 1e-6 * max(1.0, a.mission_time_s):
             err(f"summary.composition.answer: mission time {a.mission_time_s:g} s, the summary says {s.mission_time_s:g} s")
+        spent = sum(s.energy_J or [])  # the robots sent; robots left at base spent nothing on the plan's routes
+        if a.energy_J < spent - ENERGY_TOL_J * len(a.robots) or (
+                len(s.robots) == len(a.robots) and a.energy_J > spent + ENERGY_TOL_J * len(a.robots)):
+            err(f"summary.composition.answer: energy {a.energy_J:g} J, the plan's robots spend {spent:g} J")
         pick = (lambda r: (r.cost, r.mission_time_s, r.energy_J)) if c.prefer == "time" else (
             lambda r: (r.cost, r.energy_J, r.mission_time_s))
         better = [r for _, r in feas if len(r.robots) < len(a.robots) or (
@@ -423,10 +479,11 @@ def _check_composition_answer(s, c, rows, err) -> None:
             err(f"summary.composition.rows: {r.robots[:6]} on the Pareto front without meeting the goal")
 
 
-def _check_composition_proof(c, rows, classes, full: Problem, trt: int, err) -> None:
-    """Every composition of fewer robots than the answer (all, without one) is covered by a row
-    proven impossible: the same, or it plus robots that can wait at their start through TRT
-    (a plan for it would be one for the row, the added robots waiting)."""
+def _composition_proof(rows, classes, full: Problem, trt: int) -> str:
+    """'' when every composition of fewer robots than the answer (all, without one) is covered
+    by a row proven impossible: the same, or it plus robots that can wait at their start
+    through TRT (a plan for it would be one for the row, the added robots waiting); else the
+    first composition that is not."""
     import itertools
 
     proven = [k for k, r in rows if r.status in ("bound", "infeasible")]
@@ -439,9 +496,8 @@ def _check_composition_proof(c, rows, classes, full: Problem, trt: int, err) -> 
         if not 1 <= sum(counts) <= limit:
             continue
         if not any(all(x == t or x < t <= w for x, t, w in zip(counts, p, waitable)) for p in proven):
-            err(f"summary.composition.minimal_proven: true, but the composition {counts} (per class) is not "
-                "covered by one proven impossible")
-            return
+            return f"but the composition {counts} (per class) is not covered by one proven impossible"
+    return ""
 
 
 # --- end fleet composition ---
@@ -620,6 +676,7 @@ def check_plan_file(doc, mission, grid, costs, source: str, require_trt: bool = 
         return built[key]
 
     problem_of.costs_of = {m.robot_id: m.cost for m in mission.fleet}  # fleet.N.cost per robot (composition)
+    problem_of.types_of = {m.robot_id: m.profile.name for m in mission.fleet}
     plan = plan_from_document(doc)
     problem = None
     if plan is not None:
