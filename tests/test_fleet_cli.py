@@ -113,3 +113,18 @@ def test_validator_checks_that_smaller_compositions_are_proven_impossible(tmp_pa
     (tmp_path / "bad.json").write_text(json.dumps(doc))
     r = _run("validate", "m.yaml", "bad.json", cwd=tmp_path)
     assert r.returncode == 1 and "minimal_proven: true, but the composition" in r.stdout + r.stderr
+
+
+def test_out_of_time_leaves_compositions_not_reached_and_the_file_valid(tmp_path):
+    """A time limit too short for any composition's solve: not reached, not proven, still a valid plan file."""
+    d = yaml.safe_load((EXAMPLES / "paper-500m-mixed.yaml").read_text())
+    d["solver"] = {"time_limit_s": 0.05}
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump(d))
+    r = _run("plan", "m.yaml", "--out", "out", "--json", "--quiet", cwd=tmp_path)
+    assert r.returncode in (0, 3), r.stderr
+    s = json.loads(r.stdout)
+    c = s["composition"]
+    assert c["not_reached"] > 0
+    assert s["feasible"] and c["answer"] is not None  # the fleet sizes of the whole pool found one
+    v = _run("validate", "m.yaml", "out/plan.json", cwd=tmp_path)
+    assert v.returncode in (0, 3), v.stdout + v.stderr

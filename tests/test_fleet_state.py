@@ -100,3 +100,24 @@ def test_bad_sizing_names_the_field():
     with pytest.raises(InputError) as exc:
         parse_mission(mission_dict(sizing={"prefer": "speed"}), source="m.yaml")
     assert "sizing.prefer" in str(exc.value)
+
+
+def test_robot_busy_past_the_mission_end_waits_and_explores_nothing():
+    """A robot free only after the plan ends: one wait to the end, its start not explored by it."""
+    from dataclasses import replace
+
+    from sarplan.solvers import SolverOptions, solve
+
+    fleet = [{**WHEELED, "robots": [{"name": "now"}, {"name": "late", "available_from_s": 2000,
+                                                      "start": {"cell": [4, 4]}}]}]
+    m = parse_mission(mission_dict(tfs=2, fleet=fleet, trt_s=300, err_percent=20))
+    grid, _ = build_grid(m)
+    p = build_problem(m, 2, grid)
+    plan = solve(p, SolverOptions(time_limit_s=10)).plan
+    assert plan is not None and plan.mission_epochs < p.robots[1].free_from
+    late = plan.routes[1].legs
+    assert len(late) == 1 and late[0].src == late[0].dst and late[0].epochs == plan.mission_epochs
+    assert not late[0].explores and plan.explored_epoch[p.robots[1].start_cell] == -1
+    assert validate_plan(p, plan).ok
+    lying = replace(plan, routes=(plan.routes[0], replace(plan.routes[1], legs=(replace(late[0], explores=True),))))
+    assert any("busy until step" in e for e in validate_plan(p, lying).errors)

@@ -287,7 +287,7 @@ def _plan_by_composition(result: MissionResult, sizing: _Sizing, options: Solver
     result.tried = _chain(search, target, problem_of, options, deadline, solver, trt)
     chain_proven = all(_proven_too_small(e.outcome, trt) for e in result.tried[:-1 if search.answer else None])
     result.minimal_proven = chain_proven and search.minimal_proven
-    if search.answer is not None:
+    if search.answer is not None:  # (found by the search, or by the fleet sizes of the whole pool)
         result.answer = _without_idle(result.tried[-1])
     else:
         order = tuple(i for c in search.classes for i in c.members)
@@ -318,6 +318,11 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
             _check(problem, rec.outcome)
         rec.problem = problem
         out.append(FleetSizeResult(rec.size, problem, rec.outcome))
+        plan = rec.outcome.plan
+        if plan is not None and plan.mission_epochs <= trt:  # the search ran out of time before this one
+            if search.answer is None:
+                search.answer, rec.status, rec.reason = rec.counts, "answer", ""
+            break
     return out
 
 

@@ -259,24 +259,26 @@ def _solve_phase(s: CompositionSearch, ctx: SearchContext, pool: int) -> None:
                 r.status, r.reason = BOUND, s.bounds[r.counts].reason
             else:
                 todo.append(r)
+        out_of_time = False
         for j, r in enumerate(todo):
             left = ctx.deadline - time.perf_counter()
             if left < MIN_SOLVE_S:
-                return  # the rest stay not_reached
-            limit = max(MIN_SOLVE_S, SOLVE_SHARE * left / (len(todo) - j))
-            _solve_one(s, ctx, r, limit)
+                out_of_time = True  # the rest stay not_reached
+                break
+            _solve_one(s, ctx, r, max(MIN_SOLVE_S, SOLVE_SHARE * left / (len(todo) - j)))
             if r.status == FEASIBLE:
                 feasible.append(r.counts)
-        if s.answer is None:
-            best = [r for r in todo if r.status == FEASIBLE]
-            if best:
-                s.answer = min(best, key=lambda r: _preference(mission_names(r, ctx), r, s.prefer)).counts
-                s.records[s.answer].status = ANSWER
+        best = [r for r in todo if r.status == FEASIBLE]
+        if s.answer is None and best:
+            s.answer = min(best, key=lambda r: _preference(_names(r), r, s.prefer)).counts
+            s.records[s.answer].status = ANSWER
+        if out_of_time:
+            return
 
 
-def mission_names(r: CompositionRecord, ctx: SearchContext) -> tuple[str, ...]:
-    """The robot names of a composition, sorted (the last tie-break)."""
-    return tuple(sorted(rb.robot_id for rb in r.problem.robots)) if r.problem else ()
+def _names(r: CompositionRecord) -> tuple[str, ...]:
+    """The robot names of a solved composition, sorted (the last tie-break)."""
+    return tuple(sorted(rb.robot_id for rb in r.problem.robots))
 
 
 def _preference(names: tuple[str, ...], r: CompositionRecord, prefer: str) -> tuple:

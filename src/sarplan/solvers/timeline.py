@@ -107,6 +107,8 @@ def _fit(problem: Problem, raw_routes: list[list[RawLeg]], mission: int) -> list
                 break
             out.append((src, dst, ep))
             t, here = t + ep, dst
+        if t == 0 and robot.free_from > 0 and mission > 0:  # a busy robot cut before it moves: its leading wait
+            out, t = [(here, here, min(robot.free_from, mission))], min(robot.free_from, mission)
         out.extend(_waits(here, mission - t, problem.continuous))
         fitted.append(out)
     return fitted
@@ -190,7 +192,8 @@ def _explore_pass(problem: Problem, raw_routes: list[list[RawLeg]]) -> _Pass:
         row = []
         for li, (src, dst, ep) in enumerate(legs):
             row.append((t, src, dst, ep))
-            arrivals.append((t + ep, ri, li, dst))
+            if t + ep >= problem.robots[ri].free_from or src != dst:  # a busy robot explores nothing
+                arrivals.append((t + ep, ri, li, dst))
             t += ep
         timed.append(row)
     arrivals.sort()

@@ -95,8 +95,8 @@ def _check_routes(problem: Problem, plan: Plan, err) -> list:
             where = f"{at}.legs.{li}: {name} leg {li} (epoch {leg.start_epoch})"
             if leg.start_epoch != t:
                 err(f"{where}: starts at epoch {leg.start_epoch}, robot is free at {t}")
-            if leg.start_epoch < robot.free_from and not (leg.src == leg.dst and
-                                                          leg.start_epoch + leg.epochs >= robot.free_from):
+            busy_until = min(robot.free_from, plan.mission_epochs)  # a plan may end before the robot is free
+            if leg.start_epoch < busy_until and not (leg.src == leg.dst and leg.start_epoch + leg.epochs >= busy_until):
                 err(f"{where}: the robot is busy until step {robot.free_from}: its route must start with a "
                     f"wait of that long in cell {robot.start_cell}")
             if leg.src != here:
@@ -115,7 +115,10 @@ def _check_routes(problem: Problem, plan: Plan, err) -> list:
                 err(f"{where}: {leg.src} -> {leg.dst} takes {leg.epochs * problem.epoch_s:.3f} s in the plan, its travel "
                     f"time {float(costs.travel_s[a]):.3f} s rounded up to the {problem.epoch_s:g} s step is not that")
             t, here = leg.start_epoch + leg.epochs, leg.dst
-            arrivals.append((t, ri, li, leg.dst, leg.explores))
+            if t >= robot.free_from or leg.src != leg.dst:  # a robot still busy explores nothing
+                arrivals.append((t, ri, li, leg.dst, leg.explores))
+            elif leg.explores:
+                err(f"{where}: explores, but the robot is busy until step {robot.free_from}")
         if t != M:
             err(f"{at}.legs: {name}: route ends at epoch {t}, plan.mission_epochs is {M}")
     return arrivals

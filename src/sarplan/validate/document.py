@@ -446,7 +446,10 @@ def _check_composition_answer(s, c, rows, err) -> None:
     """The answer row: the summary's robots, fewest robots, then cost and the preference; the Pareto flags."""
     feas = [(k, r) for k, r in rows if r.status in ("answer", "feasible")]
     answers = [(k, r) for k, r in rows if r.status == "answer"]
-    if len(answers) != (1 if s.feasible else 0) or (c.answer is None) == s.feasible:
+    # feasible without an answer row: the search ran out of time and the whole fleet's best effort answers
+    from_best_effort = s.feasible and c.answer is None and s.best_effort is not None
+    if len(answers) != (1 if s.feasible and not from_best_effort else 0) or (
+            c.answer is not None and not s.feasible) or (s.feasible and c.answer is None and not from_best_effort):
         err(f"summary.composition.answer: {len(answers)} answer rows and answer {c.answer!r} for a "
             f"{'feasible' if s.feasible else 'not feasible'} summary")
         return
