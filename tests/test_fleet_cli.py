@@ -112,7 +112,7 @@ def test_validator_checks_that_smaller_compositions_are_proven_impossible(tmp_pa
     c["rows"] = [r for r in c["rows"] if len(r["robots"]) != 2]
     (tmp_path / "bad.json").write_text(json.dumps(doc))
     r = _run("validate", "m.yaml", "bad.json", cwd=tmp_path)
-    assert r.returncode == 1 and "minimal_proven: true, but the composition" in r.stdout + r.stderr
+    assert r.returncode == 1 and "minimal_proven: plan file says true, but the composition" in r.stdout + r.stderr
 
 
 def test_out_of_time_leaves_compositions_not_reached_and_the_file_valid(tmp_path):
