@@ -6,8 +6,6 @@ from __future__ import annotations
 import itertools
 import json
 import random
-import subprocess
-import sys
 
 import pytest
 import yaml
