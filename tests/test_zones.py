@@ -119,9 +119,9 @@ def test_every_planner_keeps_each_type_out_of_what_it_cannot_pass(method):
     assert plan is not None and validate_plan(p, plan).ok
     hole, rubble = (z.cells.reshape(-1) for z in g.zones)
     by = {r.robot_id: r.cells for r in plan.routes}
-    assert not hole[by["wheeled-1"]].any() and not hole[by["quadruped-2"]].any()
+    assert not hole[by["wheeled-1"]].any() and not hole[by["quadruped-1"]].any()
     assert not rubble[by["wheeled-1"]].any()
-    assert rubble[by["quadruped-2"]].any()  # ERR 100 %: the quadruped explores the rubble
+    assert rubble[by["quadruped-1"]].any()  # ERR 100 %: the quadruped explores the rubble
     assert out.lower_bound_epochs <= plan.mission_epochs
     if method == "milp":  # the bound, on the per-type tables, is below the proven optimum
         assert plan.info.status.value == "optimal"

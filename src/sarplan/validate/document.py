@@ -295,7 +295,12 @@ def _check_tried(s, pd, plan, rep, ok_plan, full: Problem, trt, epoch_s, problem
     _check_skipped(s, full, trt, problem_of, out)
     before = s.per_fleet_size[:-1] if s.feasible else s.per_fleet_size
     proven = all(_proven_too_small(e, trt) for e in before)
-    alike = len({(r.profile, r.start_cell) for r in full.robots}) == 1
+    alike = len({(r.profile, r.start_cell, r.battery_J, r.free_from) for r in full.robots}) == 1
+    _check_composition_present(s, full, problem_of, out)
+    if s.composition is not None:  # the composition search proves (or not) every smaller composition
+        proven = proven and s.composition.minimal_proven
+        alike = True
+        _check_composition(s, full, problem_of, trt, out)
     claim.eq("minimal_fleet_proven", s.minimal_fleet_proven, proven and (alike or not s.feasible))
     verdict = "feasible" if s.feasible else "infeasible" if proven else "undecided"
     claim.eq("verdict", s.verdict, verdict)
@@ -331,6 +336,181 @@ def _source_entry(s):
     if s.max_coverage is not None and s.max_coverage.fleet_size is not None:
         return s.max_coverage, "max_coverage"
     return None, ""
+
+
+# --- fleet composition: summary.composition ---
+def _composition_classes(full: Problem, costs_of: dict[str, float]) -> list[list[str]]:
+    """The pool's classes re-derived from the mission: robots alike but for their charge
+    (cost table, start, time free, cost), each most charge first (then by name)."""
+    groups: dict[tuple, list] = {}
+    for r in full.robots:
+        groups.setdefault((r.profile, r.start_cell, r.free_from, costs_of[r.robot_id]), []).append(r)
+    return sorted(([r.robot_id for r in sorted(g, key=lambda r: (-r.battery_J, r.robot_id))]
+                   for g in groups.values()), key=lambda ids: ids[0])
+
+
+def _check_composition(s, full: Problem, problem_of, trt: int, out) -> None:
+    """The composition block: its classes, that each row sends the most charged robots of each
+    class, that rows said ruled out by the bound are, the answer (fewest robots, then the
+    preference), the Pareto flags, and that every smaller composition is proven impossible
+    when it claims so."""
+    from sarplan.solvers.bounds import lower_bound
+
+    c, err = s.composition, out.errors.append
+    costs_of = problem_of.costs_of
+    classes = _composition_classes(full, costs_of)
+    if sorted(sorted(k.robots) for k in c.classes) != sorted(sorted(k) for k in classes) or any(
+            list(k.robots) not in classes for k in c.classes):
+        err(f"summary.composition.classes: the mission's robots alike but for their charge are {classes[:4]}")
+        return
+    for i, k in enumerate(c.classes):
+        if k.type != problem_of.types_of[k.robots[0]]:
+            err(f"summary.composition.classes.{i}.type: {k.type!r} claimed, its robots are "
+                f"{problem_of.types_of[k.robots[0]]!r}")
+    _check_composition_counts(c, classes, err)
+    counts_of = _counts_reader(classes)
+    rows = []
+    for i, row in enumerate(c.rows):
+        where = f"summary.composition.rows.{i}"
+        counts = counts_of(row.robots)
+        if counts is None:
+            err(f"{where}.robots: not the most charged robots of each class ({row.robots[:6]})")
+            continue
+        if row.reserve != len(full.robots) - len(row.robots):
+            err(f"{where}.reserve: {row.reserve} claimed, {len(full.robots) - len(row.robots)} robots stay at base")
+        if abs(row.cost - sum(costs_of[r] for r in row.robots)) > 1e-9 * max(1.0, row.cost):
+            err(f"{where}.cost: {row.cost:g} claimed, its robots cost {sum(costs_of[r] for r in row.robots):g}")
+        has_plan = row.status in ("answer", "feasible")
+        if (row.mission_time_s is not None) != has_plan or (row.energy_J is not None) != has_plan:
+            err(f"{where}: a mission time and an energy are given exactly for a composition meeting the goal")
+            continue
+        lb = lower_bound(problem_of(row.robots, f"{where}.robots")).lower_bound_epochs
+        if (row.status == "bound") != (lb is None):  # a composition is solved only when its bound allows it
+            err(f"{where}.status: {row.status!r}, but the lower bound {'does not rule' if lb is not None else 'rules'} "
+                f"out {row.robots[:6]}")
+        elif has_plan and not lb * full.epoch_s - 1e-6 <= row.mission_time_s <= trt * full.epoch_s + 1e-6:
+            err(f"{where}.mission_time_s: {row.mission_time_s:g} s, outside its lower bound "
+                f"{lb * full.epoch_s:g} s .. TRT {trt * full.epoch_s:g} s")
+        rows.append((counts, row))
+    _check_composition_answer(s, c, rows, err)
+    proof = _composition_proof(rows, classes, full, trt)
+    if c.minimal_proven != (proof == ""):
+        err(f"summary.composition.minimal_proven: plan file says {str(c.minimal_proven).lower()}, "
+            + (proof if proof else "every smaller composition is covered by one proven impossible"))
+
+
+def _check_composition_present(s, full: Problem, problem_of, out) -> None:
+    """A composition block exactly when the fleet's robots are not all alike (figures, start,
+    charge, time free, cost) and their compositions are not too many to search."""
+    import math
+
+    from sarplan.fleet.composition import MAX_COMPOSITIONS
+
+    classes = _composition_classes(full, problem_of.costs_of)
+    alike = len({(r.profile, r.start_cell, r.battery_J, r.free_from, problem_of.costs_of[r.robot_id])
+                 for r in full.robots}) == 1
+    searched = not alike and math.prod(len(k) + 1 for k in classes) - 1 <= MAX_COMPOSITIONS
+    if searched and s.composition is None:
+        out.errors.append("summary.composition: missing, but the fleet's robots are not all alike: the sizer "
+                          "searches their compositions")
+    elif not searched and s.composition is not None:
+        out.errors.append("summary.composition: given, but the fleet is sized by joining order (its robots are "
+                          "all alike, or too many compositions)")
+
+
+def _check_composition_counts(c, classes, err) -> None:
+    """The search's counts: as many compositions as the classes give, as many solved and
+    undecided as the rows say, every composition counted once."""
+    import math
+
+    total = math.prod(len(k) + 1 for k in classes) - 1
+    solved = sum(1 for r in c.rows if r.status != "bound")
+    for name, claimed, true in (("compositions", c.compositions, total), ("solved", c.solved, solved),
+                                ("undecided", c.undecided, sum(1 for r in c.rows if r.status == "undecided"))):
+        if claimed != true:
+            err(f"summary.composition.{name}: plan file says {claimed}, the true value is {true}")
+    parts = c.solved + c.ruled_out_by_bound + c.not_needed + c.not_reached
+    if parts != c.compositions:
+        err(f"summary.composition.ruled_out_by_bound: solved, ruled out, not needed and not reached add up to "
+            f"{parts}, not the {c.compositions} compositions (not_needed {c.not_needed}, not_reached {c.not_reached})")
+    if c.ruled_out_by_bound < len(c.rows) - solved or c.bounds < len(c.rows) - solved:
+        err(f"summary.composition.ruled_out_by_bound: {c.ruled_out_by_bound} (from {c.bounds} bounds), fewer than "
+            f"the {len(c.rows) - solved} rows ruled out by their bound")
+
+
+def _counts_reader(classes: list[list[str]]):
+    """robots -> count per class, or None when they are not the most charged of each class."""
+    def counts(robots):
+        got = set(robots)
+        if len(got) != len(robots):
+            return None
+        out = tuple(sum(1 for r in k if r in got) for k in classes)
+        return out if got == {r for k, n in zip(classes, out) for r in k[:n]} and sum(out) else None
+    return counts
+
+
+def _check_composition_answer(s, c, rows, err) -> None:
+    """The answer row: the summary's robots, fewest robots, then cost and the preference; the Pareto flags."""
+    feas = [(k, r) for k, r in rows if r.status in ("answer", "feasible")]
+    answers = [(k, r) for k, r in rows if r.status == "answer"]
+    # feasible without an answer row: the search ran out of time and the whole fleet's best effort answers
+    from_best_effort = s.feasible and c.answer is None and s.best_effort is not None
+    if len(answers) != (1 if s.feasible and not from_best_effort else 0) or (
+            c.answer is not None and not s.feasible) or (s.feasible and c.answer is None and not from_best_effort):
+        err(f"summary.composition.answer: {len(answers)} answer rows and answer {c.answer!r} for a "
+            f"{'feasible' if s.feasible else 'not feasible'} summary")
+        return
+    if answers:
+        _, a = answers[0]
+        if list(a.robots) != list(c.answer) or not set(s.robots) <= set(a.robots):
+            err(f"summary.composition.answer: {c.answer[:6]} is not the answer row's robots, or does not hold "
+                f"summary.robots {s.robots[:6]}")
+        if s.mission_time_s is not None and abs(a.mission_time_s - s.mission_time_s) > 1e-6 * max(1.0, a.mission_time_s):
+            err(f"summary.composition.answer: mission time {a.mission_time_s:g} s, the summary says {s.mission_time_s:g} s")
+        spent = sum(s.energy_J or [])  # the robots sent; robots left at base spent nothing on the plan's routes
+        if a.energy_J < spent - ENERGY_TOL_J * len(a.robots) or (
+                len(s.robots) == len(a.robots) and a.energy_J > spent + ENERGY_TOL_J * len(a.robots)):
+            err(f"summary.composition.answer: energy {a.energy_J:g} J, the plan's robots spend {spent:g} J")
+        pick = (lambda r: (r.cost, r.mission_time_s, r.energy_J)) if c.prefer == "time" else (
+            lambda r: (r.cost, r.energy_J, r.mission_time_s))
+        better = [r for _, r in feas if len(r.robots) < len(a.robots) or (
+            len(r.robots) == len(a.robots) and pick(r) < pick(a))]
+        if better:
+            err(f"summary.composition.answer: {better[0].robots[:6]} also meets the goal with fewer robots, or as "
+                f"many and a better {c.prefer} (or cost)")
+    key = {i: (len(r.robots), r.mission_time_s, r.energy_J) for i, (_, r) in enumerate(feas)}
+    for i, (_, r) in enumerate(feas):
+        beaten = any(all(x <= y for x, y in zip(key[j], key[i])) and key[j] != key[i] for j in key)
+        if r.pareto == beaten:
+            err(f"summary.composition.rows: {r.robots[:6]} pareto {str(r.pareto).lower()}, but it is "
+                f"{'' if beaten else 'not '}beaten in robots, time and energy at once")
+    for _, r in rows:
+        if r.pareto and r.status not in ("answer", "feasible"):
+            err(f"summary.composition.rows: {r.robots[:6]} on the Pareto front without meeting the goal")
+
+
+def _composition_proof(rows, classes, full: Problem, trt: int) -> str:
+    """'' when every composition of fewer robots than the answer (all, without one) is covered
+    by a row proven impossible: the same, or it plus robots that can wait at their start
+    through TRT (a plan for it would be one for the row, the added robots waiting); else the
+    first composition that is not."""
+    import itertools
+
+    proven = [k for k, r in rows if r.status in ("bound", "infeasible")]
+    by_id = {r.robot_id: r for r in full.robots}
+    waits = lambda r: r.battery_J - r.reserve_J >= trt * full.costs[r.profile].base_epoch_J  # noqa: E731
+    waitable = [next((i for i, rid in enumerate(k) if not waits(by_id[rid])), len(k)) for k in classes]
+    answer = next((k for k, r in rows if r.status == "answer"), None)
+    limit = sum(answer) - 1 if answer is not None else len(full.robots)
+    for counts in itertools.product(*(range(len(k) + 1) for k in classes)):
+        if not 1 <= sum(counts) <= limit:
+            continue
+        if not any(all(x == t or x < t <= w for x, t, w in zip(counts, p, waitable)) for p in proven):
+            return f"but the composition {counts} (per class) is not covered by one proven impossible"
+    return ""
+
+
+# --- end fleet composition ---
 
 
 def _check_source(claim, where, chosen, s, pd, plan, rep, full: Problem, trt, plan_name: str = "plan") -> None:
@@ -505,6 +685,8 @@ def check_plan_file(doc, mission, grid, costs, source: str, require_trt: bool = 
                           problem_of_robots(mission, grid, costs, key, source, field))
         return built[key]
 
+    problem_of.costs_of = {m.robot_id: m.cost for m in mission.fleet}  # fleet.N.cost per robot (composition)
+    problem_of.types_of = {m.robot_id: m.profile.name for m in mission.fleet}
     plan = plan_from_document(doc)
     problem = None
     if plan is not None:
