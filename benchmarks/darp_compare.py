@@ -79,6 +79,53 @@ def instance(n: int, k: int, starts: str, with_obstacles: bool, seed: int = 0) -
     return build_problem(m, k, g, horizon_epochs=int(need / k * 2.5) + 100), st, blocked
 
 
+def terrain_instance(n: int = 256, k: int = 100, seed: int = 0, cell_m: float = 4.0) -> Problem:
+    """n x n cells of Barcelona's Eixample (DEM slopes + OSM buildings blocked), k robots at distinct
+    street cells (seed), real wheeled batteries, continuous timing, ERR 95 % of the reachable cells."""
+    root = Path(__file__).resolve().parents[1]
+    spec = {
+        "area": {"width_m": n * cell_m, "height_m": n * cell_m, "centre": {"lat": 41.3838, "lon": 2.1547},
+                 "cell_size_m": cell_m},
+        "terrain": {"dem": "data/barcelona_dem_1arcsec.tif", "osm": "data/barcelona_eixample_2012.osm",
+                    "allow_partial_osm": True},
+        "timing": "continuous", "speed_mps": 1.0, "err_percent": 95, "trt_s": 4 * n * n * cell_m / k, "tfs": k,
+        "fleet": [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0}}],
+        "battery": {"reserve_percent": 10}, "conventions": {"err_of": "reachable"},
+    }
+    m = parse_mission(spec, base_dir=root)
+    g, _ = build_grid(m)
+    from scipy import ndimage
+
+    lab, _ = ndimage.label(~g.blocked)
+    big = np.argmax(np.bincount(lab.ravel())[1:]) + 1
+    free = np.argwhere(lab == big)
+    rng = np.random.default_rng(seed)
+    st = [tuple(int(x) for x in free[i]) for i in rng.choice(len(free), k, replace=False)]
+    fleet = [{"profile": "wheeled", "count": 1, "start": {"cell": list(c)}, "overrides": {"max_speed_mps": 1.0}}
+             for c in st]
+    m = parse_mission({**spec, "fleet": fleet}, base_dir=root)
+    return build_problem(m, k, g)
+
+
+def run_terrain(n: int, k: int, time_limit: float) -> None:
+    """The large terrain instance: sarplan only (DARP knows neither batteries nor terrain)."""
+    t0 = time.perf_counter()
+    p = terrain_instance(n, k)
+    t_build = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    out = large.solve_large(p, SolverOptions(time_limit_s=time_limit))
+    dt = time.perf_counter() - t0
+    lb = out.lower_bound_epochs
+    if out.plan is None:
+        print(f"terrain {n}x{n} k={k}: no plan ({out.reason}); build {t_build:.1f} s, solve {dt:.1f} s")
+        return
+    rep = validate_plan(p, out.plan)
+    assert rep.ok, rep.errors[:3]
+    m = out.plan.mission_epochs
+    print(f"terrain {n}x{n} k={k}: mission {p.span(m)}, bound {p.span(lb)}, gap {100 * (m / lb - 1):.1f} %, "
+          f"build {t_build:.1f} s, solve {dt:.1f} s, valid")
+
+
 def previous(problem: Problem, options: SolverOptions):
     """``solve_large`` as it was before the DARP-method candidate (and its early stop)."""
     configs, patience = large._configs, large.CLOSE_PATIENCE
@@ -132,7 +179,13 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 50, 100])
     ap.add_argument("--robots", type=int, nargs="+", default=[4, 10])
     ap.add_argument("--time-limit", type=float, default=30.0)
+    ap.add_argument("--terrain", type=int, nargs=2, metavar=("N", "K"),
+                    help="only the terrain instance: N x N cells of the Eixample, K robots, batteries on")
+    ap.add_argument("--only", choices=("sarplan", "all"), default="all", help="sarplan alone, or every method")
     args = ap.parse_args(argv)
+    if args.terrain:
+        run_terrain(args.terrain[0], args.terrain[1], args.time_limit)
+        return 0
     methods = ("sarplan", "previous", "darp+stc", "DARP (published)")
     print(f"{'instance':28} {'bound':>6} " + " ".join(f"{m[:20]:>20}" for m in methods))
     print(f"{'':28} {'':>6} " + " ".join(f"{'moves   gap  time s':>20}" for _ in methods))

@@ -37,15 +37,14 @@ from scipy import ndimage
 from sarplan.solvers.large.graph import epochs_field
 from sarplan.types import Problem
 
-MAX_ITER = 600  # weight updates at most (then connectivity-keeping transfers finish the balance)
+MAX_ITER = 400  # offset updates at most (then connectivity-keeping transfers finish the balance)
 MAX_TRANSFERS = 20_000  # unit transfers at most in the final balancing
-STEP = 0.02  # first step of each weight (log scale); adapted per robot within [MIN_STEP, MAX_STEP]
-MIN_STEP, MAX_STEP = 1e-4, 0.2
-CC_GAIN = 0.02  # connectivity correction: C_r ranges over [1 - CC_GAIN, 1 + CC_GAIN]
-RELAX_EVERY = 400  # iterations without convergence before the tolerance grows
-RELAX_FACTOR = 1.5
+DAMP, MIN_DAMP = 0.5, 1e-3  # share of the Newton step taken; halved after STALL_ITER updates without a better balance
+STALL_ITER = 25
+MARGIN = 1.0  # steps: units within this of a region's border count in its offset's slope
+TIE = 1e-3  # Euclidean tie-break (per mega-cell) between equally quick robots
 UNREACHABLE = 1e12
-SPREAD = 1.5  # robots sharing a start: seeds within SPREAD x sqrt(robots) mega-cells of it
+HOME_PIECE = 2.0  # a region's piece at its seed stays its main piece unless another is this many times larger
 STALL = 50  # balancing transfers without a lower squared error before it stops
 FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
 
@@ -75,7 +74,8 @@ def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.nda
     """Connected regions of 2 x 2 mega-cells, one per robot, each holding its capacity share of ``target``.
 
     ``epochs_from[r]`` is robot r's fewest-steps field from its start; ``capacity`` the cells
-    each robot can explore (shares are proportional); ``tolerance`` in fine cells.
+    each robot can explore (shares are proportional); ``tolerance`` in fine cells. Robots
+    sharing a start form one group in the balance and split its region into sectors.
     """
     grid = problem.grid
     k = len(problem.robots)
@@ -83,49 +83,161 @@ def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.nda
     cells = np.flatnonzero(target)
     weight = np.bincount(unit_of[cells], minlength=R * C).astype(float)
     units = np.flatnonzero(weight > 0)
-    seeds = _seeds(problem, epochs_from, target, unit_of, weight)
-    dist = _unit_distances(problem, epochs_from, target, unit_of, seeds, R * C)[:, units]
     shares = _shares(capacity, weight.sum())
     w_u = weight[units]
-    seed_pos = np.searchsorted(units, seeds)
-    m = np.ones(k)
-    step = np.full(k, STEP)
-    last_sign = np.zeros(k)
-    corr = np.ones((k, units.size))
-    best = None  # (worst share error, assignment) of the best connected assignment
-    tol = tolerance
-    converged = False
-    it = 0
-    for it in range(1, MAX_ITER + 1):
-        assign = np.argmin(corr * m[:, None] * dist, axis=0)
-        assign[seed_pos] = np.arange(k)
-        held = np.bincount(assign, weights=w_u, minlength=k)
-        err = held - shares
-        corr, connected = _connectivity(_to_grid(assign, units, R, C), seeds, k, corr, units)
-        worst = float(np.abs(err).max())
-        if connected and (best is None or worst < best[0]):
-            best = (worst, assign.copy())
-        if connected and worst <= tol + 1e-9:
-            converged = tol <= tolerance + 1e-9
-            break
-        if it % RELAX_EVERY == 0:
-            tol *= RELAX_FACTOR
-        # per-robot adaptive step (grows while the error keeps its sign, halves when it flips)
-        sign = np.sign(np.where(np.abs(err) <= tolerance, 0.0, err))
-        step = np.clip(np.where(sign * last_sign < 0, step * 0.5, step * 1.1), MIN_STEP, MAX_STEP)
-        last_sign = np.where(sign != 0, sign, last_sign)
-        m *= np.exp(step * sign)
-        if rng is not None and it % 97 == 0:
-            m *= np.exp(rng.normal(0.0, MIN_STEP, k))  # shake weights out of a cycle
-        m /= np.exp(np.log(m).mean())
-    assign = best[1] if best is not None else assign
+    groups = _groups(problem)
+    first = [g[0] for g in groups]
+    dist = _unit_distances(problem, [epochs_from[i] for i in first], target, unit_of, [problem.robots[i].start_cell for i in first], R * C)
+    homes = np.array([unit_of[problem.robots[i].start_cell] for i in first])
+    ui, uj = np.divmod(units, C)
+    hi, hj = np.divmod(homes, C)
+    tie = TIE * np.hypot(ui[None, :] - hi[:, None], uj[None, :] - hj[:, None])  # Euclidean tie-break
+    g_share = np.array([shares[g].sum() for g in groups])
+    g_assign, it, worst = balance(dist[:, units] + tie, w_u, g_share, tolerance)
+    assign = np.empty(units.size, dtype=np.int64)
+    for gi, g in enumerate(groups):
+        sel = np.flatnonzero(g_assign == gi)
+        assign[sel] = g[0] if len(g) == 1 else _sectors(units[sel], w_u[sel], homes[gi], C, np.array(g), shares[g])
+    seeds = _seeds_of(assign, units, problem, unit_of, dist, groups, R, C)
     grid_assign = _absorb_cut_off(_to_grid(assign, units, R, C), seeds, weight.reshape(R, C), shares)
+    held = np.bincount(grid_assign[grid_assign >= 0], weights=weight.reshape(R, C)[grid_assign >= 0], minlength=k)
+    converged = bool(np.abs(held - shares).max() <= tolerance + 1e-9)
     if not converged:
-        grid_assign = rebalance(grid_assign, seeds, weight.reshape(R, C), shares, tolerance, dist_grid(dist, units, R, C))
+        per_robot = np.stack([dist[next(gi for gi, g in enumerate(groups) if r in g)] for r in range(k)])
+        grid_assign = rebalance(grid_assign, seeds, weight.reshape(R, C), shares, tolerance, per_robot.reshape(k, R, C))
     owner = np.full(grid.n_cells, -1, dtype=np.int64)
     owner[cells] = grid_assign.reshape(-1)[unit_of[cells]]
-    held = np.bincount(owner[cells], minlength=k).astype(float)
+    owner = fine_connected(owner, grid.rows, grid.cols, [np.flatnonzero(unit_of == s) for s in seeds])
+    mine = owner[cells]
+    held = np.bincount(mine[mine >= 0], minlength=k).astype(float)
     return Regions(owner, grid_assign, seeds, shares, held, converged, it)
+
+
+def balance(cost: np.ndarray, w: np.ndarray, share: np.ndarray, tolerance: float) -> tuple[np.ndarray, int, float]:
+    """Units to robots by ``argmin_r cost[r, u] + b_r``, the offsets ``b`` tuned until each holds its share.
+
+    Additive offsets rather than DARP's multiplicative weights: with geodesic costs a unit's
+    quickest route from the seed runs through units at least as close to the same robot, so
+    every region stays connected along its shortest-path tree (no correction needed). Each
+    offset moves by its robot's excess over the units on its region's margin (a Newton
+    step, damped when the worst excess stops falling). Returns (assignment, iterations, worst excess).
+    """
+    g = cost.shape[0]
+    if g == 1:
+        return np.zeros(cost.shape[1], dtype=np.int64), 0, 0.0
+    b = np.zeros(g)
+    damp = DAMP
+    best = (np.inf, None)
+    stall = 0
+    it = 0
+    w_mean = float(w.mean()) if w.size else 1.0
+    for it in range(1, MAX_ITER + 1):
+        total = cost + b[:, None]
+        a = np.argmin(total, axis=0)
+        low = total[a, np.arange(a.size)]
+        err = np.bincount(a, weights=w, minlength=g) - share
+        worst = float(np.abs(err).max())
+        if worst < best[0] - 1e-9:
+            best, stall = (worst, a), 0
+        else:
+            stall += 1
+            if stall % STALL_ITER == 0:
+                damp *= 0.5
+        if worst <= tolerance + 1e-9 or damp < MIN_DAMP:
+            break
+        margin = np.count_nonzero(total - low[None, :] < MARGIN, axis=1)  # units a unit shift of b_r moves
+        b += damp * err / (np.maximum(margin, 1) * w_mean) * MARGIN
+    return best[1], it, best[0]
+
+
+def _groups(problem: Problem) -> list[list[int]]:
+    """Robots grouped by start cell (first appearance order)."""
+    out: dict[int, list[int]] = {}
+    for i, r in enumerate(problem.robots):
+        out.setdefault(r.start_cell, []).append(i)
+    return list(out.values())
+
+
+def _sectors(units: np.ndarray, w: np.ndarray, home: int, C: int, robots: np.ndarray, shares: np.ndarray) -> np.ndarray:
+    """Split a shared start's units into angular sectors around it, each of its robot's share."""
+    hi, hj = divmod(int(home), C)
+    ui, uj = np.divmod(units, C)
+    ang = np.arctan2(ui - hi, uj - hj)
+    ang = _unwrap(ang)
+    order = np.lexsort((np.hypot(ui - hi, uj - hj), ang))
+    cum = np.cumsum(w[order])
+    cuts = np.cumsum(shares) / shares.sum() * cum[-1] if cum.size else np.zeros(len(robots))
+    pick = np.minimum(np.searchsorted(cuts, cum - w[order] / 2), len(robots) - 1)
+    out = np.empty(units.size, dtype=np.int64)
+    out[order] = robots[pick]
+    return out
+
+
+def _unwrap(ang: np.ndarray) -> np.ndarray:
+    """Angles shifted so the widest empty angular gap is the cut (sectors never wrap)."""
+    a = np.sort(np.mod(ang, 2 * np.pi))
+    if a.size < 2:
+        return np.mod(ang, 2 * np.pi)
+    gaps = np.diff(np.concatenate([a, [a[0] + 2 * np.pi]]))
+    cut = a[(int(np.argmax(gaps)) + 1) % a.size]
+    return np.mod(ang - cut, 2 * np.pi)
+
+
+def _seeds_of(assign: np.ndarray, units: np.ndarray, problem: Problem, unit_of, dist: np.ndarray, groups,
+              R: int, C: int) -> list[int]:
+    """Each robot's seed: its start's mega-cell if it holds it, else the unit nearest the start of its
+    largest connected piece (a sector's main body; slivers near a shared start are absorbed later)."""
+    seeds = []
+    grid_assign = _to_grid(assign, units, R, C)
+    for gi, g in enumerate(groups):
+        for r in g:
+            home = int(unit_of[problem.robots[r].start_cell])
+            if grid_assign.flat[home] == r or not (assign == r).any():
+                seeds.append(home)
+                continue
+            lab, _ = ndimage.label(grid_assign == r, structure=FOUR)
+            flat = lab.reshape(-1)
+            body = np.flatnonzero(flat == np.argmax(np.bincount(flat)[1:]) + 1)
+            seeds.append(int(body[np.argmin(dist[gi, body])]))
+    return seeds
+
+
+def fine_connected(owner: np.ndarray, rows: int, cols: int, homes: list[np.ndarray]) -> np.ndarray:
+    """Owners with every region one 4-connected set of fine cells.
+
+    Mega-cells that touch only across blocked fine cells leave a region in pieces a walk
+    must jump between; every piece but the robot's main one (the one holding its seed
+    mega-cell, unless another is over HOME_PIECE times larger) goes, cell by cell, to a
+    region it touches. Cells touching none stay where they are.
+    """
+    g = owner.reshape(rows, cols).copy()
+    k = len(homes)
+    for _ in range(rows * cols):
+        reached = np.zeros_like(g, dtype=bool)
+        for r in range(k):
+            lab, n = ndimage.label(g == r, structure=FOUR)
+            if n == 0:
+                continue
+            sizes = np.bincount(lab.reshape(-1))
+            sizes[0] = 0
+            home = lab.reshape(-1)[homes[r]]
+            home = home[home > 0]
+            keep = int(np.argmax(sizes))
+            if home.size and sizes[home].max() * HOME_PIECE >= sizes[keep]:
+                keep = int(home[np.argmax(sizes[home])])
+            reached |= lab == keep
+        loose = np.argwhere((g >= 0) & ~reached)
+        moved = False
+        for a, b in loose.tolist():
+            for da, db in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                x, y = a + da, b + db
+                if 0 <= x < rows and 0 <= y < cols and reached[x, y]:
+                    g[a, b] = g[x, y]
+                    moved = True
+                    break
+        if not moved:
+            break
+    return g.reshape(-1)
 
 
 def _shares(capacity: np.ndarray, total: float) -> np.ndarray:
@@ -138,85 +250,18 @@ def _shares(capacity: np.ndarray, total: float) -> np.ndarray:
     return cap / cap.sum() * total
 
 
-def _seeds(problem: Problem, epochs_from, target, unit_of, weight) -> list[int]:
-    """Each robot's seed mega-cell: its start's, or (robots sharing a start) spread units near it.
-
-    A robot whose start unit is taken is seeded at the reachable target unit, within
-    ``SPREAD`` x sqrt(group size) units of its start, farthest from the seeds already chosen
-    (adjacent seeds would wall each other in: a region cannot grow through another's seed).
-    """
-    R, C = (problem.grid.rows + 1) // 2, (problem.grid.cols + 1) // 2
-    taken: list[int] = []
-    seeds = []
+def _unit_distances(problem: Problem, fields, target, unit_of, starts, n_units) -> np.ndarray:
+    """(groups, n_units) fewest steps from each group's start to each unit's nearest target cell (+1)."""
     cells = np.flatnonzero(target)
-    ui, uj = np.divmod(np.arange(weight.size), C)
-    group = {}
-    for r in problem.robots:
-        group[unit_of[r.start_cell]] = group.get(unit_of[r.start_cell], 0) + 1
-    for i, r in enumerate(problem.robots):
-        home = int(unit_of[r.start_cell])
-        if home not in taken and weight[home] > 0:
-            seed = home
-        else:
-            d = np.full(weight.size, np.inf)
-            np.minimum.at(d, unit_of[cells], epochs_from[i][cells])
-            hi, hj = divmod(home, C)
-            radius = SPREAD * np.sqrt(group[home])
-            near = np.isfinite(d) & (np.hypot(ui - hi, uj - hj) <= radius)
-            near[taken] = False
-            if not near.any():
-                near = np.isfinite(d)
-                near[taken] = False
-            if taken:
-                ti, tj = np.divmod(np.array(taken), C)
-                spread = np.hypot(ui[:, None] - ti[None, :], uj[:, None] - tj[None, :]).min(axis=1)
-            else:
-                spread = np.zeros(weight.size)
-            seed = int(np.argmax(np.where(near, spread, -1.0))) if near.any() else home
-        taken.append(seed)
-        seeds.append(seed)
-    return seeds
-
-
-def _unit_distances(problem: Problem, epochs_from, target, unit_of, seeds, n_units) -> np.ndarray:
-    """(k, n_units) fewest steps from each robot's seed to each unit's nearest target cell."""
-    grid = problem.grid
-    cells = np.flatnonzero(target)
-    out = np.full((len(problem.robots), n_units), np.inf)
-    for i, r in enumerate(problem.robots):
-        field = epochs_from[i]
-        if unit_of[r.start_cell] != seeds[i]:  # relocated seed: distances from it, not from the shared start
-            mine = cells[unit_of[cells] == seeds[i]]
-            field = epochs_field(problem.costs[r.profile], grid.n_cells, [int(mine[np.argmin(field[mine])])])
+    out = np.full((len(fields), n_units), np.inf)
+    for i, field in enumerate(fields):
         np.minimum.at(out[i], unit_of[cells], field[cells])
     return np.where(np.isfinite(out), out + 1.0, UNREACHABLE)
-
 
 def _to_grid(assign: np.ndarray, units: np.ndarray, R: int, C: int) -> np.ndarray:
     g = np.full(R * C, -1, dtype=np.int64)
     g[units] = assign
     return g.reshape(R, C)
-
-
-def _connectivity(grid_assign: np.ndarray, seeds, k: int, corr: np.ndarray, units: np.ndarray):
-    """The correction factors C_r for the next assignment, and whether every region is connected."""
-    connected = True
-    corr = np.ones_like(corr)
-    for r in range(k):
-        region = grid_assign == r
-        lab, n = ndimage.label(region, structure=FOUR)
-        if n <= 1:
-            continue
-        connected = False
-        mine = lab == lab.flat[seeds[r]]
-        others = region & ~mine
-        d_mine = ndimage.distance_transform_edt(~mine)
-        d_other = ndimage.distance_transform_edt(~others)
-        x = (d_mine - d_other).reshape(-1)[units]
-        scale = np.abs(x).max()
-        if scale > 0:
-            corr[r] = 1.0 + CC_GAIN * x / scale
-    return corr, connected
 
 
 def _absorb_cut_off(grid_assign: np.ndarray, seeds, weight: np.ndarray, shares: np.ndarray) -> np.ndarray:

@@ -29,6 +29,9 @@ from sarplan.solvers.large.graph import epochs_field
 from sarplan.solvers.timeline import RawLeg
 from sarplan.types import ArcCosts, Problem
 
+RETUNE_ROUNDS = 4  # partitions per DARP candidate, each share scaled by the last walks' cells per step
+SNAKE = 6  # longest run of leftover cells woven in between two neighbouring walk cells
+
 
 def stc_cycle(rows: int, cols: int, full: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
     """(n_cells, 2) the two cycle neighbours of every fine cell of the ``full`` mega-cells (-1 elsewhere).
@@ -116,131 +119,232 @@ def full_units(problem: Problem, owner: np.ndarray, robot: int) -> np.ndarray:
 
 def region_sequence(problem: Problem, owner: np.ndarray, robot: int, start_field: np.ndarray,
                     rng: np.random.Generator | None = None) -> list[int]:
-    """The order in which ``robot`` explores its region: STC cycles of its full mega-cells plus inserted cells.
+    """The order in which ``robot`` explores its region: STC cycles of its full mega-cells, woven together.
 
-    The cycle of the component of full mega-cells nearest the start is walked from the start
-    (or from its cycle cell nearest the start); every other component's cycle is spliced in
-    whole, next to the walk cell it touches, entered at that cell's neighbour; the remaining
-    cells are threaded in by cheapest insertion.
+    The walk grows from the start (see ``_Weaver``): the STC cycle of each 4-connected set
+    of full mega-cells and every other cell of the region (partly blocked or partly
+    targeted mega-cells, odd rows and columns) are woven in, losslessly where the grid
+    allows it, at the least extra length elsewhere. ``start_field`` is kept for callers
+    (fewest steps from the start); the weaver measures its own jumps.
     """
     from scipy import ndimage
 
     grid = problem.grid
-    r = problem.robots[robot]
     R, C, unit_of = mega_layout(grid.rows, grid.cols)
     full = full_units(problem, owner, robot)
     nb = stc_cycle(grid.rows, grid.cols, full, rng)
-    on_cycle = nb[:, 0] >= 0
+    lab, _ = ndimage.label(full.reshape(R, C), structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
+    comp = np.where(nb[:, 0] >= 0, lab.reshape(-1)[unit_of], 0)  # per fine cell: its cycle's component (0: none)
+    todo = owner == robot
     reverse = bool(rng.random() < 0.5) if rng is not None else False
-    lab, n_comp = ndimage.label(full.reshape(R, C), structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
-    comp = np.where(on_cycle, lab.reshape(-1)[unit_of], 0)  # per fine cell: its cycle's component (0: none)
-    seq: list[int] = []
-    if on_cycle.any():
-        cyc = np.flatnonzero(on_cycle)
-        entry = r.start_cell if on_cycle[r.start_cell] else int(cyc[np.argmin(start_field[cyc])])
-        seq = walk_cycle(nb, entry, reverse)
-        if entry == r.start_cell and problem.start_explored:
-            seq = seq[1:]
-        seq = _splice_components(problem.costs[r.profile], nb, comp, n_comp, comp[entry], seq, start_field)
-    rest = np.flatnonzero((owner == robot) & ~on_cycle)
-    rest = rest[rest != r.start_cell] if problem.start_explored else rest
-    return _insert(problem, r, seq, rest)
+    return _Weaver(problem, problem.robots[robot], nb, comp, todo, reverse).run()
 
 
-def _splice_components(costs: ArcCosts, nb: np.ndarray, comp: np.ndarray, n_comp: int, first: int,
-                       seq: list[int], start_field: np.ndarray) -> list[int]:
-    """Splice the cycles of the other components into the walk, nearest the start first."""
-    if n_comp <= 1:
-        return seq
-    moving = costs.src != costs.dst
-    src, dst = costs.src[moving], costs.dst[moving]
-    done = {first}
-    pending = sorted((c for c in range(1, n_comp + 1) if c != first),
-                     key=lambda c: float(start_field[comp == c].min()))
-    while pending:
-        in_walk = np.zeros(comp.size, dtype=bool)
-        in_walk[seq] = True
-        pos = {c: i for i, c in enumerate(seq)}
-        placed = False
-        for c in pending:
-            sel = in_walk[src] & (comp[dst] == c)  # arcs from the walk into this component
-            if not sel.any():
-                continue
-            a, x = int(src[sel][0]), int(dst[sel][0])
-            block = walk_cycle(nb, x)
-            i = pos[a]
-            seq = seq[: i + 1] + block + seq[i + 1:]
-            pending.remove(c)
-            done.add(c)
-            placed = True
-            break
-        if not placed:  # no component touches the walk: the nearest to its end goes last, as a jump
-            c = pending.pop(0)
-            seq = seq + walk_cycle(nb, int(np.flatnonzero(comp == c)[0]))
-    return seq
+class _Weaver:
+    """Grows one robot's walk (a path from its start) over its region, one piece at a time.
 
+    Pieces are the STC cycles of the full mega-cell components and the single leftover
+    cells. Lossless moves, tried first wherever the walk changes (a work queue):
 
-def _insert(problem: Problem, robot, seq: list[int], rest: np.ndarray) -> list[int]:
-    """Thread ``rest`` into the walk ``start -> seq`` where each lengthens it least (cheapest insertion)."""
-    if rest.size == 0:
-        return seq
-    grid = problem.grid
-    n = grid.n_cells
-    costs = problem.costs[robot.profile]
-    start = robot.start_cell
-    nxt = np.full(n + 1, -1, dtype=np.int64)
-    prv = np.full(n + 1, -1, dtype=np.int64)
-    head = n  # virtual head: the start before any exploring
-    chain = [head] + list(seq)
-    nxt[chain[:-1]] = chain[1:]
-    prv[chain[1:]] = chain[:-1]
-    in_seq = np.zeros(n + 1, dtype=bool)
-    in_seq[chain] = True
-    index = costs.index
-    steps = costs.epochs
-    q = int(steps[costs.src != costs.dst].min()) if (costs.src != costs.dst).any() else 1
-    cols = grid.cols
+    * **splice** a cycle next to a straight step ``c -> d`` of the walk that runs parallel
+      to one of the cycle's steps ``x - y`` (``x`` beside ``c``, ``y`` beside ``d``): the
+      walk becomes ``c -> x -> (around the cycle) -> y -> d`` (a spanning-tree edge, in effect);
+    * **pair** two adjacent leftover cells ``x, y`` beside such a step: ``c -> x -> y -> d``;
+    * **extend** the walk's end by a piece next to it.
 
-    def d(u: int, v: int) -> float:
-        if u < 0 or v < 0:
-            return 0.0
-        u = start if u == head else u
-        if u == v:
-            return 0.0
-        a = index.get((u, v))
-        if a is not None:
-            return float(steps[a])
-        ur, uc = divmod(u, cols)
-        vr, vc = divmod(v, cols)
-        return float(q * (abs(ur - vr) + abs(uc - vc)))
+    Each of these adds exactly one move per cell. When none applies, the piece next to the
+    walk that lengthens it least is inserted (a lone cell: one extra move on a 4-grid, whose
+    colouring makes a lossless single insertion impossible), and a piece that touches no
+    walk cell is reached by a jump from the walk's end (the robot's quickest route).
+    """
 
-    nbrs = _neighbours(costs, n)
-    seeds = [c for c in chain if c != head] or [start]
-    order = rest[np.argsort(epochs_field(costs, n, seeds)[rest], kind="stable")]
-    tail = chain[-1]
-    for x in order.tolist():
-        anchors = [a for a in nbrs[x] if in_seq[a]] or [tail]  # no neighbour in the walk: go there last
-        best = None
-        for a in anchors:
-            b = int(nxt[a])
-            gain = d(a, x) + d(x, b) - (d(a, b) if b >= 0 else 0.0)
-            if best is None or gain < best[0]:
-                best = (gain, a, b)
-            p = int(prv[a])
-            if p >= 0 and d(p, x) + d(x, a) - d(p, a) < best[0]:
-                best = (d(p, x) + d(x, a) - d(p, a), p, a)
-        _, a, b = best
-        nxt[a], prv[x], nxt[x] = x, a, b
-        if b >= 0:
-            prv[b] = x
+    def __init__(self, problem: Problem, robot, nb: np.ndarray, comp: np.ndarray, todo: np.ndarray, reverse: bool):
+        grid = problem.grid
+        self.rows, self.cols = grid.rows, grid.cols
+        n = grid.n_cells
+        costs = problem.costs[robot.profile]
+        self.arc = costs.index
+        self.steps = costs.epochs
+        moving = costs.src != costs.dst
+        self.q = int(self.steps[moving].min()) if moving.any() else 1
+        self.nb, self.comp, self.reverse = nb, comp, reverse
+        self.start = robot.start_cell
+        self.nxt = np.full(n, -1, dtype=np.int64)
+        self.prv = np.full(n, -1, dtype=np.int64)
+        self.in_walk = np.zeros(n, dtype=bool)
+        self.in_walk[self.start] = True
+        self.tail = self.start
+        self.pending = todo.copy()
+        self.explore_start = bool(todo[self.start]) and not problem.start_explored
+        self.pending[self.start] = False
+        self.left = int(self.pending.sum())
+        self.frontier: set[int] = set()
+        self.queue: list[int] = []
+        if comp[self.start]:  # the start's own cycle first, walked from the start
+            self._link(self.start, walk_cycle(nb, self.start, reverse)[1:])
         else:
-            tail = x
-        in_seq[x] = True
-    out, c = [], int(nxt[head])
-    while c >= 0:
-        out.append(c)
-        c = int(nxt[c])
-    return out
+            self._touch([self.start])
+
+    # --- geometry
+    def _nbrs(self, c: int) -> list[int]:
+        r, k = divmod(c, self.cols)
+        out = []
+        if r > 0:
+            out.append(c - self.cols)
+        if r < self.rows - 1:
+            out.append(c + self.cols)
+        if k > 0:
+            out.append(c - 1)
+        if k < self.cols - 1:
+            out.append(c + 1)
+        return out
+
+    def _beside(self, d: int, c: int, x: int) -> int:
+        """The cell beside ``d`` as ``x`` is beside ``c`` (-1 off the grid)."""
+        (rc, kc), (rx, kx), (rd, kd) = divmod(c, self.cols), divmod(x, self.cols), divmod(d, self.cols)
+        ry, ky = rd + rx - rc, kd + kx - kc
+        return ry * self.cols + ky if 0 <= ry < self.rows and 0 <= ky < self.cols else -1
+
+    def _d(self, a: int, b: int) -> float:
+        if a < 0 or b < 0 or a == b:
+            return 0.0
+        arc = self.arc.get((a, b))
+        if arc is not None:
+            return float(self.steps[arc])
+        (ra, ka), (rb, kb) = divmod(a, self.cols), divmod(b, self.cols)
+        return float(self.q * (abs(ra - rb) + abs(ka - kb)))
+
+    def _adj(self, a: int, b: int) -> bool:
+        return (a, b) in self.arc
+
+    # --- the walk
+    def _piece(self, x: int, end: int = -1) -> list[int]:
+        """The cells of ``x``'s piece in walking order from ``x`` (ending at ``end`` when given)."""
+        c = int(self.comp[x])
+        if c == 0:
+            return [x]
+        rev = self.reverse if end < 0 else bool(self.nb[x, 0] == end)
+        return walk_cycle(self.nb, x, rev)
+
+    def _link(self, a: int, cells: list[int]) -> None:
+        """Put ``cells`` into the walk right after ``a``."""
+        b = int(self.nxt[a])
+        chain = [a] + cells + ([b] if b >= 0 else [])
+        self.nxt[chain[:-1]] = chain[1:]
+        self.prv[chain[1:]] = chain[:-1]
+        if b < 0:
+            self.tail = cells[-1]
+        self.in_walk[cells] = True
+        self.pending[cells] = False
+        self.left -= len(cells)
+        self._touch(cells + [a] + ([b] if b >= 0 else []))
+
+    def _touch(self, cells: list[int]) -> None:
+        for c in cells:
+            self.frontier.discard(c)
+            for x in self._nbrs(c):
+                if self.pending[x]:
+                    self.frontier.add(x)
+                    self.queue.append(x)
+
+    def _lossless(self, x: int) -> bool:
+        """Weave ``x``'s piece in at one move per cell, if some walk step allows it."""
+        cx = int(self.comp[x])
+        for c in self._nbrs(x):
+            if not self.in_walk[c] or not self._adj(c, x):
+                continue
+            if c == self.tail:
+                self._link(c, self._piece(x))
+                return True
+            for d, after in ((int(self.nxt[c]), True), (int(self.prv[c]), False)):
+                if d < 0 or abs(d - c) not in (1, self.cols) or (abs(d - c) == 1 and d // self.cols != c // self.cols):
+                    continue
+                if not cx:  # leftover cells: a snake of them from beside c to beside d
+                    snake = self._snake(x, d)
+                    if snake is not None:
+                        self._link(c, snake) if after else self._link(d, snake[::-1])
+                        return True
+                    continue
+                y = self._beside(d, c, x)
+                if y < 0 or not self.pending[y] or int(self.comp[y]) != cx or y not in (self.nb[x, 0], self.nb[x, 1]):
+                    continue
+                if after and self._adj(y, d):  # c -> x ... y -> d
+                    self._link(c, self._piece(x, y))
+                    return True
+                if not after and self._adj(d, y) and self._adj(x, c):  # d -> y ... x -> c
+                    self._link(d, self._piece(y, x))
+                    return True
+        return False
+
+    def _snake(self, x: int, d: int) -> list[int] | None:
+        """Shortest path of pending leftover cells from ``x`` to a cell beside ``d`` (at most SNAKE cells)."""
+        for depth in range(2, SNAKE + 1, 2):
+            path = self._dfs([x], d, depth)
+            if path is not None:
+                return path
+        return None
+
+    def _dfs(self, path: list[int], d: int, depth: int) -> list[int] | None:
+        u = path[-1]
+        if len(path) == depth:
+            return path if self._adj(u, d) and self._adj(d, u) and abs(u - d) in (1, self.cols) else None
+        for v in self._nbrs(u):
+            if self.pending[v] and not self.comp[v] and v not in path and self._adj(u, v) and self._adj(v, u):
+                found = self._dfs(path + [v], d, depth)
+                if found is not None:
+                    return found
+        return None
+
+    def _cheapest(self) -> tuple[int, list[int]] | None:
+        """(walk cell to insert after, piece cells) of the frontier piece that lengthens the walk least."""
+        best = None
+        for x in sorted(self.frontier):
+            if not self.pending[x]:
+                continue
+            piece = self._piece(x)
+            first, last = piece[0], piece[-1]
+            if len(piece) > 1:  # a cycle: it may end at either neighbour of x
+                alt = self._piece(x, piece[1])
+            for c in self._nbrs(x):
+                if not self.in_walk[c]:
+                    continue
+                for a in (c, int(self.prv[c])):
+                    if a < 0:
+                        continue
+                    b = int(self.nxt[a])
+                    for cells in ([piece] if len(piece) == 1 else [piece, alt]):
+                        extra = self._d(a, cells[0]) + (self._d(cells[-1], b) - self._d(a, b) if b >= 0 else 0.0)
+                        extra -= self.q * len(cells)
+                        if best is None or extra < best[0]:
+                            best = (extra, a, cells)
+        return None if best is None else (best[1], best[2])
+
+    def _jump(self) -> None:
+        """Reach the pending cell nearest the walk's end (straight-line steps) and weave its piece in."""
+        cand = np.flatnonzero(self.pending)
+        r, k = np.divmod(cand, self.cols)
+        tr, tk = divmod(self.tail, self.cols)
+        x = int(cand[np.argmin(np.abs(r - tr) + np.abs(k - tk))])
+        self._link(self.tail, self._piece(x))
+
+    def run(self) -> list[int]:
+        while self.left > 0:
+            while self.queue:
+                x = self.queue.pop()
+                if self.pending[x]:
+                    self._lossless(x)
+            if self.left <= 0:
+                break
+            pick = self._cheapest()
+            if pick is None:
+                self._jump()
+            else:
+                self._link(*pick)
+        out, c = [], int(self.nxt[self.start])
+        while c >= 0:
+            out.append(c)
+            c = int(self.nxt[c])
+        return ([self.start] if self.explore_start else []) + out
 
 
 def _neighbours(costs: ArcCosts, n: int) -> list[list[int]]:
@@ -308,10 +412,28 @@ def stc_routes(problem: Problem, owner: np.ndarray, epochs_from: list[np.ndarray
 
 
 def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.ndarray, capacity: np.ndarray,
-                    seed: int = 0) -> tuple[np.ndarray, list[list[RawLeg]]]:
-    """A DARP partition of ``target`` by capacity, walked by STC: (owner of every cell, raw legs)."""
+                    seed: int = 0, rounds: int = RETUNE_ROUNDS) -> tuple[np.ndarray, list[list[RawLeg]]]:
+    """A DARP partition of ``target`` by capacity, walked by STC: (owner of every cell, raw legs).
+
+    The walks lose a little where regions are partly blocked, more in some regions than in
+    others; so the partition is redone ``rounds`` times with each robot's share scaled by
+    the cells per step its walk achieved, and the walks that finish first (longest robot
+    route, in steps) are kept.
+    """
     from sarplan.solvers.large.darp import darp_regions
 
     rng = np.random.default_rng(seed)
-    regions = darp_regions(problem, epochs_from, target, capacity, rng=rng)
-    return regions.owner, stc_routes(problem, regions.owner, epochs_from, rng)
+    cap = np.asarray(capacity, dtype=float).copy()
+    best = None
+    for _ in range(max(1, rounds)):
+        regions = darp_regions(problem, epochs_from, target, cap, rng=rng)
+        raw = stc_routes(problem, regions.owner, epochs_from, rng)
+        steps = np.array([sum(leg[2] for leg in legs) for legs in raw], dtype=float)
+        if best is None or steps.max() < best[0]:
+            best = (steps.max(), regions.owner, raw)
+        held = np.bincount(regions.owner[regions.owner >= 0], minlength=len(raw)).astype(float)
+        if steps.max() - steps.min() <= 1 or not np.isfinite(cap).all():
+            break
+        rate = np.where(steps > 0, held / np.maximum(steps, 1.0), 1.0)  # cells explored per step of walk
+        cap = cap * rate / rate.mean()
+    return best[1], best[2]
