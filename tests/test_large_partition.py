@@ -13,9 +13,9 @@ from sarplan.mission import parse_mission
 from sarplan.problem import build_problem
 from sarplan.solvers import SolverOptions
 from sarplan.solvers.large import solve_large
-from sarplan.solvers.large.darp import darp_regions, mega_layout
+from sarplan.solvers.large.darp import balance, darp_regions, fine_connected, mega_layout
 from sarplan.solvers.large.partition import robot_fields, target_cells
-from sarplan.solvers.large.stc import darp_stc_routes, region_sequence, stc_cycle, walk_cycle
+from sarplan.solvers.large.stc import RouteFinder, darp_stc_routes, region_sequence, sequence_legs, stc_cycle, walk_cycle
 from sarplan.solvers.timeline import assemble_plan
 from sarplan.types import SolveInfo, Status
 from sarplan.validate import validate_plan
@@ -79,10 +79,12 @@ def test_regions_connected_owned_once_and_balanced(case):
     want = np.asarray(cap or [1] * k, float)
     share = want / want.sum() * target.sum()
     held = np.bincount(reg.owner[target], minlength=k)
-    tol = UNIT + (UNIT if case == "obstacles" else 0)
-    if case == "shared start":  # seeds spread around the shared start: the home robot is hemmed in (docs)
-        tol = 0.8 * share.max()
+    tol = UNIT + (UNIT if case == "obstacles" else 0)  # shared starts too: sectors, then balanced transfers
     assert np.abs(held - share).max() <= tol, (held, share)
+    # and one piece at cell level: no region's walk has to jump across blocked cells between its parts
+    for r in range(k):
+        _, count = ndimage.label((reg.owner == r).reshape(n, n), structure=FOUR)
+        assert count == 1, (r, count)
 
 
 def test_stc_cycle_is_one_hamiltonian_cycle_of_the_full_mega_cells():
@@ -149,3 +151,84 @@ def test_distinct_starts_20x20_within_2_percent_of_the_bound(seed):
     out = solve_large(p, SolverOptions(time_limit_s=10.0))
     assert out.plan is not None and validate_plan(p, out.plan).ok
     assert out.plan.mission_epochs <= out.lower_bound_epochs * 1.02, (out.plan.mission_epochs, out.lower_bound_epochs)
+
+
+def test_fine_connected_gives_away_pieces_cut_off_by_blocked_cells():
+    """Two mega-cells that touch only across blocked cells: the far piece goes to the region it touches."""
+    # 4 x 6 fine cells; region 0 = columns 0-1 and the isolated cell (0, 3); region 1 = the rest
+    owner = np.array([[0, 0, -1, 0, 1, 1],
+                      [0, 0, -1, -1, 1, 1],
+                      [0, 0, 1, 1, 1, 1],
+                      [0, 0, 1, 1, 1, 1]]).reshape(-1)
+    out = fine_connected(owner, 4, 6, [np.array([0]), np.array([5])]).reshape(4, 6)
+    assert out[0, 3] == 1  # cut off from region 0's home piece, touching region 1
+    assert (out[:, :2] == 0).all() and (out == -1).sum() == 3
+    for r in (0, 1):
+        assert ndimage.label(out == r, structure=FOUR)[1] == 1
+
+
+def test_balance_reaches_the_shares_with_additive_offsets():
+    """Three robots on a line of 30 unit-weight cells, shares 5 / 10 / 15: offsets move the borders."""
+    pos = np.arange(30, dtype=float)
+    seeds = np.array([0.0, 15.0, 29.0])
+    cost = np.abs(pos[None, :] - seeds[:, None])
+    a, _, worst = balance(cost, np.ones(30), np.array([5.0, 10.0, 15.0]), tolerance=0.5)
+    assert worst <= 0.5 and np.bincount(a, minlength=3).tolist() == [5, 10, 15]
+    for r in range(3):  # additive offsets keep each region one interval
+        idx = np.flatnonzero(a == r)
+        assert idx.max() - idx.min() + 1 == idx.size
+
+
+def _moves(p, r, seq):
+    legs = sequence_legs(p, r, seq, RouteFinder(p.costs[p.robots[r].profile], p.grid.n_cells))
+    return sum(leg[2] for leg in legs)
+
+
+def test_leftover_cells_in_pairs_and_split_components_are_woven_in_without_loss():
+    """One robot on 10 x 8 cells whose first row is blocked and with a wall cutting the full mega-cells
+    into two components joined only through partly blocked mega-cells: one move per cell, no jumps."""
+    n_rows, n_cols = 10, 8
+    blocked = np.zeros((n_rows, n_cols), bool)
+    blocked[0, :] = True  # mega row 0 keeps one free row: pairs of leftover cells along the cycle below
+    blocked[5, 2:] = True  # mega row 2 is partial: the full mega-cells above and below are two components
+    p = _problem_rect(n_rows, n_cols, [(1, 0)], blocked)
+    owner = np.where(p.grid.explorable, 0, -1)
+    seq = region_sequence(p, owner, 0, robot_fields(p).epochs_from[0], np.random.default_rng(0))
+    assert sorted(seq) == sorted(set(np.flatnonzero(owner == 0).tolist()) - {p.robots[0].start_cell})
+    assert _moves(p, 0, seq) == len(seq)
+
+
+def _problem_rect(rows, cols, starts, blocked):
+    fleet = [{"profile": "wheeled", "count": 1, "start": {"cell": list(s)},
+              "overrides": {"max_speed_mps": 1.0, "battery_J": 1e9}} for s in starts]
+    m = parse_mission({
+        "area": {"width_m": 10 * cols, "height_m": 10 * rows}, "err_percent": 100, "timing": "epochs",
+        "trt_epochs": 5000, "tfs": len(starts), "fleet": fleet, "battery": {"reserve_percent": 0},
+        "conventions": {"moves": "physical", "start_explored": True},
+    })
+    g, _ = build_grid(m)
+    g = replace(g, blocked=blocked)
+    return build_problem(m, len(starts), g, horizon_epochs=int(g.explorable.sum()) * 3 + 60)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_walks_in_obstacle_regions_lose_little(seed):
+    """20 x 20 with 10 % blocks, 4 robots: every region walked in at most 6 % more moves than it has cells
+    (a lone leftover cell costs one extra move; the walks used to jump between pieces of a region)."""
+    n = 20
+    blocked = _obstacles(n, seed)
+    p = _problem(n, _distinct(n, 4, seed, blocked), blocked)
+    f, target, reg = _regions(p)
+    for r in range(4):
+        seq = region_sequence(p, reg.owner, r, f.epochs_from[r], np.random.default_rng(r))
+        assert _moves(p, r, seq) <= 1.06 * len(seq) + 1, (r, _moves(p, r, seq), len(seq))
+
+
+def test_100x100_runs_within_a_work_budget_near_the_bound():
+    """100 x 100 cells, 10 % blocked, 4 robots apart, two candidates (work_limit): a valid plan within 5 %."""
+    n = 100
+    blocked = _obstacles(n, 0)
+    p = _problem(n, _distinct(n, 4, 0, blocked), blocked)
+    out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
+    assert out.plan is not None and validate_plan(p, out.plan).ok
+    assert out.plan.mission_epochs <= 1.05 * out.lower_bound_epochs, (out.plan.mission_epochs, out.lower_bound_epochs)

@@ -279,10 +279,19 @@ def _offset(problem: Problem, robot, P: np.ndarray) -> float:
     """``min_reach P - P(start)`` (<= 0): the most a walk from the start gains from the potential."""
     if problem.return_to_start:
         return 0.0
-    c = problem.costs[robot.profile]
-    reach = np.isfinite(epochs_from(c, problem.grid.n_cells, robot.start_cell))
-    reach[robot.start_cell] = True
+    reach = _reachable(problem.costs[robot.profile], problem.grid.n_cells, robot.start_cell)
     return float(min(0.0, P[reach].min() - P[robot.start_cell]))
+
+
+def _reachable(c, n_cells: int, start: int) -> np.ndarray:
+    """Cells reachable from ``start`` (itself included), kept with the cost table: the fleet
+    capacities ask for it once per robot, potential and horizon."""
+    cache = c.__dict__.setdefault("_reachable_from", {})
+    if (n_cells, start) not in cache:
+        reach = np.isfinite(epochs_from(c, n_cells, start))
+        reach[start] = True
+        cache[(n_cells, start)] = reach
+    return cache[(n_cells, start)]
 
 
 def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool) -> np.ndarray:

@@ -44,6 +44,8 @@ STALL_ITER = 25
 MARGIN = 1.0  # steps: units within this of a region's border count in its offset's slope
 TIE = 1e-3  # Euclidean tie-break (per mega-cell) between equally quick robots
 UNREACHABLE = 1e12
+TOLERANCE = 0.5  # fine cells: a region within this of its share is balanced
+ALREADY_EXPLORED = 1e-3  # weight of a target mega-cell whose cells are all explored at step 0
 HOME_PIECE = 2.0  # a region's piece at its seed stays its main piece unless another is this many times larger
 STALL = 50  # balancing transfers without a lower squared error before it stops
 FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
@@ -70,7 +72,7 @@ def mega_layout(rows: int, cols: int) -> tuple[int, int, np.ndarray]:
 
 
 def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.ndarray, capacity: np.ndarray,
-                 tolerance: float = 2.0, rng: np.random.Generator | None = None) -> Regions:
+                 tolerance: float = TOLERANCE, rng: np.random.Generator | None = None) -> Regions:
     """Connected regions of 2 x 2 mega-cells, one per robot, each holding its capacity share of ``target``.
 
     ``epochs_from[r]`` is robot r's fewest-steps field from its start; ``capacity`` the cells
@@ -81,7 +83,9 @@ def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.nda
     k = len(problem.robots)
     R, C, unit_of = mega_layout(grid.rows, grid.cols)
     cells = np.flatnonzero(target)
-    weight = np.bincount(unit_of[cells], minlength=R * C).astype(float)
+    todo = cells[~problem.explored_at_start[cells]]  # start cells (start_explored) need no exploring
+    weight = np.bincount(unit_of[todo], minlength=R * C).astype(float)
+    weight[(weight == 0) & (np.bincount(unit_of[cells], minlength=R * C) > 0)] = ALREADY_EXPLORED
     units = np.flatnonzero(weight > 0)
     shares = _shares(capacity, weight.sum())
     w_u = weight[units]
@@ -108,7 +112,7 @@ def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.nda
     owner = np.full(grid.n_cells, -1, dtype=np.int64)
     owner[cells] = grid_assign.reshape(-1)[unit_of[cells]]
     owner = fine_connected(owner, grid.rows, grid.cols, [np.flatnonzero(unit_of == s) for s in seeds])
-    mine = owner[cells]
+    mine = owner[todo]
     held = np.bincount(mine[mine >= 0], minlength=k).astype(float)
     return Regions(owner, grid_assign, seeds, shares, held, converged, it)
 

@@ -30,6 +30,8 @@ from sarplan.solvers.timeline import RawLeg
 from sarplan.types import ArcCosts, Problem
 
 RETUNE_ROUNDS = 4  # partitions per DARP candidate, each share scaled by the last walks' cells per step
+TRADES = 12  # border trades between regions per partition, to even out the walks
+TRADE_CANDIDATES = 8  # cell groups tried per pair of neighbouring regions
 SNAKE = 6  # longest run of leftover cells woven in between two neighbouring walk cells
 
 
@@ -399,16 +401,99 @@ def sequence_legs(problem: Problem, robot: int, seq: list[int], finder: RouteFin
 
 
 def stc_routes(problem: Problem, owner: np.ndarray, epochs_from: list[np.ndarray],
-               rng: np.random.Generator | None = None) -> list[list[RawLeg]]:
-    """Every robot's raw legs: its region's STC walk (plus inserted cells), along quickest routes."""
+               rng: np.random.Generator | None = None, trades: int = 0) -> list[list[RawLeg]]:
+    """Every robot's raw legs: its region's woven STC walk, along quickest routes.
+
+    With ``trades`` > 0, up to that many border trades (``trade_cells``) first even out the walks.
+    """
+    seqs = [region_sequence(problem, owner, i, epochs_from[i], rng) for i in range(len(problem.robots))]
+    if trades > 0:
+        owner, seqs = trade_cells(problem, owner, epochs_from, seqs, trades)
+    return _legs_of(problem, seqs)
+
+
+def _legs_of(problem: Problem, seqs: list[list[int]]) -> list[list[RawLeg]]:
     finders: dict[str, RouteFinder] = {}
     raw = []
     for i, r in enumerate(problem.robots):
         if r.profile not in finders:
             finders[r.profile] = RouteFinder(problem.costs[r.profile], problem.grid.n_cells)
-        seq = region_sequence(problem, owner, i, epochs_from[i], rng)
-        raw.append(sequence_legs(problem, i, seq, finders[r.profile]))
+        raw.append(sequence_legs(problem, i, seqs[i], finders[r.profile]))
     return raw
+
+
+def walk_steps(problem: Problem, robot: int, seq: list[int]) -> float:
+    """Steps of walking ``seq`` from the robot's start: arcs where consecutive cells are neighbours,
+    the quickest move per grid step elsewhere (a lower estimate of the jumps)."""
+    r = problem.robots[robot]
+    costs = problem.costs[r.profile]
+    cells = np.asarray([r.start_cell] + list(seq), dtype=np.int64)
+    if cells.size < 2:
+        return 0.0
+    cols = problem.grid.cols
+    a, b = cells[:-1], cells[1:]
+    rows_d = np.abs(a // cols - b // cols) + np.abs(a % cols - b % cols)
+    idx = costs.index
+    out = 0.0
+    for u, v, m in zip(a.tolist(), b.tolist(), rows_d.tolist()):
+        arc = idx.get((u, v)) if u != v else None
+        out += float(costs.epochs[arc]) if arc is not None else float(max(1, m) * costs.quickest_steps)
+    return out
+
+
+def trade_cells(problem: Problem, owner: np.ndarray, epochs_from, seqs: list[list[int]], tries: int):
+    """Even out the walks: the robot whose walk is longest hands a pair of border cells (else one)
+    to a neighbouring region whose walk is shorter, when both walks, re-woven, then end sooner
+    than it did (or, sideways, when only the receiver then ends as late, so that it may pass cells on
+    in turn, never back). Regions stay connected at cell level; start cells stay put. (owner, walks)."""
+    from scipy import ndimage
+
+    rows, cols = problem.grid.rows, problem.grid.cols
+    seqs = list(seqs)
+    steps = np.array([walk_steps(problem, i, s) for i, s in enumerate(seqs)])
+    starts = {r.start_cell for r in problem.robots}
+    four = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
+    gave: set[int] = set()  # robots that handed cells on: never given back to (no cycles of sideways trades)
+    for _ in range(tries):
+        a = int(np.argmax(steps))
+        g = owner.reshape(rows, cols)
+        mine = g == a
+        done = False
+        for b in [int(x) for x in np.argsort(steps, kind="stable") if x != a and x not in gave and steps[x] < steps[a]]:
+            theirs = g == b
+            touch = np.zeros_like(mine)
+            touch[1:] |= theirs[:-1]
+            touch[:-1] |= theirs[1:]
+            touch[:, 1:] |= theirs[:, :-1]
+            touch[:, :-1] |= theirs[:, 1:]
+            border = [c for c in np.flatnonzero((mine & touch).reshape(-1)).tolist() if c not in starts]
+            if not border:
+                continue
+            bset = set(border)
+            groups = [[x, y] for x in border for y in (x + 1, x + cols) if y in bset and (y != x + 1 or y % cols)]
+            groups += [[x] for x in border]
+            for cells in groups[:TRADE_CANDIDATES]:
+                mine_after = mine.copy()
+                mine_after.flat[cells] = False
+                if ndimage.label(mine_after, structure=four)[1] != 1:
+                    continue
+                trial = owner.copy()
+                trial[cells] = b
+                sa = region_sequence(problem, trial, a, epochs_from[a])
+                sb = region_sequence(problem, trial, b, epochs_from[b])
+                na, nb_ = walk_steps(problem, a, sa), walk_steps(problem, b, sb)
+                # better, or sideways (the longest walk moves on to b, which may pass cells on further)
+                if max(na, nb_) < steps[a] or (na < steps[a] and nb_ <= steps[a]):
+                    gave.add(a)
+                    owner, seqs[a], seqs[b] = trial, sa, sb
+                    steps[a], steps[b] = na, nb_
+                    done = True
+                    break
+            if done:
+                break
+        if not done:
+            break
+    return owner, seqs
 
 
 def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.ndarray, capacity: np.ndarray,
@@ -427,12 +512,14 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
     best = None
     for _ in range(max(1, rounds)):
         regions = darp_regions(problem, epochs_from, target, cap, rng=rng)
-        raw = stc_routes(problem, regions.owner, epochs_from, rng)
+        seqs = [region_sequence(problem, regions.owner, i, epochs_from[i], rng) for i in range(len(problem.robots))]
+        owner, seqs = trade_cells(problem, regions.owner, epochs_from, seqs, TRADES)
+        raw = _legs_of(problem, seqs)
         steps = np.array([sum(leg[2] for leg in legs) for legs in raw], dtype=float)
         if best is None or steps.max() < best[0]:
-            best = (steps.max(), regions.owner, raw)
-        held = np.bincount(regions.owner[regions.owner >= 0], minlength=len(raw)).astype(float)
-        if steps.max() - steps.min() <= 1 or not np.isfinite(cap).all():
+            best = (steps.max(), owner, raw)
+        held = np.bincount(owner[owner >= 0], minlength=len(raw)).astype(float)
+        if steps.max() - steps.min() < 1 or not np.isfinite(cap).all():
             break
         rate = np.where(steps > 0, held / np.maximum(steps, 1.0), 1.0)  # cells explored per step of walk
         cap = cap * rate / rate.mean()
