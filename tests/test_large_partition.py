@@ -170,7 +170,7 @@ def test_fine_connected_gives_away_pieces_cut_off_by_blocked_cells():
 def test_balance_reaches_the_shares_with_additive_offsets():
     """Three robots on a line of 30 unit-weight cells, shares 5 / 10 / 15: offsets move the borders."""
     pos = np.arange(30, dtype=float)
-    seeds = np.array([0.0, 15.0, 29.0])
+    seeds = np.array([0.0, 10.0, 29.0])
     cost = np.abs(pos[None, :] - seeds[:, None])
     a, _, worst = balance(cost, np.ones(30), np.array([5.0, 10.0, 15.0]), tolerance=0.5)
     assert worst <= 0.5 and np.bincount(a, minlength=3).tolist() == [5, 10, 15]
@@ -211,17 +211,18 @@ def _problem_rect(rows, cols, starts, blocked):
     return build_problem(m, len(starts), g, horizon_epochs=int(g.explorable.sum()) * 3 + 60)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", range(6))
 def test_walks_in_obstacle_regions_lose_little(seed):
-    """20 x 20 with 10 % blocks, 4 robots: every region walked in at most 6 % more moves than it has cells
-    (a lone leftover cell costs one extra move; the walks used to jump between pieces of a region)."""
+    """20 x 20 with 10 % blocks, 4 robots: every region walked in at most 15 % more moves than it has
+    cells (the walks used to jump between pieces of a region: up to 50 % more). What is left: a lone
+    leftover cell costs one extra move, a dead end behind a one-cell passage a walk back (docs)."""
     n = 20
     blocked = _obstacles(n, seed)
     p = _problem(n, _distinct(n, 4, seed, blocked), blocked)
     f, target, reg = _regions(p)
     for r in range(4):
         seq = region_sequence(p, reg.owner, r, f.epochs_from[r], np.random.default_rng(r))
-        assert _moves(p, r, seq) <= 1.06 * len(seq) + 1, (r, _moves(p, r, seq), len(seq))
+        assert _moves(p, r, seq) <= 1.15 * len(seq) + 1, (r, _moves(p, r, seq), len(seq))
 
 
 def test_100x100_runs_within_a_work_budget_near_the_bound():

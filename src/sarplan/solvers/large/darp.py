@@ -102,6 +102,10 @@ def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.nda
     for gi, g in enumerate(groups):
         sel = np.flatnonzero(g_assign == gi)
         assign[sel] = g[0] if len(g) == 1 else _sectors(units[sel], w_u[sel], homes[gi], C, np.array(g), shares[g])
+    for gi, g in enumerate(groups):  # a robot keeps the mega-cell it starts in (its seed)
+        pos = int(np.searchsorted(units, homes[gi]))
+        if pos < units.size and units[pos] == homes[gi] and (len(g) == 1 or assign[pos] not in g):
+            assign[pos] = g[0]
     seeds = _seeds_of(assign, units, problem, unit_of, dist, groups, R, C)
     grid_assign = _absorb_cut_off(_to_grid(assign, units, R, C), seeds, weight.reshape(R, C), shares)
     held = np.bincount(grid_assign[grid_assign >= 0], weights=weight.reshape(R, C)[grid_assign >= 0], minlength=k)

@@ -32,6 +32,7 @@ from sarplan.types import ArcCosts, Problem
 RETUNE_ROUNDS = 4  # partitions per DARP candidate, each share scaled by the last walks' cells per step
 TRADES = 12  # border trades between regions per partition, to even out the walks
 TRADE_CANDIDATES = 8  # cell groups tried per pair of neighbouring regions
+TAIL_PASSES = 8  # segments moved to the walk's end at most
 SNAKE = 6  # longest run of leftover cells woven in between two neighbouring walk cells
 
 
@@ -156,8 +157,10 @@ class _Weaver:
 
     Each of these adds exactly one move per cell. When none applies, the piece next to the
     walk that lengthens it least is inserted (a lone cell: one extra move on a 4-grid, whose
-    colouring makes a lossless single insertion impossible), and a piece that touches no
-    walk cell is reached by a jump from the walk's end (the robot's quickest route).
+    colouring makes a lossless single insertion impossible), unless reaching the pending
+    cell nearest the walk's end costs less (a dead end behind a one-cell passage is best
+    left for last); a piece that touches no walk cell is reached that way too (a jump along
+    the robot's quickest route).
     """
 
     def __init__(self, problem: Problem, robot, nb: np.ndarray, comp: np.ndarray, todo: np.ndarray, reverse: bool):
@@ -297,8 +300,8 @@ class _Weaver:
                     return found
         return None
 
-    def _cheapest(self) -> tuple[int, list[int]] | None:
-        """(walk cell to insert after, piece cells) of the frontier piece that lengthens the walk least."""
+    def _cheapest(self) -> tuple[float, int, list[int]] | None:
+        """(extra steps, walk cell to insert after, piece cells) of the frontier piece that lengthens the walk least."""
         best = None
         for x in sorted(self.frontier):
             if not self.pending[x]:
@@ -319,15 +322,16 @@ class _Weaver:
                         extra -= self.q * len(cells)
                         if best is None or extra < best[0]:
                             best = (extra, a, cells)
-        return None if best is None else (best[1], best[2])
+        return best
 
-    def _jump(self) -> None:
-        """Reach the pending cell nearest the walk's end (straight-line steps) and weave its piece in."""
+    def _nearest_to_tail(self) -> tuple[float, int]:
+        """(extra steps of a jump, pending cell) nearest the walk's end (straight-line steps)."""
         cand = np.flatnonzero(self.pending)
         r, k = np.divmod(cand, self.cols)
         tr, tk = divmod(self.tail, self.cols)
-        x = int(cand[np.argmin(np.abs(r - tr) + np.abs(k - tk))])
-        self._link(self.tail, self._piece(x))
+        dist = np.abs(r - tr) + np.abs(k - tk)
+        j = int(np.argmin(dist))
+        return float(self.q * (dist[j] - 1)), int(cand[j])
 
     def run(self) -> list[int]:
         while self.left > 0:
@@ -338,15 +342,51 @@ class _Weaver:
             if self.left <= 0:
                 break
             pick = self._cheapest()
-            if pick is None:
-                self._jump()
+            jump, x = self._nearest_to_tail()
+            if pick is None or jump < pick[0]:  # a piece off the walk, or one cheaper to visit last
+                self._link(self.tail, self._piece(x))
             else:
-                self._link(*pick)
+                self._link(pick[1], pick[2])
         out, c = [], int(self.nxt[self.start])
         while c >= 0:
             out.append(c)
             c = int(self.nxt[c])
-        return ([self.start] if self.explore_start else []) + out
+        out = ([self.start] if self.explore_start else []) + out
+        for _ in range(TAIL_PASSES):
+            moved = self._last_segment(out)
+            if moved is None:
+                break
+            out = moved
+        return out
+
+    def _last_segment(self, seq: list[int]) -> list[int] | None:
+        """The walk with one segment that ends in a jump moved (maybe reversed) to the end, when
+        that shortens it (a dead end entered mid-walk, walked back out of, is best left for last)."""
+        if len(seq) < 3:
+            return None
+        cells = np.asarray([self.start] + seq, dtype=np.int64)
+        r, k = np.divmod(cells, self.cols)
+        gap = np.abs(np.diff(r)) + np.abs(np.diff(k))  # gap[j]: grid steps from cells[j] to cells[j + 1]
+        jumps = np.flatnonzero(gap > 1)
+        tail = cells.size - 1
+        best = (self.q * 0.5, None)
+        for j in jumps.tolist():  # the segment cells[i..j] is followed by the jump cells[j] -> cells[j + 1]
+            if j < 1 or j + 1 > tail:
+                continue
+            i = np.arange(1, j + 1)
+            prev, nxt = i - 1, j + 1
+            d_prev_next = np.abs(r[prev] - r[nxt]) + np.abs(k[prev] - k[nxt])
+            to_first = np.abs(r[tail] - r[i]) + np.abs(k[tail] - k[i])
+            to_last = np.abs(r[tail] - r[j]) + np.abs(k[tail] - k[j])
+            gain = self.q * (gap[prev] + gap[j] - d_prev_next - np.minimum(to_first, to_last))
+            g = int(np.argmax(gain))
+            if gain[g] > best[0]:
+                best = (float(gain[g]), (int(i[g]), j, bool(to_last < to_first[g])))
+        if best[1] is None:
+            return None
+        i, j, rev = best[1]
+        seg = seq[i - 1: j]
+        return seq[: i - 1] + seq[j:] + (seg[::-1] if rev else seg)
 
 
 def _neighbours(costs: ArcCosts, n: int) -> list[list[int]]:
