@@ -2,6 +2,8 @@
 
     .venv/bin/python benchmarks/darp_compare.py            # 20x20, 50x50, 100x100
     .venv/bin/python benchmarks/darp_compare.py --sizes 20 # one size (a quick check)
+    .venv/bin/python benchmarks/darp_compare.py --sizes 100 --only sarplan --starts distinct
+    .venv/bin/python benchmarks/darp_compare.py --terrain 256 100 --time-limit 120   # batteries + terrain
 
 Instances (issue 14): n x n cells (n = 20, 50, 100), k = 4 and 10 robots, starts "distinct"
 (k free cells drawn at random over the grid, seed 0) or "corner" (all in cell (0, 0)),
@@ -19,6 +21,10 @@ implementation is not on PyPI (the PyPI name ``darp`` is an unrelated argument p
 the column says "n/a" unless a module ``darp_published`` exposing
 ``makespan(n_rows, n_cols, starts, blocked) -> int`` is on the path (a separate, optional
 environment; sarplan neither depends on it nor copies it).
+
+``--terrain N K``: N x N cells of Barcelona's Eixample (4 m cells, DEM slopes, OSM buildings
+blocked), K robots at distinct street cells, real wheeled batteries, continuous timing:
+sarplan alone, its mission time, bound, gap and wall time (``terrain_instance``).
 
 Columns: instance, lower bound (``bounds.lower_bound``), then per method makespan, gap
 (makespan / bound - 1) and wall time (s). Every plan is run through the validator.
@@ -81,14 +87,14 @@ def instance(n: int, k: int, starts: str, with_obstacles: bool, seed: int = 0) -
 
 def terrain_instance(n: int = 256, k: int = 100, seed: int = 0, cell_m: float = 4.0) -> Problem:
     """n x n cells of Barcelona's Eixample (DEM slopes + OSM buildings blocked), k robots at distinct
-    street cells (seed), real wheeled batteries, continuous timing, ERR 95 % of the reachable cells."""
+    street cells (seed), real wheeled batteries (10 % reserve), continuous timing, ERR 60 % of the reachable cells."""
     root = Path(__file__).resolve().parents[1]
     spec = {
         "area": {"width_m": n * cell_m, "height_m": n * cell_m, "centre": {"lat": 41.3838, "lon": 2.1547},
                  "cell_size_m": cell_m},
         "terrain": {"dem": "data/barcelona_dem_1arcsec.tif", "osm": "data/barcelona_eixample_2012.osm",
                     "allow_partial_osm": True},
-        "timing": "continuous", "speed_mps": 1.0, "err_percent": 95, "trt_s": 4 * n * n * cell_m / k, "tfs": k,
+        "timing": "continuous", "speed_mps": 1.0, "err_percent": 60, "trt_s": 4 * n * n * cell_m / k, "tfs": k,
         "fleet": [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0}}],
         "battery": {"reserve_percent": 10}, "conventions": {"err_of": "reachable"},
     }
@@ -146,12 +152,15 @@ def published(n: int, starts, blocked) -> int | None:
     return int(darp_published.makespan(n, n, starts, blocked))
 
 
-def run(n: int, k: int, starts: str, obst: bool, time_limit: float) -> list:
+def run(n: int, k: int, starts: str, obst: bool, time_limit: float, only_sarplan: bool = False) -> list:
     p, st, blocked = instance(n, k, starts, obst)
     lb = lower_bound(p).lower_bound_epochs
     row = [f"{n}x{n} k={k} {starts}{' obst' if obst else ''}", lb]
     opts = SolverOptions(time_limit_s=time_limit)
     for name in ("sarplan", "previous", "darp+stc"):
+        if only_sarplan and name != "sarplan":
+            row.append((None, 0.0))
+            continue
         t0 = time.perf_counter()
         if name == "darp+stc":
             plan = battery_cut(p, darp_stc(p))
@@ -182,6 +191,8 @@ def main(argv=None) -> int:
     ap.add_argument("--terrain", type=int, nargs=2, metavar=("N", "K"),
                     help="only the terrain instance: N x N cells of the Eixample, K robots, batteries on")
     ap.add_argument("--only", choices=("sarplan", "all"), default="all", help="sarplan alone, or every method")
+    ap.add_argument("--starts", nargs="+", choices=("distinct", "corner"), help="only these start layouts")
+    ap.add_argument("--obstacles", choices=("yes", "no"), help="only with (yes) or without (no) obstacles")
     args = ap.parse_args(argv)
     if args.terrain:
         run_terrain(args.terrain[0], args.terrain[1], args.time_limit)
@@ -193,7 +204,11 @@ def main(argv=None) -> int:
         for k in args.robots:
             for starts in ("distinct", "corner"):
                 for obst in (False, True):
-                    row = run(n, k, starts, obst, args.time_limit)
+                    if args.starts and starts not in args.starts:
+                        continue
+                    if args.obstacles is not None and obst != (args.obstacles == "yes"):
+                        continue
+                    row = run(n, k, starts, obst, args.time_limit, args.only == "sarplan")
                     lb = row[1]
                     print(f"{row[0]:28} {lb:6d} " + " ".join(f"{_cell(lb, c):>20}" for c in row[2:]))
                     sys.stdout.flush()

@@ -191,7 +191,7 @@ def test_leftover_cells_in_pairs_and_split_components_are_woven_in_without_loss(
     blocked = np.zeros((n_rows, n_cols), bool)
     blocked[0, :] = True  # mega row 0 keeps one free row: pairs of leftover cells along the cycle below
     blocked[5, 2:] = True  # mega row 2 is partial: the full mega-cells above and below are two components
-    p = _problem_rect(n_rows, n_cols, [(1, 0)], blocked)
+    p = _problem_rect(n_rows, n_cols, [(7, 3)], blocked)
     owner = np.where(p.grid.explorable, 0, -1)
     seq = region_sequence(p, owner, 0, robot_fields(p).epochs_from[0], np.random.default_rng(0))
     assert sorted(seq) == sorted(set(np.flatnonzero(owner == 0).tolist()) - {p.robots[0].start_cell})

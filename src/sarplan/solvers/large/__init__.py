@@ -139,7 +139,8 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
                     stale = 0
                 best, best_key = plan, key
                 T_plan = max(lb, best.mission_epochs - 1)
-            weights_adj = _retune(problem, plan, owner, weights_adj)
+            if mode != "darp":  # its regions are not the walks' partition: their finish times say nothing of it
+                weights_adj = _retune(problem, plan, owner, weights_adj)
         if progress:
             progress(time.perf_counter() - t0, best.mission_epochs if best else None, lb)
     # the local search rebuilds routes from the start cells at step 0: not for a mid-mission state

@@ -1,30 +1,28 @@
-"""Balanced connected regions on the 2 x 2-coarsened grid, grown from each robot's start (DARP's method).
+"""Balanced connected regions on the 2 x 2-coarsened grid, grown from each robot's start (DARP's aim).
 
 Written from the published method (Kapoutsis, Chatzichristofis & Kostaras, "DARP: Divide
 Areas Algorithm for Optimal Multi-Robot Coverage Path Planning", J. Intell. Robot. Syst.
-2017), with sarplan's own choices where the paper's setting is narrower:
+2017), not from its code, with sarplan's own choices where the paper's setting is narrower:
 
 * **Units** are the mega-cells of the 2 x 2-coarsened grid (what spanning-tree coverage
-  walks around); a unit weighs the number of its fine cells that are to be explored, so
+  walks around); a unit weighs the number of its fine cells still to be explored, so
   partly blocked or partly targeted mega-cells count for what they hold.
-* **Distance** of a unit to a robot: the fewest planning steps from the robot's seed to
+* **Distance** of a unit to a robot: the fewest planning steps from the robot's start to
   the unit's nearest target cell, over the robot's own arcs (terrain, blocked cells of any
   shape, multi-step moves, mixed fleets: whatever its cost table says).
-* **Seeds**: the unit of each robot's start; robots whose start unit is taken (robots
-  sharing a start, which DARP does not handle) are seeded at the nearest free unit.
-* **Shares** are each robot's capacity (time and battery, ``partition.capacities``), not
-  equal: unit ``u`` goes to ``argmin_r C_r(u) m_r d_r(u)``, and each multiplicative weight
-  ``m_r`` is raised while robot ``r`` holds more than its share and lowered while it holds
-  less (the paper's ``m_r += c (k_r - f_r)``, here relative to the share, with a step that
-  shrinks when the error stops falling).
-* **Connectivity correction** (the paper's ``C_r``): when a robot's region falls apart,
-  units near the part that holds its seed get ``C_r < 1`` and units near the cut-off parts
-  ``C_r > 1`` (Euclidean distance transforms of the two), so the next assignment pulls the
-  region together.
-
-Iterated until every region is connected and within ``tolerance`` cells of its share (the
-tolerance is relaxed slowly when the weights do not settle); the best connected assignment
-seen is kept, and any unit still cut off from its robot's seed goes to a neighbouring region.
+* **Shares** are each robot's capacity (time and battery, ``partition.capacities``).
+* **Balance** (``balance``): unit ``u`` goes to ``argmin_r d_r(u) + b_r``. DARP scales the
+  distances (``m_r d_r``) and needs a connectivity correction; additive offsets keep every
+  region connected by themselves (a unit's quickest route from the start runs through units
+  at least as close to the same robot), so each offset just moves by a Newton step: the
+  robot's excess over the units on its region's margin.
+* **Shared starts** (which DARP does not handle): robots that start in the same cell are
+  one group in the balance; the group's region is cut into angular sectors around the
+  start, one per robot, each of its share.
+* **Finish**: a robot keeps the mega-cell it starts in; units cut off from their robot's
+  seed go to a neighbouring region; connected transfers along chains of regions
+  (``rebalance``) bring every region within ``TOLERANCE`` cells of its share; at cell level
+  every region is then made one 4-connected piece (``fine_connected``).
 """
 
 from __future__ import annotations

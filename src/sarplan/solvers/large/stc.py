@@ -1,4 +1,4 @@
-"""Spanning-tree coverage walks inside each robot's region (Gabriely & Rimon), the rest by cheapest insertion.
+"""Spanning-tree coverage walks inside each robot's region (Gabriely & Rimon), woven with the rest.
 
 Gabriely & Rimon ("Spanning-tree based coverage of continuous areas by a mobile robot",
 Ann. Math. Artif. Intell. 2001): on the 2 x 2-coarsened grid, a walk around a spanning
@@ -7,15 +7,15 @@ mega-cells exactly once and returns next to where it began: ``4 m`` cells in ``4
 straight moves, nothing lost. Built here without recursion: every mega-cell starts as the
 4-cycle of its fine cells, and each tree edge splices the two cycles it joins (drop the
 two facing sides, add the two crossing links), which leaves one Hamiltonian cycle of the
-fine cells; the robot walks it from its start (or from the cycle cell nearest its start).
+fine cells.
 
 "Where the region allows it": only **full** mega-cells (all four fine cells to explore,
-owned by the robot) are walked that way, those of the tree's component nearest the
-robot's start. Every other cell of the region (partly blocked or partly targeted
-mega-cells, odd rows and columns, other components) is inserted into the walk where it
-lengthens it least (before or after an adjacent cell, in order of distance from the
-walk, so chains of such cells are threaded one after the other); consecutive cells that
-are not adjacent are joined by the robot's quickest route.
+owned by the robot) get cycles, one per 4-connected component. The walk (``_Weaver``)
+grows from the start and weaves in those cycles and every other cell of the region
+(partly blocked or partly targeted mega-cells, odd rows and columns) at one move per
+cell where the grid allows it, at the least extra length elsewhere. Then
+``darp_stc_routes`` evens the walks out: partitions again with shares scaled by each walk's
+cells per step, and trades border cells between neighbouring regions.
 """
 
 from __future__ import annotations
