@@ -33,7 +33,6 @@ Columns: instance, lower bound (``bounds.lower_bound``), then per method makespa
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from dataclasses import replace

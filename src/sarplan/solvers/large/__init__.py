@@ -214,7 +214,7 @@ def _configs():
     """First candidates: (mode, target slack, noise, robot order, diagonal weight in Warnsdorff's degree)."""
     return [
         ("darp", 0.0, 0.0, "fixed", 0.0),
-        ("darp", 0.0, 0.0, "fixed", 0.0),  # another spanning tree and walk directions (its own seed)
+        ("darp", 0.03, 0.0, "fixed", 0.0),  # 3 % more cells (for routes cut by their batteries), its own trees
         ("shared", 1.0, 0.3, "shuffle", 0.25),
         ("region", 1.0, 0.3, "shuffle", 0.25),
         ("shared", 0.02, 0.3, "shuffle", 0.25),

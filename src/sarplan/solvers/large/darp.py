@@ -32,7 +32,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from sarplan.solvers.large.graph import epochs_field
 from sarplan.types import Problem
 
 MAX_ITER = 400  # offset updates at most (then connectivity-keeping transfers finish the balance)
@@ -298,13 +297,6 @@ def _absorb_cut_off(grid_assign: np.ndarray, seeds, weight: np.ndarray, shares: 
             g[loose] = -1
             break
     return g
-
-
-def dist_grid(dist: np.ndarray, units: np.ndarray, R: int, C: int) -> np.ndarray:
-    """(k, R, C) unit distances on the mega grid (UNREACHABLE off the units)."""
-    out = np.full((dist.shape[0], R * C), UNREACHABLE)
-    out[:, units] = dist
-    return out.reshape(dist.shape[0], R, C)
 
 
 def _region_pairs(g: np.ndarray, k: int) -> list[set[int]]:

@@ -15,7 +15,8 @@ grows from the start and weaves in those cycles and every other cell of the regi
 (partly blocked or partly targeted mega-cells, odd rows and columns) at one move per
 cell where the grid allows it, at the least extra length elsewhere. Then
 ``darp_stc_routes`` evens the walks out: partitions again with shares scaled by each walk's
-cells per step, and trades border cells between neighbouring regions.
+cells per step, and trades border cells between neighbouring regions; routes are cut
+where their batteries run out.
 """
 
 from __future__ import annotations
@@ -25,14 +26,15 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
 from sarplan.solvers.large.darp import mega_layout
-from sarplan.solvers.large.graph import epochs_field
 from sarplan.solvers.timeline import RawLeg
 from sarplan.types import ArcCosts, Problem
 
 RETUNE_ROUNDS = 4  # partitions per DARP candidate, each share scaled by the last walks' cells per step
 TRADES = 12  # border trades between regions per partition, to even out the walks
+TRADE_WORK = 20_000  # cells re-woven at most by the trades of one DARP candidate
 TRADE_CANDIDATES = 8  # cell groups tried per pair of neighbouring regions
 TAIL_PASSES = 8  # segments moved to the walk's end at most
+ROUTE_REACH = 2.0  # a jump's route is searched within this many slowest moves per grid step first
 SNAKE = 6  # longest run of leftover cells woven in between two neighbouring walk cells
 
 
@@ -389,23 +391,17 @@ class _Weaver:
         return seq[: i - 1] + seq[j:] + (seg[::-1] if rev else seg)
 
 
-def _neighbours(costs: ArcCosts, n: int) -> list[list[int]]:
-    moving = costs.src != costs.dst
-    nb: list[list[int]] = [[] for _ in range(n)]
-    for s, t in zip(costs.src[moving].tolist(), costs.dst[moving].tolist()):
-        nb[t].append(s)
-    return nb
-
-
 class RouteFinder:
     """Quickest routes of one cost table (Dijkstra from each source asked for, on demand)."""
 
-    def __init__(self, costs: ArcCosts, n: int):
+    def __init__(self, costs: ArcCosts, n: int, cols: int = 0):
         moving = costs.src != costs.dst
         self.g = csr_matrix((costs.epochs[moving].astype(float) + 1e-9, (costs.src[moving], costs.dst[moving])),
                             shape=(n, n))
         self.index = costs.index
         self.epochs = costs.epochs
+        self.cols = cols
+        self.far = float(costs.epochs[moving].max()) if moving.any() else 1.0  # slowest move (steps)
 
     def legs(self, a: int, b: int) -> list[RawLeg]:
         if a == b:
@@ -413,7 +409,15 @@ class RouteFinder:
         arc = self.index.get((a, b))
         if arc is not None:
             return [(a, b, int(self.epochs[arc]))]
-        _, pred = dijkstra(self.g, directed=True, indices=a, return_predecessors=True)
+        pred = None
+        if self.cols:  # search only as far as the slowest moves along the grid's shortest path (then everywhere)
+            (ra, ka), (rb, kb) = divmod(a, self.cols), divmod(b, self.cols)
+            reach = ROUTE_REACH * self.far * (abs(ra - rb) + abs(ka - kb))
+            dist, pred = dijkstra(self.g, directed=True, indices=a, return_predecessors=True, limit=reach)
+            if not np.isfinite(dist[b]):
+                pred = None
+        if pred is None:
+            _, pred = dijkstra(self.g, directed=True, indices=a, return_predecessors=True)
         cells = [b]
         while cells[-1] != a:
             p = int(pred[cells[-1]])
@@ -457,7 +461,7 @@ def _legs_of(problem: Problem, seqs: list[list[int]]) -> list[list[RawLeg]]:
     raw = []
     for i, r in enumerate(problem.robots):
         if r.profile not in finders:
-            finders[r.profile] = RouteFinder(problem.costs[r.profile], problem.grid.n_cells)
+            finders[r.profile] = RouteFinder(problem.costs[r.profile], problem.grid.n_cells, problem.grid.cols)
         raw.append(sequence_legs(problem, i, seqs[i], finders[r.profile]))
     return raw
 
@@ -481,11 +485,13 @@ def walk_steps(problem: Problem, robot: int, seq: list[int]) -> float:
     return out
 
 
-def trade_cells(problem: Problem, owner: np.ndarray, epochs_from, seqs: list[list[int]], tries: int):
+def trade_cells(problem: Problem, owner: np.ndarray, epochs_from, seqs: list[list[int]], tries: int,
+                work: list[int] | None = None):
     """Even out the walks: the robot whose walk is longest hands a pair of border cells (else one)
     to a neighbouring region whose walk is shorter, when both walks, re-woven, then end sooner
     than it did (or, sideways, when only the receiver then ends as late, so that it may pass cells on
-    in turn, never back). Regions stay connected at cell level; start cells stay put. (owner, walks)."""
+    in turn, never back). Regions stay connected at cell level; start cells stay put. ``work``
+    (a one-item list, spent in place) caps the cells re-woven, ``TRADE_WORK`` by default. (owner, walks)."""
     from scipy import ndimage
 
     rows, cols = problem.grid.rows, problem.grid.cols
@@ -494,7 +500,10 @@ def trade_cells(problem: Problem, owner: np.ndarray, epochs_from, seqs: list[lis
     starts = {r.start_cell for r in problem.robots}
     four = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
     gave: set[int] = set()  # robots that handed cells on: never given back to (no cycles of sideways trades)
+    work = [TRADE_WORK] if work is None else work
     for _ in range(tries):
+        if work[0] <= 0:
+            break
         a = int(np.argmax(steps))
         g = owner.reshape(rows, cols)
         mine = g == a
@@ -517,6 +526,9 @@ def trade_cells(problem: Problem, owner: np.ndarray, epochs_from, seqs: list[lis
                 mine_after.flat[cells] = False
                 if ndimage.label(mine_after, structure=four)[1] != 1:
                     continue
+                work[0] -= len(seqs[a]) + len(seqs[b])
+                if work[0] < 0:
+                    break
                 trial = owner.copy()
                 trial[cells] = b
                 sa = region_sequence(problem, trial, a, epochs_from[a])
@@ -550,10 +562,11 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
     rng = np.random.default_rng(seed)
     cap = np.asarray(capacity, dtype=float).copy()
     best = None
+    work = [TRADE_WORK]  # shared by the rounds' trades
     for _ in range(max(1, rounds)):
         regions = darp_regions(problem, epochs_from, target, cap, rng=rng)
         seqs = [region_sequence(problem, regions.owner, i, epochs_from[i], rng) for i in range(len(problem.robots))]
-        owner, seqs = trade_cells(problem, regions.owner, epochs_from, seqs, TRADES)
+        owner, seqs = trade_cells(problem, regions.owner, epochs_from, seqs, TRADES, work)
         raw = _legs_of(problem, seqs)
         steps = np.array([sum(leg[2] for leg in legs) for legs in raw], dtype=float)
         if best is None or steps.max() < best[0]:
@@ -563,4 +576,30 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
             break
         rate = np.where(steps > 0, held / np.maximum(steps, 1.0), 1.0)  # cells explored per step of walk
         cap = cap * rate / rate.mean()
-    return best[1], best[2]
+    return best[1], battery_trim(problem, best[2])
+
+
+def battery_trim(problem: Problem, raw: list[list[RawLeg]], rounds: int = 3) -> list[list[RawLeg]]:
+    """Each route cut before the first leg its battery cannot pay by the mission's end.
+
+    Paid as if every move entered a fresh cell (motion + exploring energy), with the base
+    energy of the whole mission (the longest route, in steps) set aside; cutting shortens
+    the mission, so it is repeated. Cells left out are what the target's slack is for.
+    """
+    for _ in range(rounds):
+        T = max((sum(leg[2] for leg in legs) for legs in raw), default=0)
+        out = []
+        for r, legs in zip(problem.robots, raw):
+            c = problem.costs[r.profile]
+            if not legs:
+                out.append(legs)
+                continue
+            arcs = np.array([c.index[(s, d)] for s, d, _ in legs])
+            dst = np.array([d for _, d, _ in legs])
+            spend = np.cumsum(c.energy_J[arcs] + c.explore_J[dst])
+            ok = spend <= r.battery_J - r.reserve_J - T * c.base_epoch_J + 1e-9
+            out.append(legs if ok.all() else legs[: int(np.argmin(ok))])
+        if all(len(a) == len(b) for a, b in zip(out, raw)):
+            return out
+        raw = out
+    return raw
