@@ -86,14 +86,14 @@ def instance(n: int, k: int, starts: str, with_obstacles: bool, seed: int = 0) -
 
 def terrain_instance(n: int = 256, k: int = 100, seed: int = 0, cell_m: float = 4.0) -> Problem:
     """n x n cells of Barcelona's Eixample (DEM slopes + OSM buildings blocked), k robots at distinct
-    street cells (seed), real wheeled batteries (10 % reserve), continuous timing, ERR 60 % of the reachable cells."""
+    street cells (seed), real wheeled batteries (10 % reserve), continuous timing, ERR 40 % of the reachable cells (at 256 x 256 with 100 robots about 160 cells a robot, where a battery pays for about 200)."""
     root = Path(__file__).resolve().parents[1]
     spec = {
         "area": {"width_m": n * cell_m, "height_m": n * cell_m, "centre": {"lat": 41.3838, "lon": 2.1547},
                  "cell_size_m": cell_m},
         "terrain": {"dem": "data/barcelona_dem_1arcsec.tif", "osm": "data/barcelona_eixample_2012.osm",
                     "allow_partial_osm": True},
-        "timing": "continuous", "speed_mps": 1.0, "err_percent": 60, "trt_s": 4 * n * n * cell_m / k, "tfs": k,
+        "timing": "continuous", "speed_mps": 1.0, "err_percent": 40, "trt_s": 4 * n * n * cell_m / k, "tfs": k,
         "fleet": [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0}}],
         "battery": {"reserve_percent": 10}, "conventions": {"err_of": "reachable"},
     }

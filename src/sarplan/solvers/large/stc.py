@@ -26,7 +26,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
 from sarplan.solvers.large.darp import mega_layout
-from sarplan.solvers.timeline import RawLeg
+from sarplan.solvers.timeline import RawLeg, leading_wait
 from sarplan.types import ArcCosts, Problem
 
 RETUNE_ROUNDS = 4  # partitions per DARP candidate, each share scaled by the last walks' cells per step
@@ -431,7 +431,7 @@ class RouteFinder:
 def sequence_legs(problem: Problem, robot: int, seq: list[int], finder: RouteFinder) -> list[RawLeg]:
     """Raw legs visiting ``seq`` in order from the robot's start (a one-step wait explores the start)."""
     r = problem.robots[robot]
-    legs: list[RawLeg] = []
+    legs: list[RawLeg] = leading_wait(r)  # a robot busy at the start (mid-mission) departs when free
     here = r.start_cell
     for c in seq:
         if c == here:
