@@ -86,7 +86,8 @@ def instance(n: int, k: int, starts: str, with_obstacles: bool, seed: int = 0) -
 
 def terrain_instance(n: int = 256, k: int = 100, seed: int = 0, cell_m: float = 4.0) -> Problem:
     """n x n cells of Barcelona's Eixample (DEM slopes + OSM buildings blocked), k robots at distinct
-    street cells (seed), real wheeled batteries (10 % reserve), continuous timing, ERR 40 % of the reachable cells (at 256 x 256 with 100 robots about 160 cells a robot, where a battery pays for about 200)."""
+    street cells (seed), real wheeled batteries (10 % reserve), continuous timing, ERR 40 % of the
+    reachable cells (at 256 x 256 with 100 robots about 160 cells a robot; a battery pays for about 200)."""
     root = Path(__file__).resolve().parents[1]
     spec = {
         "area": {"width_m": n * cell_m, "height_m": n * cell_m, "centre": {"lat": 41.3838, "lon": 2.1547},

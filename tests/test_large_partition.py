@@ -15,7 +15,8 @@ from sarplan.solvers import SolverOptions
 from sarplan.solvers.large import solve_large
 from sarplan.solvers.large.darp import balance, darp_regions, fine_connected, mega_layout
 from sarplan.solvers.large.partition import robot_fields, target_cells
-from sarplan.solvers.large.stc import RouteFinder, darp_stc_routes, region_sequence, sequence_legs, stc_cycle, walk_cycle
+from sarplan.solvers.large.stc import (RouteFinder, darp_stc_routes, region_sequence, sequence_legs, stc_cycle,
+                                      walk_cycle)
 from sarplan.solvers.timeline import assemble_plan, battery_ok
 from sarplan.types import SolveInfo, Status
 from sarplan.validate import validate_plan

@@ -88,7 +88,7 @@ def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.nda
     w_u = weight[units]
     groups = _groups(problem)
     first = [g[0] for g in groups]
-    dist = _unit_distances(problem, [epochs_from[i] for i in first], target, unit_of, [problem.robots[i].start_cell for i in first], R * C)
+    dist = _unit_distances([epochs_from[i] for i in first], target, unit_of, R * C)
     homes = np.array([unit_of[problem.robots[i].start_cell] for i in first])
     ui, uj = np.divmod(units, C)
     hi, hj = np.divmod(homes, C)
@@ -255,7 +255,7 @@ def _shares(capacity: np.ndarray, total: float) -> np.ndarray:
     return cap / cap.sum() * total
 
 
-def _unit_distances(problem: Problem, fields, target, unit_of, starts, n_units) -> np.ndarray:
+def _unit_distances(fields, target, unit_of, n_units: int) -> np.ndarray:
     """(groups, n_units) fewest steps from each group's start to each unit's nearest target cell (+1)."""
     cells = np.flatnonzero(target)
     out = np.full((len(fields), n_units), np.inf)
