@@ -2,6 +2,8 @@
 
     .venv/bin/python benchmarks/darp_compare.py            # 20x20, 50x50, 100x100
     .venv/bin/python benchmarks/darp_compare.py --sizes 20 # one size (a quick check)
+    .venv/bin/python benchmarks/darp_compare.py --sizes 100 --only sarplan --starts distinct
+    .venv/bin/python benchmarks/darp_compare.py --terrain 256 100 --time-limit 120   # batteries + terrain
 
 Instances (issue 14): n x n cells (n = 20, 50, 100), k = 4 and 10 robots, starts "distinct"
 (k free cells drawn at random over the grid, seed 0) or "corner" (all in cell (0, 0)),
@@ -20,6 +22,10 @@ the column says "n/a" unless a module ``darp_published`` exposing
 ``makespan(n_rows, n_cols, starts, blocked) -> int`` is on the path (a separate, optional
 environment; sarplan neither depends on it nor copies it).
 
+``--terrain N K``: N x N cells of Barcelona's Eixample (4 m cells, DEM slopes, OSM buildings
+blocked), K robots at distinct street cells, real wheeled batteries, continuous timing:
+sarplan alone, its mission time, bound, gap and wall time (``terrain_instance``).
+
 Columns: instance, lower bound (``bounds.lower_bound``), then per method makespan, gap
 (makespan / bound - 1) and wall time (s). Every plan is run through the validator.
 """
@@ -27,7 +33,6 @@ Columns: instance, lower bound (``bounds.lower_bound``), then per method makespa
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from dataclasses import replace
@@ -79,6 +84,54 @@ def instance(n: int, k: int, starts: str, with_obstacles: bool, seed: int = 0) -
     return build_problem(m, k, g, horizon_epochs=int(need / k * 2.5) + 100), st, blocked
 
 
+def terrain_instance(n: int = 256, k: int = 100, seed: int = 0, cell_m: float = 4.0) -> Problem:
+    """n x n cells of Barcelona's Eixample (DEM slopes + OSM buildings blocked), k robots at distinct
+    street cells (seed), real wheeled batteries (10 % reserve), continuous timing, ERR 40 % of the
+    reachable cells (at 256 x 256 with 100 robots about 160 cells a robot; a battery pays for about 200)."""
+    root = Path(__file__).resolve().parents[1]
+    spec = {
+        "area": {"width_m": n * cell_m, "height_m": n * cell_m, "centre": {"lat": 41.3838, "lon": 2.1547},
+                 "cell_size_m": cell_m},
+        "terrain": {"dem": "data/barcelona_dem_1arcsec.tif", "osm": "data/barcelona_eixample_2012.osm",
+                    "allow_partial_osm": True},
+        "timing": "continuous", "speed_mps": 1.0, "err_percent": 40, "trt_s": 4 * n * n * cell_m / k, "tfs": k,
+        "fleet": [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0}}],
+        "battery": {"reserve_percent": 10}, "conventions": {"err_of": "reachable"},
+    }
+    m = parse_mission(spec, base_dir=root)
+    g, _ = build_grid(m)
+    from scipy import ndimage
+
+    lab, _ = ndimage.label(~g.blocked)
+    big = np.argmax(np.bincount(lab.ravel())[1:]) + 1
+    free = np.argwhere(lab == big)
+    rng = np.random.default_rng(seed)
+    st = [tuple(int(x) for x in free[i]) for i in rng.choice(len(free), k, replace=False)]
+    fleet = [{"profile": "wheeled", "count": 1, "start": {"cell": list(c)}, "overrides": {"max_speed_mps": 1.0}}
+             for c in st]
+    m = parse_mission({**spec, "fleet": fleet}, base_dir=root)
+    return build_problem(m, k, g)
+
+
+def run_terrain(n: int, k: int, time_limit: float) -> None:
+    """The large terrain instance: sarplan only (DARP knows neither batteries nor terrain)."""
+    t0 = time.perf_counter()
+    p = terrain_instance(n, k)
+    t_build = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    out = large.solve_large(p, SolverOptions(time_limit_s=time_limit))
+    dt = time.perf_counter() - t0
+    lb = out.lower_bound_epochs
+    if out.plan is None:
+        print(f"terrain {n}x{n} k={k}: no plan ({out.reason}); build {t_build:.1f} s, solve {dt:.1f} s")
+        return
+    rep = validate_plan(p, out.plan)
+    assert rep.ok, rep.errors[:3]
+    m = out.plan.mission_epochs
+    print(f"terrain {n}x{n} k={k}: mission {p.span(m)}, bound {p.span(lb)}, gap {100 * (m / lb - 1):.1f} %, "
+          f"build {t_build:.1f} s, solve {dt:.1f} s, valid")
+
+
 def previous(problem: Problem, options: SolverOptions):
     """``solve_large`` as it was before the DARP-method candidate (and its early stop)."""
     configs, patience = large._configs, large.CLOSE_PATIENCE
@@ -99,12 +152,15 @@ def published(n: int, starts, blocked) -> int | None:
     return int(darp_published.makespan(n, n, starts, blocked))
 
 
-def run(n: int, k: int, starts: str, obst: bool, time_limit: float) -> list:
+def run(n: int, k: int, starts: str, obst: bool, time_limit: float, only_sarplan: bool = False) -> list:
     p, st, blocked = instance(n, k, starts, obst)
     lb = lower_bound(p).lower_bound_epochs
     row = [f"{n}x{n} k={k} {starts}{' obst' if obst else ''}", lb]
     opts = SolverOptions(time_limit_s=time_limit)
     for name in ("sarplan", "previous", "darp+stc"):
+        if only_sarplan and name != "sarplan":
+            row.append((None, 0.0))
+            continue
         t0 = time.perf_counter()
         if name == "darp+stc":
             plan = battery_cut(p, darp_stc(p))
@@ -132,7 +188,15 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 50, 100])
     ap.add_argument("--robots", type=int, nargs="+", default=[4, 10])
     ap.add_argument("--time-limit", type=float, default=30.0)
+    ap.add_argument("--terrain", type=int, nargs=2, metavar=("N", "K"),
+                    help="only the terrain instance: N x N cells of the Eixample, K robots, batteries on")
+    ap.add_argument("--only", choices=("sarplan", "all"), default="all", help="sarplan alone, or every method")
+    ap.add_argument("--starts", nargs="+", choices=("distinct", "corner"), help="only these start layouts")
+    ap.add_argument("--obstacles", choices=("yes", "no"), help="only with (yes) or without (no) obstacles")
     args = ap.parse_args(argv)
+    if args.terrain:
+        run_terrain(args.terrain[0], args.terrain[1], args.time_limit)
+        return 0
     methods = ("sarplan", "previous", "darp+stc", "DARP (published)")
     print(f"{'instance':28} {'bound':>6} " + " ".join(f"{m[:20]:>20}" for m in methods))
     print(f"{'':28} {'':>6} " + " ".join(f"{'moves   gap  time s':>20}" for _ in methods))
@@ -140,7 +204,11 @@ def main(argv=None) -> int:
         for k in args.robots:
             for starts in ("distinct", "corner"):
                 for obst in (False, True):
-                    row = run(n, k, starts, obst, args.time_limit)
+                    if args.starts and starts not in args.starts:
+                        continue
+                    if args.obstacles is not None and obst != (args.obstacles == "yes"):
+                        continue
+                    row = run(n, k, starts, obst, args.time_limit, args.only == "sarplan")
                     lb = row[1]
                     print(f"{row[0]:28} {lb:6d} " + " ".join(f"{_cell(lb, c):>20}" for c in row[2:]))
                     sys.stdout.flush()
