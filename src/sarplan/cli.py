@@ -96,6 +96,14 @@ def plan(
         help="deterministic mode: steps of work per search instead of the wall clock, so the same mission gives "
              "the same plan on any machine (overrides solver.work_limit; --time-limit stays a safety cap)"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress lines on stderr"),
+    # ---- execution: fleet size under uncertainty (docs/execution.md) ----
+    robust: Optional[float] = typer.Option(
+        None, "--robust", help="also the least fleet meeting ERR within TRT in at least this %% of --runs seeded "
+                               "simulated runs with the mission's fault rates (faults: block)"),
+    runs: int = typer.Option(20, "--runs", help="with --robust: seeded runs per fleet size"),
+    seed: int = typer.Option(0, "--seed", help="with --robust: seed of the first run (run i uses seed + i)"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="with --robust: a Dask scheduler to run on"),
+    # ---- end execution ----
 ) -> None:
     """Find the minimum fleet meeting ERR within TRT, and its plan."""
     from dataclasses import replace
@@ -105,6 +113,7 @@ def plan(
     from sarplan.report import summary, write_outputs
 
     _check_time_limit(time_limit)
+    _check_robust(robust, runs)
     mission = load_mission(mission_file)
     options = options_of(mission)
     if time_limit is not None:
@@ -120,15 +129,64 @@ def plan(
             result = plan_mission(mission, options, progress=shown.size_done, solve_progress=shown.solving)
         s = summary(result)
         written = write_outputs(result, out_path) if out_path is not None else []
+        robust_result = _robust(mission_file, result, options, robust, runs, seed, scheduler, quiet)
     except BaseException:
         _remove_empty(created)
         raise
+    if robust_result is not None:
+        s["robust"] = robust_result.as_dict()
     if as_json:
         sys.stdout.write(json.dumps(s) + "\n")
     else:
         _print_summary(s, written)
-    if not result.feasible:
+        if robust_result is not None:
+            _print_robust(s["robust"], s)
+    if not result.feasible or (robust_result is not None and robust_result.fleet_size is None):
         raise typer.Exit(EXIT_NOT_MET)
+
+
+# ---- execution: plan --robust (docs/execution.md) ----
+MAX_ROBUST_RUNS = 100_000
+
+
+def _check_robust(robust: float | None, runs: int) -> None:
+    """InputError unless --robust is a share in (0, 100] and --runs a count of runs."""
+    if robust is None:
+        return
+    if not 0 < robust <= 100:  # NaN compares false: refused too
+        raise InputError(f"--robust: {printable(robust)} is not a percentage of runs above 0 and at most 100")
+    if not 1 <= runs <= MAX_ROBUST_RUNS:
+        raise InputError(f"--runs: {runs} is not a number of runs from 1 to {MAX_ROBUST_RUNS:,}")
+
+
+def _robust(mission_file: Path, result, options, robust, runs: int, seed: int, scheduler, quiet: bool):
+    """The robust fleet (``execution.robust``), or None without --robust."""
+    if robust is None:
+        return None
+    from sarplan.execution.robust import robust_fleet
+
+    if not quiet:
+        err.print(f"  robust fleet: {runs} seeded runs per fleet size, from the nominal answer up", markup=False)
+    return robust_fleet(str(mission_file), result, options, robust, runs, seed, scheduler)
+
+
+def _print_robust(r: dict, s: dict) -> None:
+    for e in r["sizes"]:
+        if e["p_meets_trt"] is None:
+            out.print(f"  {e['fleet_size']} robots: {_u(e['note'])}")
+            continue
+        crashed = f", {len(e['failed_runs'])} runs crashed (counted as failed)" if e["failed_runs"] else ""
+        out.print(f"  {e['fleet_size']} robots (planned {e['planned_s']:.1f} s): ERR within TRT in "
+                  f"{100 * e['p_meets_trt']:.0f} % of {r['runs']} runs, ERR at all in {100 * e['p_meets_err']:.0f} %"
+                  f"{crashed}")
+    if r["fleet_size"] is None:
+        out.print(f"[bold red]Robust:[/bold red] {_u(r['reason'])}")
+        return
+    nominal = "-" if s["fleet_size"] is None else s["fleet_size"]
+    out.print(f"[bold green]Robust:[/bold green] {r['fleet_size']} robot(s) ({_u(', '.join(r['robots']))}) meet ERR "
+              f"within TRT in at least {r['percent']:g} % of {r['runs']} seeded runs with the mission's fault rates "
+              f"(nominal answer: {nominal})")
+# ---- end execution ----
 
 
 class _Progress:

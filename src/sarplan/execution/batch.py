@@ -34,6 +34,9 @@ class SimJob:
     work_limit: int | None = REPLAN_WORK_LIMIT
     replan_time_s: float = REPLAN_TIME_S
     dt_s: float | None = None
+    # "file": re-check the plan file as sarplan validate does; "plan": only its plan (legal and true to its
+    # claims for the mission), for plans that are not a Mission Planner answer (plan --robust's larger fleets)
+    check: str = "file"
 
 
 def load_inputs(job: SimJob):
@@ -51,12 +54,37 @@ def load_inputs(job: SimJob):
     if doc.plan is None:
         raise InputError("plan file: field 'plan': the file holds no plan to fly")
     grid, _ = build_grid(mission)
-    rep, plan, problem = check_plan_file(doc, mission, grid, fleet_costs(mission, grid), "plan file")
-    if not rep.valid:  # a plan that is not true for this mission is not flown
-        raise InputError("\n".join(f"plan file: invalid: {e}" for e in rep.errors[:10]))
+    if job.check == "plan":
+        plan, problem = _plan_only(doc, mission, grid)
+    else:
+        rep, plan, problem = check_plan_file(doc, mission, grid, fleet_costs(mission, grid), "plan file")
+        if not rep.valid:  # a plan that is not true for this mission is not flown
+            raise InputError("\n".join(f"plan file: invalid: {e}" for e in rep.errors[:10]))
     events = parse_events(job.events or {}, "events")
     check_against(events, [r.robot_id for r in plan.routes], grid.rows, grid.cols, "events")
     return mission, problem, plan, events
+
+
+def _plan_only(doc, mission, grid):
+    """(plan, problem) of a plan document whose plan alone is checked: this mission's, legal, true to its claims."""
+    from dataclasses import replace
+
+    from sarplan.errors import InputError
+    from sarplan.problem import build_problem, fleet_costs, problem_of_robots
+    from sarplan.report import plan_from_document
+    from sarplan.validate import validate_plan
+    from sarplan.validate.document import problem_fingerprint
+
+    costs = fleet_costs(mission, grid)
+    if doc.mission.fingerprint != problem_fingerprint(build_problem(mission, mission.spec.tfs, grid, costs)):
+        raise InputError("plan file: invalid: mission.fingerprint: the plan was made for another mission")
+    plan = plan_from_document(doc)
+    problem = problem_of_robots(mission, grid, costs, [r.robot_id for r in plan.routes], "plan file", "plan.robots")
+    plan = replace(plan, n_explorable=problem.basis_cells)
+    rep = validate_plan(problem, plan)
+    if not rep.ok:
+        raise InputError("\n".join(f"plan file: invalid: {e}" for e in rep.errors[:10]))
+    return plan, problem
 
 
 def simulate_run(job: SimJob) -> dict:
@@ -83,7 +111,7 @@ def _simulate(job: SimJob) -> dict:
     options = SolverOptions(time_limit_s=job.replan_time_s, work_limit=job.work_limit, energy_tiebreak=False)
     ex = Executor(problem, plan, mission, variation, job.seed, job.dt_s or DT_S, options)
     end = END_SLACK * max(problem.trt_epochs, plan.mission_epochs) * problem.epoch_s
-    queue = sorted(events.events, key=lambda e: e.time_s)
+    queue = sorted(events.events + _drawn(job, mission, problem, events, end), key=lambda e: e.time_s)
     while ex.t < end - 1e-9:
         nxt = min(ex.t + CHUNK_S, end)
         chunk = [e for e in queue if e.time_s < nxt - 1e-9 or nxt >= end]
@@ -96,6 +124,16 @@ def _simulate(job: SimJob) -> dict:
     if job.out_dir:
         write_trace(table, Path(job.out_dir), job.run)
     return summarise(ex, problem, plan, job, digest, mission.spec.epoch_s)
+
+
+def _drawn(job: SimJob, mission, problem, events, span_s: float) -> list:
+    """The run's random faults: the event file's rates, else the mission's (none without either)."""
+    from sarplan.execution.faults import draw_events
+
+    rates = events.faults or mission.spec.faults
+    if rates is None:
+        return []
+    return draw_events(rates, [r.robot_id for r in problem.robots], problem.grid, span_s, job.seed)
 
 
 def summarise(ex, problem, plan, job: SimJob, digest: str, report_s: float | None = None) -> dict:

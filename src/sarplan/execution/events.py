@@ -9,6 +9,10 @@ An event file::
       - {time_s: 25, kind: battery_drain, robot: wheeled-1, percent: 30}
       - {time_s: 60, kind: robot_online, robot: wheeled-2}
     variation: {speed_percent: 5, power_percent: 5, friction_percent: 10}
+    faults: {robot_loss_per_h: 2, link_loss_per_h: 6, link_loss_s: [10, 30]}
+
+``faults`` (random events drawn per seeded run, ``execution/faults.py``) replaces the
+mission's ``faults`` block; listed events apply as well.
 
 Kinds: ``robot_lost``, ``battery_depleted``, ``battery_drain`` (its power is ``percent``
 higher from then on), ``link_lost`` (until ``until_s``: no upload, no commands),
@@ -26,6 +30,7 @@ from pydantic import BaseModel, Field, ValidationError, model_validator
 from sarplan.errors import InputError, format_validation_error
 from sarplan.fields import STRICT_CONFIG, Name, Real, Whole
 from sarplan.io import load_yaml
+from sarplan.mission.schema import FaultRates
 
 MAX_EVENTS = 10_000
 MAX_TIME_S = 10 * 24 * 3600.0
@@ -73,6 +78,7 @@ class Variation(_Strict):
 class EventFile(_Strict):
     events: list[Event] = Field(default_factory=list, max_length=MAX_EVENTS)
     variation: Optional[Variation] = None
+    faults: Optional[FaultRates] = None  # random faults per run (replaces the mission's)
 
 
 def parse_events(data: dict, source: str = "events") -> EventFile:

@@ -8,7 +8,7 @@ and within the ranges of ``sarplan.limits``.
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, Field, StrictBool, StrictStr, model_validator
+from pydantic import AfterValidator, BaseModel, Field, StrictBool, StrictStr, model_validator
 
 from sarplan import limits as L
 from sarplan.fields import STRICT_CONFIG, Name, Real, Whole
@@ -143,6 +143,34 @@ class Solver(_Strict):
     work_limit: Whole(ge=1, le=L.MAX_WORK_LIMIT) | None = None
 
 
+# ---- execution: random field faults of simulated runs (docs/execution.md) ----
+MAX_FAULT_RATE_PER_H = 3600.0  # one a second at most
+Rate = Real(ge=0, le=MAX_FAULT_RATE_PER_H)
+
+
+def _ordered(v: tuple[float, float]) -> tuple[float, float]:
+    if v[0] > v[1]:
+        raise ValueError(f"a range [low, high]: {v[0]:g} is above {v[1]:g}")
+    return v
+
+
+class FaultRates(_Strict):
+    """Random faults drawn in every seeded run of ``sarplan simulate`` and ``sarplan plan --robust``.
+
+    Rates are per hour (Poisson processes); a range ``[low, high]`` is drawn uniformly.
+    """
+
+    robot_loss_per_h: Rate = 0.0  # per robot: the time it is lost (at most once per run)
+    drain_percent: Annotated[tuple[Real(ge=0, le=1000), Real(ge=0, le=1000)],
+                             AfterValidator(_ordered)] = (0.0, 0.0)  # each robot drains this much faster
+    obstacle_per_h: Rate = 0.0  # obstacles found in the area (a random explorable cell)
+    obstacle_size_m: Annotated[tuple[Real(gt=0, le=1000), Real(gt=0, le=1000)], AfterValidator(_ordered)] = (0.1, 1.0)
+    link_loss_per_h: Rate = 0.0  # per robot: link losses
+    link_loss_s: Annotated[tuple[Real(gt=0, le=L.MAX_TRT_S), Real(gt=0, le=L.MAX_TRT_S)],
+                           AfterValidator(_ordered)] = (10.0, 30.0)  # how long each lasts
+# ---- end execution ----
+
+
 class MissionSpec(_Strict):
     """The whole mission file."""
 
@@ -171,6 +199,7 @@ class MissionSpec(_Strict):
     solver: Solver = Field(default_factory=Solver)
     # longest plan looked for when TRT cannot be met
     max_horizon_epochs: Whole(ge=1, le=L.MAX_HORIZON_EPOCHS) | None = None
+    faults: FaultRates | None = None  # random faults of simulated runs (docs/execution.md)
 
     @model_validator(mode="after")
     def _checks(self) -> "MissionSpec":
