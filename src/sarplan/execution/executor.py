@@ -32,6 +32,8 @@ def BEST_EFFORT_STEPS(problem) -> int:  # noqa: N802 - a named tuning rule
 EPS = 1e-9
 TRACE_COLUMNS = ("time_s", "robot", "x_m", "y_m", "elevation_m", "speed_mps", "cell", "state", "P_rx_W", "P_tx_W",
                  "P_sensing_W", "P_idle_W", "P_motion_W", "P_total_W", "battery_J")
+ROW_COLUMNS = ("time_s", "robot", "x_m", "y_m", "speed_mps", "cell", "state", "P_rx_W", "P_tx_W", "P_sensing_W",
+               "P_idle_W", "P_motion_W", "P_total_W", "battery_J")  # what a tick records (elevation: from x, y)
 
 
 @dataclass
@@ -58,6 +60,8 @@ class Robot:
     leg: Task | None = None
     along_m: float = 0.0
     length_m: float = 0.0
+    ux: float = 0.0  # unit direction of the current move
+    uy: float = 0.0
     v: float = 0.0
     v_cmd: float = 0.0
     status: str = "available"  # available | lost | depleted
@@ -109,7 +113,10 @@ class Executor:
         self.claimed: dict[int, str] = {}  # cell -> robot sensing (or about to) it
         self.events: list[dict] = []
         self.replans: list[dict] = []
-        self.trace: dict[str, list] = {c: [] for c in TRACE_COLUMNS}
+        self._rows: list[tuple] = []  # one per robot and tick (ROW_COLUMNS); ``trace`` gives the columns
+        self._columns: dict[str, list] | None = None
+        raster = self.grid.elevation_fine_m if self.grid.elevation_fine_m is not None else self.grid.elevation_m
+        self._level = not np.any(raster)  # ground at 0 m everywhere: no elevation to sample (as sample_elevation)
         self.lost_cells: dict[str, list[int]] = {}
         self.robots = self._robots(variation or {}, lie_down)
         for robot, route in zip(self.robots, plan.routes):
@@ -220,16 +227,15 @@ class Executor:
         sensing = r.sensing >= 0 and (r.leg is None or r.leg.src == r.leg.dst or self._in_window(r))
         uploading = (sensing or r.upload_left_s > 0) and self.link_up(r)
         here = r.sensing if r.sensing >= 0 else r.cell
-        P = {
-            "P_rx_W": prof.reception * p,
-            "P_tx_W": prof.transmission * float(self.tx[here]) * p * (r.sense_scale if sensing else 1.0) if uploading else 0.0,
-            "P_sensing_W": prof.sensing * p * r.sense_scale if sensing else 0.0,
-            "P_idle_W": self._idle_W(r) * p,
-            "P_motion_W": r.model.motion_W(grade, r.v) * r.drain,
-        }
-        total = sum(P.values())
+        rx = prof.reception * p
+        tx = prof.transmission * float(self.tx[here]) * p * (r.sense_scale if sensing else 1.0) if uploading else 0.0
+        sense = prof.sensing * p * r.sense_scale if sensing else 0.0
+        idle = self._idle_W(r) * p
+        motion = r.model.motion_W(grade, r.v) * r.drain
+        total = rx + tx + sense + idle + motion
         if self.record:
-            self._record(r, P, total)
+            self._rows.append((self.t, r.rid, r.x, r.y, r.v, r.cell, self._state_name(r), rx, tx, sense, idle, motion,
+                               total, r.battery_J))
         r.battery_J -= total * dt
         if sensing:
             self._sense(r, dt)
@@ -241,15 +247,19 @@ class Executor:
             self._lose(r, "depleted")
             self.replan(f"battery_depleted {r.rid}")
 
-    def _record(self, r: Robot, P: dict, total: float) -> None:
-        tr = self.trace
-        elev = float(sample_elevation(self.grid, np.array([[r.x, r.y]]))[0])
-        for k, v in (("time_s", self.t), ("robot", r.rid), ("x_m", r.x), ("y_m", r.y), ("elevation_m", elev),
-                     ("speed_mps", r.v), ("cell", r.cell), ("state", self._state_name(r)), ("P_total_W", total),
-                     ("battery_J", r.battery_J)):
-            tr[k].append(v)
-        for k, v in P.items():
-            tr[k].append(v)
+    @property
+    def trace(self) -> dict[str, list]:
+        """The per-robot time series so far, by column (``TRACE_COLUMNS``); elevation sampled from x, y."""
+        if self._columns is None or len(self._columns["time_s"]) != len(self._rows):
+            cols = dict(zip(ROW_COLUMNS, (list(c) for c in zip(*self._rows)))) if self._rows else \
+                {c: [] for c in ROW_COLUMNS}
+            if self._level or not self._rows:
+                cols["elevation_m"] = [0.0] * len(self._rows)
+            else:
+                xy = np.column_stack((cols["x_m"], cols["y_m"]))
+                cols["elevation_m"] = [float(z) for z in sample_elevation(self.grid, xy)]
+            self._columns = {c: cols[c] for c in TRACE_COLUMNS}
+        return self._columns
 
     def _state_name(self, r: Robot) -> str:
         if r.leg is not None and r.leg.src != r.leg.dst:
@@ -278,7 +288,9 @@ class Executor:
                 r.sense_scale, r.sense_left_s = r.sense_left_s / task.planned_s, task.planned_s
             r.leg = None if not fresh else task
             return
-        r.length_m = float(np.hypot(*(self.centres[task.dst] - self.centres[task.src])))
+        delta = self.centres[task.dst] - self.centres[task.src]
+        r.length_m = float(np.hypot(*delta))
+        r.ux, r.uy = (float(c) for c in delta / max(r.length_m, EPS))
         r.along_m = 0.0
         r.v_cmd = max(r.model.speed_mps, r.length_m / max(task.planned_s, EPS) * r.model.speed_mps
                       / self._nominal_speed(r)) if not self.problem.continuous else r.model.speed_mps
@@ -301,10 +313,7 @@ class Executor:
     def _move(self, r: Robot, dt: float) -> float:
         """Advance along the leg; returns the grade (rad) under the robot."""
         leg = r.leg
-        d = (self.centres[leg.dst] - self.centres[leg.src]) / max(r.length_m, EPS)
-        here = np.array([r.x, r.y])
-        z = sample_elevation(self.grid, np.array([here, here + d * M.GRADE_LOOKAHEAD_M]))
-        grade = math.atan2(float(z[1] - z[0]), M.GRADE_LOOKAHEAD_M)
+        grade = 0.0 if self._level else self._grade(r)
         left = r.length_m - r.along_m
         due = leg.depart_s + leg.planned_s - self.t  # time left to arrive as planned
         v_want = min(max(r.v_cmd, left / due) if due > EPS else math.inf, M.CATCH_UP_LIMIT * r.v_cmd)
@@ -323,8 +332,15 @@ class Executor:
             if not goes_on:
                 r.v = 0.0
         else:
-            r.x, r.y = (float(c) for c in self.centres[leg.src] + d * r.along_m)
+            sx, sy = self.centres[leg.src]
+            r.x, r.y = float(sx + r.ux * r.along_m), float(sy + r.uy * r.along_m)
         return grade
+
+    def _grade(self, r: Robot) -> float:
+        """Grade (rad) under the robot: the DEM's rise over ``GRADE_LOOKAHEAD_M`` ahead along its move."""
+        ahead = M.GRADE_LOOKAHEAD_M
+        z = sample_elevation(self.grid, np.array([[r.x, r.y], [r.x + r.ux * ahead, r.y + r.uy * ahead]]))
+        return math.atan2(float(z[1] - z[0]), ahead)
 
     def _sense(self, r: Robot, dt: float) -> None:
         r.sense_left_s -= dt

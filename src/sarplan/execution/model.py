@@ -61,27 +61,51 @@ def pose_of(profile: RobotProfile) -> Pose | None:
     return Pose(c["idle_up"], c["idle_down"], c["flexing_down"], c["flexing_up"], float(profile.pose_transition_s))
 
 
+MEMO_ENTRIES = 4096  # (grade, speed) results a robot model keeps (cruising repeats the same arguments)
+
+
 @dataclass(frozen=True)
 class RobotModel:
-    """One robot as flown: its (possibly varied) profile, commanded speed and power factor."""
+    """One robot as flown: its (possibly varied) profile, commanded speed and power factor.
+
+    ``speed_limit`` and ``motion_W`` remember their results for the exact arguments (a robot
+    cruising on even ground asks the same question every tick): the same numbers, faster."""
 
     profile: RobotProfile
     speed_mps: float  # commanded cruise speed
     power_factor: float = 1.0  # every component's power times this (seeded variation, drain)
     lie_down: bool = True
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_pose", pose_of(self.profile) if self.lie_down else None)
+        object.__setattr__(self, "_memo", {})
+
     @property
     def pose(self) -> Pose | None:
-        return pose_of(self.profile) if self.lie_down else None
+        return self._pose
+
+    def _remember(self, key, compute):
+        memo = self._memo
+        if key not in memo:
+            if len(memo) >= MEMO_ENTRIES:
+                memo.clear()
+            memo[key] = compute()
+        return memo[key]
 
     def speed_limit(self, grade_rad: float, v_cmd: float) -> float:
         """Highest speed on ``grade_rad``: motor-limited uphill, faster downhill up to the safety limit."""
+        return self._remember(("v", grade_rad, v_cmd), lambda: self._speed_limit(grade_rad, v_cmd))
+
+    def _speed_limit(self, grade_rad: float, v_cmd: float) -> float:
         if grade_rad >= 0:
             return float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd)[0])
         return min(v_cmd * (1.0 + DOWNHILL_GAIN * np.sin(-grade_rad)), DOWNHILL_SPEED_LIMIT * v_cmd)
 
     def motion_W(self, grade_rad: float, v: float) -> float:
         """Motion power at speed ``v`` on ``grade_rad`` (no regeneration unless the profile has it)."""
+        return self._remember(("P", grade_rad, v), lambda: self._motion_W(grade_rad, v))
+
+    def _motion_W(self, grade_rad: float, v: float) -> float:
         if v <= 0:
             return 0.0
         p = float(self.profile.motion_power_W(np.array([grade_rad]), np.array([v]))[0])
