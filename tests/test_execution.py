@@ -190,3 +190,26 @@ def test_a_tampered_plan_file_is_not_flown(tmp_path, plan_json):
                         str(bad)],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "invalid: plan.robots.0.legs.0" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_traces_give_lon_lat_where_the_area_is_placed():
+    from pyproj import Geod
+
+    from sarplan.execution.batch import trace_table
+
+    centre = {"lat": 41.40, "lon": 2.15}
+    mission, problem = make_problem(3, area={"width_m": 50, "height_m": 50, "centre": centre})
+    plan = solve(problem, DET).plan
+    ex = Executor(problem, plan, mission, replan_options=DET)
+    ex.advance(60.0)
+    table = trace_table(ex)
+    lon, lat = np.array(table.column("lon_deg").to_pylist()), np.array(table.column("lat_deg").to_pylist())
+    x, y = np.array(table.column("x_m").to_pylist()), np.array(table.column("y_m").to_pylist())
+    assert abs(lat.mean() - centre["lat"]) < 5e-4 and abs(lon.mean() - centre["lon"]) < 5e-4
+    # distances on the ellipsoid between trace points are the planning frame's (a true georeference)
+    i, j = int(np.argmin(x + y)), int(np.argmax(x + y))
+    _, _, d = Geod(ellps="WGS84").inv(lon[i], lat[i], lon[j], lat[j])
+    assert abs(d - np.hypot(x[j] - x[i], y[j] - y[i])) < 0.005 * d
+    assert lon[j] > lon[i] and lat[j] > lat[i]  # east is +x, north is +y
+    _, plain, plan2, ex2 = _fly(until=10.0)
+    assert "lon_deg" not in trace_table(ex2).column_names  # an abstract area: no lon/lat

@@ -179,12 +179,11 @@ def summarise(ex, problem, plan, job: SimJob, digest: str, report_s: float | Non
 
 
 def trace_table(ex):
-    """The run's per-robot time series as a pyarrow table (columns ``executor.TRACE_COLUMNS``)."""
+    """The run's per-robot time series as a pyarrow table (columns ``Executor.trace_columns``)."""
     import pyarrow as pa
 
-    from sarplan.execution.executor import TRACE_COLUMNS
-
-    return pa.table({c: ex.trace[c] for c in TRACE_COLUMNS})
+    trace = ex.trace
+    return pa.table({c: trace[c] for c in ex.trace_columns})
 
 
 def trace_csv(table) -> str:

@@ -32,6 +32,7 @@ def BEST_EFFORT_STEPS(problem) -> int:  # noqa: N802 - a named tuning rule
 EPS = 1e-9
 TRACE_COLUMNS = ("time_s", "robot", "x_m", "y_m", "elevation_m", "speed_mps", "cell", "state", "P_rx_W", "P_tx_W",
                  "P_sensing_W", "P_idle_W", "P_motion_W", "P_total_W", "battery_J")
+PLACED_COLUMNS = ("lon_deg", "lat_deg")  # WGS84, where the area is placed on the map (the grid has a CRS)
 ROW_COLUMNS = ("time_s", "robot", "x_m", "y_m", "speed_mps", "cell", "state", "P_rx_W", "P_tx_W", "P_sensing_W",
                "P_idle_W", "P_motion_W", "P_total_W", "battery_J")  # what a tick records (elevation: from x, y)
 
@@ -249,7 +250,8 @@ class Executor:
 
     @property
     def trace(self) -> dict[str, list]:
-        """The per-robot time series so far, by column (``TRACE_COLUMNS``); elevation sampled from x, y."""
+        """The per-robot time series so far, by column (``trace_columns``); elevation sampled from x, y,
+        lon/lat (WGS84) from x, y in the grid's CRS where the area is placed."""
         if self._columns is None or len(self._columns["time_s"]) != len(self._rows):
             cols = dict(zip(ROW_COLUMNS, (list(c) for c in zip(*self._rows)))) if self._rows else \
                 {c: [] for c in ROW_COLUMNS}
@@ -258,8 +260,21 @@ class Executor:
             else:
                 xy = np.column_stack((cols["x_m"], cols["y_m"]))
                 cols["elevation_m"] = [float(z) for z in sample_elevation(self.grid, xy)]
-            self._columns = {c: cols[c] for c in TRACE_COLUMNS}
+            if self.grid.crs is not None:
+                from sarplan.terrain.geo import local_to_lonlat
+
+                ll = local_to_lonlat(self.grid, np.column_stack((cols["x_m"], cols["y_m"])))
+                cols["lon_deg"], cols["lat_deg"] = ll[:, 0].tolist(), ll[:, 1].tolist()
+            self._columns = {c: cols[c] for c in self.trace_columns}
         return self._columns
+
+    @property
+    def trace_columns(self) -> tuple[str, ...]:
+        """The trace's columns: ``TRACE_COLUMNS``, and lon/lat after x, y where the area is placed."""
+        if self.grid.crs is None:
+            return TRACE_COLUMNS
+        at = TRACE_COLUMNS.index("y_m") + 1
+        return TRACE_COLUMNS[:at] + PLACED_COLUMNS + TRACE_COLUMNS[at:]
 
     def _state_name(self, r: Robot) -> str:
         if r.leg is not None and r.leg.src != r.leg.dst:
