@@ -29,7 +29,7 @@ def _state(problem, explored=(), free_from=0):
     return dataclasses.replace(problem, explored_before=mask, robots=robots)
 
 
-@pytest.mark.parametrize("method", ["auto", "large"])
+@pytest.mark.parametrize("method", ["auto", "large", "rp"])
 def test_plans_only_the_cells_not_yet_explored(method):
     _, p = make_problem(3)
     q = _state(p, explored=range(10))
@@ -60,7 +60,7 @@ def test_busy_robots_start_with_a_wait_and_the_bound_knows():
     q = _state(p, explored=range(10))
     busy = _state(p, explored=range(10), free_from=3)
     assert lower_bound(busy).lower_bound_epochs >= lower_bound(q).lower_bound_epochs + 2
-    for method in ("auto", "large"):
+    for method in ("auto", "large", "rp"):
         plan = solve(busy, dataclasses.replace(DET, method=method)).plan
         assert plan is not None and validate_plan(busy, plan).ok, method
         for route in plan.routes:
@@ -88,3 +88,14 @@ def test_validator_rejects_moving_while_busy_and_exploring_an_explored_cell():
     first = next(leg.dst for r in plan.routes for leg in r.legs if leg.explores)
     before = _state(p, explored=[first])
     assert any(f"explores cell {first}" in e for e in validate_plan(before, plan).errors)
+
+
+def test_rp_reads_the_mission_so_far():
+    """The paper's RP on a mid-mission problem proves the same optimum as the exact path."""
+    _, p = make_problem(3)
+    q = _state(p, explored=range(10), free_from=1)
+    exact = solve(q, DET)
+    rp = solve(q, dataclasses.replace(DET, method="rp", time_limit_s=60.0))
+    assert exact.status.value == rp.status.value == "optimal"
+    assert rp.plan.mission_epochs == rp.lower_bound_epochs == exact.plan.mission_epochs
+    assert validate_plan(q, rp.plan).ok

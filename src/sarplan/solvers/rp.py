@@ -8,6 +8,8 @@ Over a horizon H (the TRT, or longer for a best effort), per robot r:
   (eq:const4) e_t >= e_{t-1} and (eq:const5) |R| e_t >= sum_r l;
 - d[t]: ERR not yet met at t, with (eq:act_d) sum_c e[t, c] >= required (1 - d_t), the
   final coverage (eq:exp_final) and the objective min sum_t d_t (= mission epochs);
+- the mission so far (``Problem.explored_at_start``: cells explored before fix e[0]; a robot
+  busy until ``free_from`` leaves its start cell no earlier, as in the covering MILP);
 - b[r, t]: battery, (eq:const9a) with its products linearised: w[r, t, c] >= l[r, t, c] -
   e[t-1, c] books the exploring energy when r enters an unexplored cell.
 Fixes over the paper, as the design asks: base (reception + idle) energy is paid every
@@ -47,11 +49,8 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
         arrivals.append((arr_cell, arr_t))
     # e[t, c] for t = 0..H over explorable cells, laid out t-major
     e = m.add_vars((H + 1) * nc, 0, 1, 0.0, True).reshape(H + 1, nc)
-    at0 = np.zeros(nc)
-    if problem.start_explored:
-        for r in problem.robots:
-            if pos[r.start_cell] >= 0:
-                at0[pos[r.start_cell]] = 1
+    # explored at epoch 0: cells explored before (mid-mission) and, by convention, start cells
+    at0 = problem.explored_at_start[cells].astype(float)
     m.add_rows(np.arange(nc), e[0], np.ones(nc), at0, at0, nc)
     # visits: sum_r l[r, t, c] as triplets (row = (t-1)*nc + pos[c])
     vis_rows, vis_cols = [], []
