@@ -99,3 +99,49 @@ def test_rp_reads_the_mission_so_far():
     assert exact.status.value == rp.status.value == "optimal"
     assert rp.plan.mission_epochs == rp.lower_bound_epochs == exact.plan.mission_epochs
     assert validate_plan(q, rp.plan).ok
+
+
+def _mid_mission_150m():
+    _, p = make_problem(4, area={"width_m": 150, "height_m": 150}, trt_s=900, err_percent=90)
+    mask = np.zeros(p.grid.n_cells, dtype=bool)
+    mask[: p.grid.n_cells // 4] = True
+    return _state(p, explored=np.flatnonzero(mask), free_from=2)
+
+
+@pytest.mark.parametrize("work", [1, 20])
+def test_large_planner_plans_from_the_middle_of_a_mission_at_any_budget(work):
+    q = _mid_mission_150m()
+    out = solve(q, dataclasses.replace(DET, method="large", work_limit=work))
+    assert out.plan is not None and validate_plan(q, out.plan).ok, validate_plan(q, out.plan).errors[:3]
+
+
+def test_darp_walks_wait_while_a_robot_is_busy():
+    """The DARP candidate's routes, as they are, keep the busy time (no later stage repairs them)."""
+    from sarplan.solvers.large.partition import capacities, robot_fields, target_cells
+    from sarplan.solvers.large.stc import darp_stc_routes
+    from sarplan.solvers.timeline import assemble_plan
+    from sarplan.types import SolveInfo, Status
+
+    q = _mid_mission_150m()
+    fields = robot_fields(q)
+    _, raw = darp_stc_routes(q, fields.epochs_from, target_cells(q, fields, 0.0), capacities(q, 80, fields), 0)
+    plan = assemble_plan(q, raw, SolveInfo(Status.FEASIBLE, "darp", None, 0.0))
+    assert not [e for e in validate_plan(q, plan).errors if "busy" in e]
+
+
+def test_large_planner_local_search_runs_on_a_mid_mission_problem(monkeypatch):
+    import sarplan.solvers.large as large
+
+    q = _mid_mission_150m()
+    seen = []
+    real = large.improve_plan
+
+    def spy(problem, plan, *a, **kw):
+        better = real(problem, plan, *a, **kw)
+        seen.append((plan.mission_epochs, better.mission_epochs))
+        return better
+
+    monkeypatch.setattr(large, "improve_plan", spy)
+    out = solve(q, dataclasses.replace(DET, method="large", work_limit=20))
+    assert seen and seen[0][1] <= seen[0][0]
+    assert validate_plan(q, out.plan).ok and out.plan.mission_epochs == seen[0][1]

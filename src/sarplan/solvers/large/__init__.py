@@ -142,9 +142,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
             weights_adj = _retune(problem, plan, owner, weights_adj)
         if progress:
             progress(time.perf_counter() - t0, best.mission_epochs if best else None, lb)
-    # the local search rebuilds routes from the start cells at step 0: not for a mid-mission state
-    from_start = problem.explored_before is None and not any(r.free_from for r in problem.robots)
-    if best is not None and best.mission_epochs > stop and from_start and not budget.over(margin_s=0.1):
+    if best is not None and best.mission_epochs > stop and not budget.over(margin_s=0.1):
         tick = (lambda m: progress(time.perf_counter() - t0, m, lb)) if progress else None
         best = improve_plan(problem, best, stop, budget, rng, progress=tick)
     elapsed = time.perf_counter() - t0

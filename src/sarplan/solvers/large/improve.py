@@ -1,6 +1,7 @@
 """Local search on a fleet plan: each robot's sequence of explored cells, and the cells between robots.
 
-The plan is read as one **sequence of cells to explore** per robot (the cells it explores,
+The plan is read as one **sequence of cells to explore** per robot (after the mission so far:
+cells explored before are never explored again, a busy robot starts when it is free) (the cells it explores,
 in order); a sequence is walked along quickest routes (fewest epochs, then least motion
 energy, over the robot's own arcs: multi-epoch moves, terrain, blocked cells as they are
 in its cost table). ERR needs ``required`` cells, so the search keeps exactly that many in
@@ -36,7 +37,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from sarplan.problem import return_energy
 from sarplan.solvers.budget import Budget
-from sarplan.solvers.timeline import assemble_plan, battery_ok, plan_energy
+from sarplan.solvers.timeline import assemble_plan, battery_ok, leading_wait, plan_energy
 from sarplan.types import ArcCosts, Plan, Problem
 
 SCALE = 1e9  # lexicographic weight: epochs * SCALE + motion energy (J)
@@ -100,14 +101,15 @@ class _State:
         for robot, route in zip(problem.robots, plan.routes):
             cells = [leg.dst for leg in route.legs if leg.explores]
             first = next((leg for leg in route.legs if leg.explores), None)
-            wf = first is not None and first.src == first.dst == robot.start_cell and first.start_epoch == 0
+            wf = (first is not None and first.src == first.dst == robot.start_cell
+                  and first.start_epoch == robot.free_from)
             self.wait_first.append(wf)
             self.seq.append(cells[1:] if wf else cells)
         self.spare = [r.battery_J - r.reserve_J for r in problem.robots]
         self.base = [problem.costs[r.profile].base_epoch_J for r in problem.robots]
         self.explore = [problem.costs[r.profile].explore_J for r in problem.robots]
         self.back = [return_energy(problem, r) for r in problem.robots]
-        at0 = len({r.start_cell for r in problem.robots if problem.grid.explorable[r.start_cell]}) if problem.start_explored else 0
+        at0 = int(problem.explored_at_start.sum())  # start cells by convention, and the mission so far
         self.need = problem.required_cells - at0 - sum(self.wait_first)
 
     # --- per robot timeline
@@ -115,7 +117,7 @@ class _State:
         """Arrival epochs at each cell of the sequence, and its motion + exploring energy."""
         seq = self.seq[i] if seq is None else seq
         P = self.P[i]
-        t = 1.0 if self.wait_first[i] else 0.0
+        t = self.robots[i].free_from + (1.0 if self.wait_first[i] else 0.0)  # a busy robot starts when free
         e = float(self.explore[i][self.robots[i].start_cell]) if self.wait_first[i] else 0.0
         here = self.robots[i].start_cell
         out = []
@@ -138,7 +140,7 @@ class _State:
     def raw(self) -> list[list[tuple[int, int, int]]]:
         out = []
         for i, r in enumerate(self.robots):
-            legs = [(r.start_cell, r.start_cell, 1)] if self.wait_first[i] else []
+            legs = leading_wait(r) + ([(r.start_cell, r.start_cell, 1)] if self.wait_first[i] else [])
             here = r.start_cell
             for c in self.seq[i]:
                 legs.extend(self.P[i].legs(here, c))
@@ -162,6 +164,7 @@ def improve_plan(problem: Problem, plan: Plan, lb: int, budget: Budget, rng: ran
     for i, r in enumerate(problem.robots):
         if st.wait_first[i] or problem.start_explored:
             used[r.start_cell] = True
+    used |= problem.explored_at_start  # explored before: never explored again
     explorable = problem.grid.explorable
     out = {key: _neighbours(c, n) for key, c in problem.costs.items()}
     _truncate(st, used)

@@ -26,7 +26,7 @@ from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
 from sarplan.solvers.large.darp import mega_layout
 from sarplan.solvers.large.graph import epochs_field
-from sarplan.solvers.timeline import RawLeg
+from sarplan.solvers.timeline import RawLeg, leading_wait
 from sarplan.types import ArcCosts, Problem
 
 
@@ -303,7 +303,7 @@ def stc_routes(problem: Problem, owner: np.ndarray, epochs_from: list[np.ndarray
         if r.profile not in finders:
             finders[r.profile] = RouteFinder(problem.costs[r.profile], problem.grid.n_cells)
         seq = region_sequence(problem, owner, i, epochs_from[i], rng)
-        raw.append(sequence_legs(problem, i, seq, finders[r.profile]))
+        raw.append(leading_wait(r) + sequence_legs(problem, i, seq, finders[r.profile]))  # busy until free_from
     return raw
 
 
