@@ -213,3 +213,24 @@ def test_traces_give_lon_lat_where_the_area_is_placed():
     assert lon[j] > lon[i] and lat[j] > lat[i]  # east is +x, north is +y
     _, plain, plan2, ex2 = _fly(until=10.0)
     assert "lon_deg" not in trace_table(ex2).column_names  # an abstract area: no lon/lat
+
+
+def test_a_link_lost_mid_sensing_holds_only_what_was_sensed_offline():
+    """Sensing streams to the base while the link is up: after a loss mid-cell only the part sensed
+    offline is held and uploaded (for as long as it took), not the whole cell again."""
+    mission, problem, plan, ex0 = _fly(k=3, until=100.0)
+    r0 = ex0.robots[0]
+    cell = min((c for c, who in ex0.uploaded_by.items() if who == "wheeled-1" and ex0.sensed_at[c] > 20),
+               key=lambda c: ex0.sensed_at[c])
+    sense_s = ex0._sense_s(r0, cell)
+    lost = float(ex0.sensed_at[cell] - sense_s / 2)  # halfway through sensing the cell
+    back = float(ex0.sensed_at[cell] + 10)
+    ex = Executor(problem, plan, mission, replan_options=DET)
+    ex.advance(back - 1, parse_events({"events": [{"time_s": lost, "kind": "link_lost", "robot": "wheeled-1",
+                                                   "until_s": back}]}).events)
+    r = ex.robots[0]
+    assert [c for c, _ in r.held] == [cell]
+    held_s = r.held[0][1]
+    assert abs(held_s - sense_s / 2) <= ex.dt + 1e-9  # the half sensed offline, not the whole cell
+    ex.advance(back + sense_s + 5)
+    assert back + held_s - ex.dt <= ex.uploaded[cell] <= back + held_s + ex.dt + 1e-9  # counted once it is sent

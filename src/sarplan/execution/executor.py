@@ -68,6 +68,7 @@ class Robot:
     status: str = "available"  # available | lost | depleted
     sensing: int = -1  # cell being sensed (data on its way or held)
     sense_left_s: float = 0.0
+    offline_s: float = 0.0  # seconds of the current cell sensed with the link down (that data is held)
     explore_target: int = -1  # cell the current move will sense
     held: list = field(default_factory=list)  # (cell, upload seconds) sensed with the link down
     upload_left_s: float = 0.0
@@ -239,6 +240,8 @@ class Executor:
                                total, r.battery_J))
         r.battery_J -= total * dt
         if sensing:
+            if not self.link_up(r):
+                r.offline_s += dt
             self._sense(r, dt)
         elif r.upload_left_s > 0 and self.link_up(r):
             self._upload(r, dt)
@@ -295,7 +298,7 @@ class Executor:
         r.sense_scale = 1.0
         if fresh:
             self.claimed[target] = r.rid
-            r.sensing, r.sense_left_s = target, self._sense_s(r, target)
+            r.sensing, r.sense_left_s, r.offline_s = target, self._sense_s(r, target), 0.0
         if task.src == task.dst:
             if fresh and task.planned_s < r.sense_left_s:
                 # sensing in place (the start cell) takes the planned wait, as the planner models it,
@@ -366,10 +369,11 @@ class Executor:
         self.sensed_at[cell] = self.t + dt
         if r.leg is not None and r.leg.src == r.leg.dst:
             r.leg = None
-        if self.link_up(r):
+        offline, r.offline_s = r.offline_s, 0.0
+        if offline <= EPS:  # streamed to the base as it was sensed
             self._count(r, cell, self.t + dt)
-        else:
-            r.held.append((cell, self._sense_s(r, cell)))  # the same data, sent when the link is back
+        else:  # what was sensed with the link down is sent when the link is up (as long as it took, at TX power)
+            r.held.append((cell, offline * r.sense_scale))
             if len(r.held) == 1:
                 r.upload_left_s = r.held[0][1]
 
