@@ -171,6 +171,8 @@ def _robust(mission_file: Path, result, options, robust, runs: int, seed: int, s
 
 
 def _print_robust(r: dict, s: dict) -> None:
+    if r["note"]:
+        out.print(f"note: {_u(r['note'])}")
     for e in r["sizes"]:
         if e["p_meets_trt"] is None:
             out.print(f"  {e['fleet_size']} robots: {_u(e['note'])}")
@@ -536,6 +538,10 @@ def simulate(
     if not 1 <= runs <= 100_000:
         raise InputError(f"--runs: {runs} is not a number of runs from 1 to 100,000")
     events = load_yaml(events_file, "event file") if events_file is not None else None
+    if events is not None:
+        from sarplan.execution.events import parse_events
+
+        parse_events(events, str(events_file))  # bad event files are refused before any planning
     if plan_file is not None:
         plan_json = read_text_file(plan_file, "plan file")
     else:

@@ -29,16 +29,19 @@ class RobustResult:
     robots: list[str] = field(default_factory=list)
     sizes: list[dict] = field(default_factory=list)
     reason: str = ""
+    note: str = ""
 
     def as_dict(self) -> dict:
         return {"percent": self.percent, "runs": self.runs, "seed": self.seed, "fleet_size": self.fleet_size,
-                "robots": self.robots, "sizes": self.sizes, "reason": self.reason}
+                "robots": self.robots, "sizes": self.sizes, "reason": self.reason, "note": self.note}
 
 
 def robust_fleet(mission_path: str, nominal, options, percent: float, runs: int, seed: int = 0,
                  scheduler: str | None = None, workers: int = 2) -> RobustResult:
     """The least fleet meeting ERR within TRT in at least ``percent`` % of ``runs`` seeded runs."""
     out = RobustResult(percent, runs, seed)
+    if nominal.mission.spec.faults is None:
+        out.note = "the mission gives no fault rates (faults:): the runs differ only in speed, power and friction"
     if nominal.answer is None:
         out.reason = "no fleet up to TFS meets ERR within TRT even without faults"
         return out
