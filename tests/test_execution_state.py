@@ -145,3 +145,20 @@ def test_large_planner_local_search_runs_on_a_mid_mission_problem(monkeypatch):
     out = solve(q, dataclasses.replace(DET, method="large", work_limit=20))
     assert seen and seen[0][1] <= seen[0][0]
     assert validate_plan(q, out.plan).ok and out.plan.mission_epochs == seen[0][1]
+
+
+def test_one_record_of_a_solve_the_plan_info_is_the_outcome_s():
+    """The outcome is the one record of how a solve ended: the plan's info cannot say otherwise."""
+    from sarplan.solvers import SolveOutcome
+    from sarplan.types import Status
+
+    _, p = make_problem(3)
+    out = solve(p, DET)
+    assert (out.plan.info.status, out.plan.info.method, out.plan.info.lower_bound_epochs) == \
+        (out.status, out.method, out.lower_bound_epochs)
+    other = SolveOutcome(Status.FEASIBLE, out.plan, out.lower_bound_epochs - 1, 1.5, "not proven", "hand-made")
+    info = other.plan.info
+    assert (info.status, info.method, info.lower_bound_epochs, info.solve_time_s, info.reason) == \
+        (Status.FEASIBLE, "hand-made", out.lower_bound_epochs - 1, 1.5, "not proven")
+    assert info.energy_status == out.plan.info.energy_status  # the plan's own
+    assert dataclasses.replace(other, status=Status.OPTIMAL).plan.info.status is Status.OPTIMAL

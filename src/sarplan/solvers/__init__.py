@@ -68,7 +68,10 @@ def _spent(options: SolverOptions, budget) -> str:
 
 @dataclass(frozen=True)
 class SolveOutcome:
-    """Result of solving one fleet size: a plan (if any) and the proven facts."""
+    """Result of solving one fleet size: a plan (if any) and the proven facts.
+
+    The one record of how the solve ended: the plan's ``info`` (what plan.json shows) is made
+    from it, so the two can never disagree (only the plan's ``energy_status`` is its own)."""
 
     status: Status
     plan: Plan | None
@@ -76,6 +79,13 @@ class SolveOutcome:
     solve_time_s: float
     reason: str = ""
     method: str = ""
+
+    def __post_init__(self) -> None:
+        if self.plan is not None:
+            info = SolveInfo(self.status, self.method, self.lower_bound_epochs, self.solve_time_s, self.reason,
+                             self.plan.info.energy_status)
+            if info != self.plan.info:
+                object.__setattr__(self, "plan", replace(self.plan, info=info))
 
     @property
     def gap(self) -> float | None:
