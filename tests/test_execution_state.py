@@ -29,7 +29,7 @@ def _state(problem, explored=(), free_from=0):
     return dataclasses.replace(problem, explored_before=mask, robots=robots)
 
 
-@pytest.mark.parametrize("method", ["auto", "large"])
+@pytest.mark.parametrize("method", ["auto", "large", "rp"])
 def test_plans_only_the_cells_not_yet_explored(method):
     _, p = make_problem(3)
     q = _state(p, explored=range(10))
@@ -60,7 +60,7 @@ def test_busy_robots_start_with_a_wait_and_the_bound_knows():
     q = _state(p, explored=range(10))
     busy = _state(p, explored=range(10), free_from=3)
     assert lower_bound(busy).lower_bound_epochs >= lower_bound(q).lower_bound_epochs + 2
-    for method in ("auto", "large"):
+    for method in ("auto", "large", "rp"):
         plan = solve(busy, dataclasses.replace(DET, method=method)).plan
         assert plan is not None and validate_plan(busy, plan).ok, method
         for route in plan.routes:
@@ -88,3 +88,77 @@ def test_validator_rejects_moving_while_busy_and_exploring_an_explored_cell():
     first = next(leg.dst for r in plan.routes for leg in r.legs if leg.explores)
     before = _state(p, explored=[first])
     assert any(f"explores cell {first}" in e for e in validate_plan(before, plan).errors)
+
+
+def test_rp_reads_the_mission_so_far():
+    """The paper's RP on a mid-mission problem proves the same optimum as the exact path."""
+    _, p = make_problem(3)
+    q = _state(p, explored=range(10), free_from=1)
+    exact = solve(q, DET)
+    rp = solve(q, dataclasses.replace(DET, method="rp", time_limit_s=60.0))
+    assert exact.status.value == rp.status.value == "optimal"
+    assert rp.plan.mission_epochs == rp.lower_bound_epochs == exact.plan.mission_epochs
+    assert validate_plan(q, rp.plan).ok
+
+
+def _mid_mission_150m():
+    _, p = make_problem(4, area={"width_m": 150, "height_m": 150}, trt_s=900, err_percent=90)
+    mask = np.zeros(p.grid.n_cells, dtype=bool)
+    mask[: p.grid.n_cells // 4] = True
+    return _state(p, explored=np.flatnonzero(mask), free_from=2)
+
+
+@pytest.mark.parametrize("work", [1, 20])
+def test_large_planner_plans_from_the_middle_of_a_mission_at_any_budget(work):
+    q = _mid_mission_150m()
+    out = solve(q, dataclasses.replace(DET, method="large", work_limit=work))
+    assert out.plan is not None and validate_plan(q, out.plan).ok, validate_plan(q, out.plan).errors[:3]
+
+
+def test_darp_walks_wait_while_a_robot_is_busy():
+    """The DARP candidate's routes, as they are, keep the busy time (no later stage repairs them)."""
+    from sarplan.solvers.large.partition import capacities, robot_fields, target_cells
+    from sarplan.solvers.large.stc import darp_stc_routes
+    from sarplan.solvers.timeline import assemble_plan
+    from sarplan.types import SolveInfo, Status
+
+    q = _mid_mission_150m()
+    fields = robot_fields(q)
+    _, raw = darp_stc_routes(q, fields.epochs_from, target_cells(q, fields, 0.0), capacities(q, 80, fields), 0)
+    plan = assemble_plan(q, raw, SolveInfo(Status.FEASIBLE, "darp", None, 0.0))
+    assert not [e for e in validate_plan(q, plan).errors if "busy" in e]
+
+
+def test_large_planner_local_search_runs_on_a_mid_mission_problem(monkeypatch):
+    import sarplan.solvers.large as large
+
+    q = _mid_mission_150m()
+    seen = []
+    real = large.improve_plan
+
+    def spy(problem, plan, *a, **kw):
+        better = real(problem, plan, *a, **kw)
+        seen.append((plan.mission_epochs, better.mission_epochs))
+        return better
+
+    monkeypatch.setattr(large, "improve_plan", spy)
+    out = solve(q, dataclasses.replace(DET, method="large", work_limit=20))
+    assert seen and seen[0][1] <= seen[0][0]
+    assert validate_plan(q, out.plan).ok and out.plan.mission_epochs == seen[0][1]
+
+
+def test_one_record_of_a_solve_the_plan_info_is_the_outcome_s():
+    """The outcome is the one record of how a solve ended: the plan's info cannot say otherwise."""
+    from sarplan.solvers import SolveOutcome
+    from sarplan.types import Status
+
+    _, p = make_problem(3)
+    out = solve(p, DET)
+    assert (out.plan.info.status, out.plan.info.method, out.plan.info.lower_bound_epochs) == \
+        (out.status, out.method, out.lower_bound_epochs)
+    other = SolveOutcome(Status.FEASIBLE, out.plan, out.lower_bound_epochs - 1, 1.5, "not proven", "hand-made")
+    info = other.plan.info
+    assert (info.status, info.method, info.lower_bound_epochs, info.solve_time_s, info.reason) == \
+        (Status.FEASIBLE, "hand-made", out.lower_bound_epochs - 1, 1.5, "not proven")
+    assert info.energy_status == out.plan.info.energy_status  # the plan's own
+    assert dataclasses.replace(other, status=Status.OPTIMAL).plan.info.status is Status.OPTIMAL
