@@ -363,3 +363,18 @@ def test_battery_check_refuses_a_route_away_from_the_depots():
     away = replace(p, depots=(p.robots[0].start_cell,))
     assert plan.routes[0].end_cell != p.robots[0].start_cell
     assert battery_ok(p, plan) and not battery_ok(away, plan)
+
+
+def test_robots_back_after_trt_are_not_within_trt_anywhere():
+    # one meaning of "within TRT" for the sizer, the summary and the file check: ERR met and
+    # every robot back at a depot by TRT (Plan.done_by)
+    from sarplan.fleet import FleetSizeResult
+    from sarplan.report import _fleet_entry
+
+    _, p, out = _solve(ret="base", trt_s=400)
+    plan = out.plan
+    assert plan.end > plan.mission_epochs  # the way home takes time after ERR is met
+    on_time = _fleet_entry(FleetSizeResult(1, p, out), p.epoch_s, plan.end, p.required_cells)
+    late = _fleet_entry(FleetSizeResult(1, p, out), p.epoch_s, plan.end - 1, p.required_cells)
+    assert on_time["meets_trt"] and not late["meets_trt"]
+    assert plan.mission_epochs <= plan.end - 1  # ERR itself is met in time: only the return is late

@@ -312,6 +312,10 @@ class Plan:
         """Step at which every route ends: the mission end, or the last robot's return."""
         return self.mission_epochs if self.end_epochs is None else self.end_epochs
 
+    def done_by(self, step: int) -> bool:
+        """ERR met and (return plans) every robot back at a depot by ``step``: what "within TRT" means."""
+        return self.end <= step
+
     @property
     def fleet_size(self) -> int:
         return len(self.routes)

@@ -76,7 +76,7 @@ def _plan_size(nominal, k: int, options):
     solved = solve(problem, options)
     if solved.plan is not None and not (rep := validate_plan(problem, solved.plan)).ok:
         raise PlanInvalidError("solver produced an invalid plan:\n" + "\n".join(rep.errors[:10]))
-    if solved.plan is None or solved.plan.mission_epochs > mission.trt_epochs:
+    if solved.plan is None or not solved.plan.done_by(mission.trt_epochs):
         return None
     return FleetSizeResult(k, problem, solved)
 

@@ -167,7 +167,7 @@ def plan_mission(
         result.tried.append(entry)
         if progress:
             progress(k, out)
-        if out.plan is not None and out.plan.mission_epochs <= trt:
+        if out.plan is not None and out.plan.done_by(trt):
             result.answer = _without_idle(entry)
             break
         if not _proven_too_small(out, trt):
@@ -319,7 +319,7 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
         rec.problem = problem
         out.append(FleetSizeResult(rec.size, problem, rec.outcome))
         plan = rec.outcome.plan
-        if plan is not None and plan.mission_epochs <= trt:  # the search ran out of time before this one
+        if plan is not None and plan.done_by(trt):  # the search ran out of time before this one
             if search.answer is None:
                 search.answer, rec.status, rec.reason = rec.counts, "answer", ""
             break
@@ -376,7 +376,7 @@ def _explain_and_best_efforts(result: MissionResult, sizing: _Sizing, options: S
     _check(problem, out)
     if out.plan is not None:
         result.best_effort = FleetSizeResult(tfs, problem, out)
-        if out.plan.mission_epochs <= trt:  # the sizing loop ran out of time; this plan answers
+        if out.plan.done_by(trt):  # the sizing loop ran out of time; this plan answers
             result.answer = _without_idle(result.best_effort)
             result.reason = ""
             return

@@ -294,7 +294,7 @@ def _solve_one(s: CompositionSearch, ctx: SearchContext, r: CompositionRecord, l
     ctx.check(r.problem, out)
     r.outcome = out
     plan = out.plan
-    if plan is not None and plan.mission_epochs <= ctx.trt:
+    if plan is not None and plan.done_by(ctx.trt):
         r.status = FEASIBLE
     elif out.status in (Status.INFEASIBLE, Status.SKIPPED) or (
             out.lower_bound_epochs is not None and out.lower_bound_epochs > ctx.trt):

@@ -46,13 +46,14 @@ def seconds(steps: int | None, step_s: float) -> float | None:
 
 
 def _fleet_entry(entry: FleetSizeResult, epoch_s: float, trt_epochs: int, required: int) -> dict:
-    """One fleet size's record; ``meets_trt``: its plan explores the mission's ``required`` cells by TRT."""
+    """One fleet size's record; ``meets_trt``: its plan explores the mission's ``required`` cells by TRT
+    (and, with a return section, has every robot back by then)."""
     out, plan = entry.outcome, entry.outcome.plan
     return {
         "fleet_size": entry.fleet_size,
         "robots": entry.robot_ids,
         "status": out.status.value,
-        "meets_trt": bool(plan is not None and plan.coverage[-1] >= required and plan.mission_epochs <= trt_epochs),
+        "meets_trt": bool(plan is not None and plan.coverage[-1] >= required and plan.done_by(trt_epochs)),
         "method": out.method,
         "mission_epochs": plan.mission_epochs if plan else None,
         "mission_time_s": plan.mission_epochs * epoch_s if plan else None,

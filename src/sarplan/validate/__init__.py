@@ -149,7 +149,7 @@ def _check_return(problem: Problem, plan: Plan, rep: ValidationReport) -> None:
         if claimed != want:
             err(f"{at}.no_return: {robot.robot_id}: points of no return {claimed[:3]} claimed, route and battery "
                 f"give {want[:3]} (step, cell, latest step to leave)")
-    rep.meets_trt = rep.meets_trt and plan.end <= problem.trt_epochs
+    rep.meets_trt = rep.meets_trt and plan.done_by(problem.trt_epochs)
 
 
 def _check_routes(problem: Problem, plan: Plan, err) -> list:

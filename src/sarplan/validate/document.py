@@ -242,7 +242,7 @@ def _check_summary(s, pd, plan: Plan | None, rep, mission, full: Problem, proble
     claim.eq("conventions.start_explored", s.conventions.start_explored, spec.conventions.start_explored)
     claim.eq("conventions.err_of", s.conventions.err_of, spec.conventions.err_of)
     ok_plan = plan is not None and rep is not None and not rep.errors
-    meets_trt = ok_plan and rep.explored_cells >= full.required_cells and plan.mission_epochs <= trt
+    meets_trt = ok_plan and rep.explored_cells >= full.required_cells and plan.done_by(trt)
     claim.eq("feasible", s.feasible, bool(meets_trt) if ok_plan else s.feasible)
     if s.feasible and plan is None:
         out.errors.append("summary.feasible: true, but the file holds no plan")
@@ -540,7 +540,7 @@ def _check_source(claim, where, chosen, s, pd, plan, rep, full: Problem, trt, pl
     else:
         claim.energies(f"{where}.energy_J", [chosen.energy_J[at[i]] for i in ids], [r.energy_J for r in plan.routes])
     meets = rep.explored_cells >= full.required_cells
-    claim.eq(f"{where}.meets_trt", chosen.meets_trt, bool(meets and M <= trt))
+    claim.eq(f"{where}.meets_trt", chosen.meets_trt, bool(meets and plan.done_by(trt)))
     if where == "best_effort":
         claim.eq(f"{where}.meets_err", chosen.meets_err, bool(meets))
     if where == "max_coverage":
