@@ -234,3 +234,30 @@ def test_a_link_lost_mid_sensing_holds_only_what_was_sensed_offline():
     assert abs(held_s - sense_s / 2) <= ex.dt + 1e-9  # the half sensed offline, not the whole cell
     ex.advance(back + sense_s + 5)
     assert back + held_s - ex.dt <= ex.uploaded[cell] <= back + held_s + ex.dt + 1e-9  # counted once it is sent
+
+
+def test_quadruped_sensing_power_is_split_by_payload_part():
+    # the GO1's sensing power in the trace is split into the paper's breakdown (cameras and
+    # processor, 3D LiDAR and SLAM, human recognition) in the table's proportions; the parts add
+    # up to the sensing power, and a robot without the breakdown leaves the parts empty
+    from sarplan.execution.batch import trace_csv, trace_table
+    from sarplan.execution.executor import SENSING_PARTS
+
+    fleet = [{"profile": "quadruped", "count": 1, "overrides": {"max_speed_mps": 1.0}},
+             {"profile": "wheeled", "count": 1, "overrides": {"max_speed_mps": 1.0}}]
+    mission, problem = make_problem(2, fleet=fleet, tfs=2, err_percent=50)
+    ex = Executor(problem, solve(problem, DET).plan, mission, replan_options=DET)
+    ex.advance(200.0, [])
+    parts = load_profile("quadruped").components_W
+    total = sum(parts[k] for k, _ in SENSING_PARTS)
+    tr = ex.trace
+    quad, wheel = tr["robot"].index("quadruped-1"), tr["robot"].index("wheeled-1")
+    sensing = [i for i, (rid, p) in enumerate(zip(tr["robot"], tr["P_sensing_W"])) if rid == "quadruped-1" and p > 0]
+    assert sensing  # the quadruped senses some cells
+    for i in sensing[:20]:
+        split = [tr[name][i] for _, name in SENSING_PARTS]
+        assert sum(split) == pytest.approx(tr["P_sensing_W"][i])
+        assert split[1] / tr["P_sensing_W"][i] == pytest.approx(parts["lidar_3d_and_slam"] / total)
+    assert all(tr[name][wheel] is None for _, name in SENSING_PARTS) and tr[SENSING_PARTS[0][1]][quad] is not None
+    header, row = trace_csv(trace_table(ex)).splitlines()[:2]
+    assert "P_sensing_lidar_slam_W" in header.split(",")

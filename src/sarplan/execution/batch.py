@@ -193,7 +193,7 @@ def trace_csv(table) -> str:
     out = io.StringIO()
     out.write(",".join(cols) + "\n")
     for row in zip(*data):
-        out.write(",".join(f"{v:.6f}" if isinstance(v, float) else str(v) for v in row) + "\n")
+        out.write(",".join(f"{v:.6f}" if isinstance(v, float) else "" if v is None else str(v) for v in row) + "\n")
     return out.getvalue()
 
 

@@ -33,6 +33,10 @@ EPS = 1e-9
 TRACE_COLUMNS = ("time_s", "robot", "x_m", "y_m", "elevation_m", "speed_mps", "cell", "state", "P_rx_W", "P_tx_W",
                  "P_sensing_W", "P_idle_W", "P_motion_W", "P_total_W", "battery_J")
 PLACED_COLUMNS = ("lon_deg", "lat_deg")  # WGS84, where the area is placed on the map (the grid has a CRS)
+# the sensing payload's parts (the paper's GO1 breakdown table: profile ``components_W`` keys) and
+# their trace columns: P_sensing_W split in the table's proportions, where a profile gives them
+SENSING_PARTS = (("cameras_and_nano", "P_sensing_cameras_W"), ("lidar_3d_and_slam", "P_sensing_lidar_slam_W"),
+                 ("human_recognition", "P_sensing_recognition_W"))
 ROW_COLUMNS = ("time_s", "robot", "x_m", "y_m", "speed_mps", "cell", "state", "P_rx_W", "P_tx_W", "P_sensing_W",
                "P_idle_W", "P_motion_W", "P_total_W", "battery_J")  # what a tick records (elevation: from x, y)
 
@@ -292,16 +296,43 @@ class Executor:
 
                 ll = local_to_lonlat(self.grid, np.column_stack((cols["x_m"], cols["y_m"])))
                 cols["lon_deg"], cols["lat_deg"] = ll[:, 0].tolist(), ll[:, 1].tolist()
+            cols.update(self._sensing_parts(cols))
             self._columns = {c: cols[c] for c in self.trace_columns}
         return self._columns
 
+    def _part_shares(self) -> dict[str, tuple[float, ...]]:
+        """Per robot with a sensing breakdown in its profile: each part's share of its sensing power."""
+        out = {}
+        for r in self.robots:
+            parts = r.model.profile.components_W
+            if all(k in parts for k, _ in SENSING_PARTS):
+                total = sum(parts[k] for k, _ in SENSING_PARTS)
+                out[r.rid] = tuple(parts[k] / total for k, _ in SENSING_PARTS) if total > 0 else (0.0,) * 3
+        return out
+
+    def _sensing_parts(self, cols: dict[str, list]) -> dict[str, list]:
+        """The sensing power per payload part (None for a robot whose profile has no breakdown)."""
+        shares = self._part_shares()
+        if not shares:
+            return {}
+        out = {}
+        for j, (_, name) in enumerate(SENSING_PARTS):
+            out[name] = [None if rid not in shares else p * shares[rid][j]
+                         for rid, p in zip(cols["robot"], cols["P_sensing_W"])]
+        return out
+
     @property
     def trace_columns(self) -> tuple[str, ...]:
-        """The trace's columns: ``TRACE_COLUMNS``, and lon/lat after x, y where the area is placed."""
+        """The trace's columns: ``TRACE_COLUMNS``, lon/lat after x, y where the area is placed, and the
+        sensing power per payload part after P_sensing_W where a robot's profile breaks it down."""
+        cols = TRACE_COLUMNS
+        if self._part_shares():
+            at = cols.index("P_sensing_W") + 1
+            cols = cols[:at] + tuple(name for _, name in SENSING_PARTS) + cols[at:]
         if self.grid.crs is None:
-            return TRACE_COLUMNS
-        at = TRACE_COLUMNS.index("y_m") + 1
-        return TRACE_COLUMNS[:at] + PLACED_COLUMNS + TRACE_COLUMNS[at:]
+            return cols
+        at = cols.index("y_m") + 1
+        return cols[:at] + PLACED_COLUMNS + cols[at:]
 
     def _state_name(self, r: Robot) -> str:
         if r.leg is not None and r.leg.src != r.leg.dst:
