@@ -171,3 +171,28 @@ def test_robots_alike_but_for_their_cost_send_the_cheap_ones():
     result = plan_mission(parse_mission(d))
     assert result.composition is not None
     assert sorted(result.answer.robot_ids) == ["cheap-0", "cheap-1", "cheap-2"]
+
+
+def test_compositions_after_the_answer_get_only_a_short_look():
+    # the paper's 500 m area with 2 + 2 robots: 1 wheeled answers, and the quadrupeds' least fleet
+    # (a larger one) is a Pareto row found after it. Such rows get at most ALTERNATIVE_SOLVE_S
+    # each, so one hard alternative cannot hold the answer back for the run's whole limit
+    from conftest import EXAMPLES
+
+    data = yaml.safe_load((EXAMPLES / "paper-500m-wheeled.yaml").read_text())
+    speed = {"overrides": {"max_speed_mps": 1.0}}
+    data.update(tfs=4, fleet=[{"profile": "wheeled", "count": 2, **speed}, {"profile": "quadruped", "count": 2, **speed}])
+    data["solver"] = {"time_limit_s": 60}
+    m = parse_mission(data, base_dir=EXAMPLES)
+    limits = []
+
+    def solver(problem, options, *a, **k):
+        limits.append((len(problem.robots), options.time_limit_s))
+        return solve(problem, options, *a, **k)
+
+    result = plan_mission(m, solver=solver)
+    n = result.answer.fleet_size
+    after = [t for size, t in limits if size > n]
+    assert n == 1 and after, "the search solved no alternative larger than the answer"
+    assert max(after) <= C.ALTERNATIVE_SOLVE_S
+    assert max(t for size, t in limits if size <= n) > C.ALTERNATIVE_SOLVE_S  # the answer's own solves get more

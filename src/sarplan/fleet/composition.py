@@ -42,6 +42,7 @@ from sarplan.types import Problem, Status
 MAX_COMPOSITIONS = 20_000  # above this many compositions the sizer adds robots in capability order instead
 SOLVE_SHARE = 0.5  # share of the time left that the solves of one fleet size may use together
 MIN_SOLVE_S = 0.2  # no solve is given less than this
+ALTERNATIVE_SOLVE_S = 2.0  # once the answer is known, each further composition (the Pareto table) gets at most this
 
 # statuses of a composition (rows of the table: SOLVED + "bound")
 ANSWER, FEASIBLE, INFEASIBLE, UNDECIDED = "answer", "feasible", "infeasible", "undecided"
@@ -265,7 +266,10 @@ def _solve_phase(s: CompositionSearch, ctx: SearchContext, pool: int) -> None:
             if left < MIN_SOLVE_S:
                 out_of_time = True  # the rest stay not_reached
                 break
-            _solve_one(s, ctx, r, max(MIN_SOLVE_S, SOLVE_SHARE * left / (len(todo) - j)))
+            limit = max(MIN_SOLVE_S, SOLVE_SHARE * left / (len(todo) - j))
+            if s.answer is not None:  # the answer stands: the Pareto table's rows are worth only a short look
+                limit = min(limit, ALTERNATIVE_SOLVE_S)
+            _solve_one(s, ctx, r, limit)
             if r.status == FEASIBLE:
                 feasible.append(r.counts)
         best = [r for r in todo if r.status == FEASIBLE]
