@@ -261,3 +261,16 @@ def test_quadruped_sensing_power_is_split_by_payload_part():
     assert all(tr[name][wheel] is None for _, name in SENSING_PARTS) and tr[SENSING_PARTS[0][1]][quad] is not None
     header, row = trace_csv(trace_table(ex)).splitlines()[:2]
     assert "P_sensing_lidar_slam_W" in header.split(",")
+
+
+def test_a_crashed_run_is_reported_with_its_seed_and_loses_no_other(plan_json):
+    from sarplan.execution.batch import aggregate
+
+    mission = str(EXAMPLES / "paper-50m-wheeled.yaml")
+    jobs = [SimJob(mission, plan_json, None, seed=5, run=0), SimJob(mission, plan_json[:-40], None, seed=6, run=1),
+            SimJob(mission, plan_json, None, seed=7, run=2)]
+    out = run_many(jobs, workers=2)
+    assert [s["run"] for s in out] == [0, 1, 2]
+    assert "error" in out[1] and out[1]["seed"] == 6 and "error" not in out[0] and "error" not in out[2]
+    agg = aggregate(out)
+    assert agg["failed"] == [{"run": 1, "seed": 6, "error": out[1]["error"]}] and agg["p_meets_trt"] == 1.0
