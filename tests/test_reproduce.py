@@ -130,3 +130,23 @@ def test_simulate_and_physics_show_progress_quiet_silences_it_json_prints_one_ob
         quiet = _cli(cmd, mission, "--plan", plan, "--json", "--quiet", *extra, terminal=True)
         assert quiet.returncode == 0 and quiet.stderr == "", f"{cmd} --quiet: {quiet.stderr!r}"
         assert quiet.stdout.count("\n") == 1 and isinstance(json.loads(quiet.stdout), dict)
+
+
+def test_physics_row_gives_each_site_its_errors_or_where_it_stopped(monkeypatch):
+    # the engine's totals as sarplan physics reports them: errors per site, or the refusal
+    from types import SimpleNamespace
+
+    import sarplan.physics as physics
+
+    def fake_run(source, mission=None):
+        steep = "montserrat" in str(source)
+        totals = {"moves": 5, "moving_time_error": 0.027, "motion_energy_error": -0.039,
+                  "refused": ["leg 6: tilt 35.2 deg > limit 35 deg"] if steep else []}
+        return SimpleNamespace(result=SimpleNamespace(totals=lambda: totals))
+
+    monkeypatch.setattr(physics, "run_mission", fake_run)
+    rows = reproduce.physics_check()
+    assert len(rows) == 2
+    cells = rows[0].epochs.split("; ")
+    assert cells[0] == "flat: time +2.7 %, energy -3.9 %"
+    assert cells[2] == "montserrat: stopped after 5 moves (leg 6: tilt 35.2 deg > limit 35 deg)"

@@ -366,6 +366,47 @@ def execution_terrain(figs: Figures = Figures(), runs: int = SIM_RUNS) -> list[R
                 "box plots in the figures below; the paper's Gazebo numbers per run are not published")]
 
 
+PHYSICS_SITES = ("flat", "tibidabo", "montserrat")  # the paper's flat site and its uneven sites A and B
+STEEP_SITE_TILT_DEG = 35.0  # site B is reachable only with this tilt limit (docs/physics.md)
+
+
+def _physics_member(profile: str, speed: float, site: str, calibrated: bool) -> dict:
+    """One robot of the physics check; on site B the tilt limit (and, uncalibrated, the climb) raised."""
+    member = {"profile": profile, "speed_mps": speed}
+    if site == "montserrat":
+        member["overrides"] = {"max_tilt_deg": STEEP_SITE_TILT_DEG}
+        if not calibrated:
+            member["overrides"]["max_climb_deg"] = STEEP_SITE_TILT_DEG
+    return member
+
+
+def physics_check(figs: Figures = Figures()) -> list[Row]:
+    """The planner's moving time and motion energy against the MuJoCo engine: one robot exploring
+    75 % of each site, as `sarplan physics` drives it (epoch plans)."""
+    from sarplan.physics import run_mission
+    from sarplan.profiles import bundled_profile_path
+
+    pct = lambda x: "-" if x is None else f"{100 * x:+.1f} %"  # noqa: E731
+    rows = []
+    for label, profile, speed in (("wheeled robot, calibrated profile", str(bundled_profile_path("wheeled-calibrated")),
+                                   0.4), ("quadruped (terrain-following body)", "quadruped", 0.7)):
+        cells = []
+        for site in PHYSICS_SITES:
+            member = _physics_member(profile, speed, site, calibrated=profile != "quadruped")
+            m = _example(f"paper-terrain-{site}-wheeled", "epochs", tfs=1, trt_epochs=200, fleet=[member],
+                         speed_mps=speed, solver={"time_limit_s": 20})
+            t = run_mission(m.source, mission=m).result.totals()
+            if t["refused"]:
+                cells.append(f"{site}: stopped after {t['moves']} moves ({t['refused'][0]})")
+            else:
+                cells.append(f"{site}: time {pct(t['moving_time_error'])}, energy {pct(t['motion_energy_error'])}")
+        rows.append(Row(f"planner against physics (MuJoCo), {label}", "- (Gazebo; per-move errors not reported)",
+                        "; ".join(cells), "not run (the engine drives the epoch plans)",
+                        "error = (engine - planner) / planner, moving legs only; docs/physics.md",
+                        "goal within 5 %; turning on the spot and starting and stopping are not charged by the planner"))
+    return rows
+
+
 EXPERIMENTS = {
     "fleet-sizing": fleet_sizing,
     "rp-runtime": rp_runtime,
@@ -373,6 +414,7 @@ EXPERIMENTS = {
     "slope-energy": slope_energy,
     "break-even": break_even,
     "execution": execution,
+    "physics": physics_check,
 }
 
 
