@@ -378,3 +378,19 @@ def test_robots_back_after_trt_are_not_within_trt_anywhere():
     late = _fleet_entry(FleetSizeResult(1, p, out), p.epoch_s, plan.end - 1, p.required_cells)
     assert on_time["meets_trt"] and not late["meets_trt"]
     assert plan.mission_epochs <= plan.end - 1  # ERR itself is met in time: only the return is late
+
+
+def test_robots_power_down_by_default_in_continuous_timing_only():
+    # real time: a robot that is done powers down unless the mission says otherwise; the paper's
+    # epoch model keeps every robot powered to the end, as the paper charges it
+    cont = {"timing": "continuous", "conventions": {"start_explored": False}}
+    _, real = make_problem(3, **cont)
+    _, kept = make_problem(3, **cont, **{"return": {"to": "stay", "power_down": False}})
+    _, paper = make_problem(3)
+    assert real.power_down and not kept.power_down and not paper.power_down
+    out = solve(real, SolverOptions(work_limit=2000, energy_tiebreak=False))
+    assert validate_plan(real, out.plan).valid
+    assert all(r.off_epoch is not None for r in out.plan.routes)
+    assert min(r.off_epoch for r in out.plan.routes) < out.plan.mission_epochs  # one is done early and pays less
+    missing = replace(out.plan, routes=tuple(replace(r, off_epoch=None) for r in out.plan.routes))
+    assert any("off_epoch" in e and "missing" in e for e in validate_plan(real, missing).errors)

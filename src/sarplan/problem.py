@@ -223,8 +223,9 @@ def _check_start_zone(mission: Mission, grid: Grid, member, start: int) -> None:
 def finish_fields(mission: Mission, grid: Grid, keys: tuple[str, ...], members) -> dict:
     """The Problem's ``return`` fields: power down, depot cells, swap steps, full charges (docs/return.md)."""
     rule = mission.spec.finish
-    if rule is None:
-        return {}
+    if rule is None:  # robots stay where they finish; in real time they power down once done,
+        # in the paper's epoch model they idle to the end as the paper charges them
+        return {"power_down": True} if mission.continuous else {}
     out = {"power_down": rule.power_down}
     if rule.to == "stay":
         return out

@@ -95,6 +95,9 @@ def _check_finish(problem: Problem, plan: Plan, err) -> None:
         if route.off_epoch is not None and not problem.power_down:
             err(f"plan.robots.{ri}.off_epoch: {route.robot_id}: powers down at step {route.off_epoch}, but the "
                 "mission keeps robots powered (return.power_down is off or there is no return section)")
+        elif route.off_epoch is None and problem.power_down:
+            err(f"plan.robots.{ri}.off_epoch: {route.robot_id}: missing: the mission powers robots down when they "
+                "are done, so the plan must say when")
         elif route.off_epoch is not None and not problem.robots[ri].free_from <= route.off_epoch <= plan.end:
             err(f"plan.robots.{ri}.off_epoch: {route.robot_id}: step {route.off_epoch} is outside the plan after "
                 f"the robot is free ({problem.robots[ri].free_from} .. {plan.end})")
