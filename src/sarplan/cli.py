@@ -466,7 +466,7 @@ def validate(
         raise typer.Exit(EXIT_NOT_MET)
     pr = rep.plan_report
     out.print(
-        f"[green]valid[/green]: {plan.fleet_size} robots, ERR met at "
+        f"[green]valid[/green]: {plan.fleet_size} robot{'s' if plan.fleet_size != 1 else ''}, ERR met at "
         f"{problem.span(pr.mission_epochs) if problem.continuous else f'epoch {pr.mission_epochs}'} "
         f"({pr.explored_cells} cells), {'within' if pr.meets_trt else 'beyond'} TRT"
     )
