@@ -745,12 +745,17 @@ def physics(
     if calibrate:
         _physics_calibrate(target, out_dir, engine, as_json, quiet)
         return
+    _drive_in_engine(target, plan_file, seed, engine, out_dir, as_json, quiet)
+
+
+def _drive_in_engine(mission_file, plan_file, seed: int, engine, out_dir, as_json: bool, quiet: bool) -> None:
+    """Drive a plan (or the mission's own) in the MuJoCo engine and report it; exit 3 when a leg is refused."""
     from sarplan.physics import run_mission, write_result
 
     if plan_file is not None and not plan_file.is_file():
         raise InputError(f"--plan: no such plan file: {plan_file}")
     with _busy("driving the plan in the MuJoCo engine", quiet):  # progress on stderr (see _busy)
-        res = run_mission(target, plan_file, seed=seed, engine=engine).result
+        res = run_mission(mission_file, plan_file, seed=seed, engine=engine).result
     written = write_result(res, out_dir) if out_dir is not None else []
     tot = res.totals()
     if as_json:
@@ -822,20 +827,7 @@ def _simulate_in_engine(engine: str, mission_file: Path, plan_file, events_file,
     if unsupported:
         raise InputError(f"--engine mujoco: {', '.join(unsupported)} not supported (the engine drives one plan "
                          "without faults or replanning; --seed sets its terrain bumps' seed)")
-    if plan_file is not None and not plan_file.is_file():
-        raise InputError(f"--plan: no such plan file: {plan_file}")
-    from sarplan.physics import run_mission, write_result
-
-    with _busy("driving the plan in the engine", quiet):
-        res = run_mission(mission_file, plan_file, seed=seed).result
-    written = write_result(res, out_dir) if out_dir is not None else []
-    tot = res.totals()
-    if as_json:
-        sys.stdout.write(json.dumps(tot, default=float) + "\n")
-    else:
-        _print_physics(res, tot, written)
-    if res.refused:
-        raise typer.Exit(EXIT_NOT_MET)
+    _drive_in_engine(mission_file, plan_file, seed, None, out_dir, as_json, quiet)
 # ---- end physics ----
 
 

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from sarplan.solvers.large.partition import _unwrap
 from sarplan.types import Problem
 
 MAX_ITER = 400  # offset updates at most (then connectivity-keeping transfers finish the balance)
@@ -176,16 +177,6 @@ def _sectors(units: np.ndarray, w: np.ndarray, home: int, C: int, robots: np.nda
     out = np.empty(units.size, dtype=np.int64)
     out[order] = robots[pick]
     return out
-
-
-def _unwrap(ang: np.ndarray) -> np.ndarray:
-    """Angles shifted so the widest empty angular gap is the cut (sectors never wrap)."""
-    a = np.sort(np.mod(ang, 2 * np.pi))
-    if a.size < 2:
-        return np.mod(ang, 2 * np.pi)
-    gaps = np.diff(np.concatenate([a, [a[0] + 2 * np.pi]]))
-    cut = a[(int(np.argmax(gaps)) + 1) % a.size]
-    return np.mod(ang - cut, 2 * np.pi)
 
 
 def _seeds_of(assign: np.ndarray, units: np.ndarray, problem: Problem, unit_of, dist: np.ndarray, groups,
