@@ -394,3 +394,28 @@ def test_robots_power_down_by_default_in_continuous_timing_only():
     assert min(r.off_epoch for r in out.plan.routes) < out.plan.mission_epochs  # one is done early and pays less
     missing = replace(out.plan, routes=tuple(replace(r, off_epoch=None) for r in out.plan.routes))
     assert any("off_epoch" in e and "missing" in e for e in validate_plan(real, missing).errors)
+
+
+def test_start_time_gives_clock_times_in_the_answer_and_the_kml(tmp_path):
+    # with the mission's wall-clock start, the return line reads as a commander's clock and the
+    # KML track starts then (not at the nominal 2000-01-01)
+    import re
+    from datetime import datetime, timedelta
+
+    data = mission_dict(**_kw(battery_J=SMALL_J, trt_s=1000, ret={"to": "base", "swap_s": 30}))
+    data["area"]["centre"] = {"lat": 41.40, "lon": 2.15}
+    data["start_time"] = "2026-12-15T18:00:00+01:00"
+    mission = _write(tmp_path, "m.yaml", data)
+    out = tmp_path / "out"
+    res = _run("plan", mission, "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    doc = json.loads((out / "plan.json").read_text())
+    back = datetime.fromisoformat(data["start_time"]) + timedelta(
+        seconds=doc["plan"]["end_epochs"] * doc["summary"]["step_s"])
+    line = next(x for x in res.stdout.splitlines() if x.startswith("Back at a depot by"))
+    assert f"by {doc['plan']['end_epochs']} epochs ({back:%H:%M})" in line and "(TRT 100 epochs (18:16))" in line
+    whens = re.findall(r"<(?:gx:)?when>([^<]+)</(?:gx:)?when>", (out / "mission.kml").read_text())
+    assert whens and datetime.fromisoformat(whens[0]) == datetime.fromisoformat(data["start_time"])
+    bad = dict(data, start_time="2026-12-15T18:00:00")  # no UTC offset: which 18:00?
+    res = _run("plan", _write(tmp_path, "bad.yaml", bad))
+    assert res.returncode == 2 and "start_time" in res.stderr and "Traceback" not in res.stderr

@@ -148,6 +148,16 @@ def plan(
 
 
 # --- return to base (docs/return.md)
+def _clock(t0, seconds: float) -> str:
+    """' (18:40)': the wall-clock time ``seconds`` after the mission's ``start_time`` ('' without one)."""
+    if t0 is None:
+        return ""
+    from datetime import timedelta
+
+    t = t0 + timedelta(seconds=seconds)
+    return f" ({t:%H:%M}{'' if t.date() == t0.date() else f' on {t:%Y-%m-%d}'})"
+
+
 def _print_return(result) -> None:
     """Return plans: when the robots are back, the charge they keep, and where each turns for home."""
     answer = result.answer
@@ -158,7 +168,9 @@ def _print_return(result) -> None:
     capacity = {m.robot_id: m.profile.battery_J for m in result.mission.fleet}
     low = min(100 * float(r.battery_J[-1]) / capacity[r.robot_id] for r in plan.routes)
     swaps = sum(g.swap for r in plan.routes for g in r.legs)
-    out.print(f"Back at a depot by {p.span(plan.end)} (TRT {p.span(p.trt_epochs)}) with >= {low:.0f} % charge"
+    t0 = result.mission.spec.start_time
+    out.print(f"Back at a depot by {p.span(plan.end)}{_clock(t0, plan.end * p.epoch_s)} (TRT {p.span(p.trt_epochs)}"
+              f"{_clock(t0, p.trt_epochs * p.epoch_s)}) with >= {low:.0f} % charge"
               + (f", after {swaps} battery swap(s)" if swaps else ""))
     for r in plan.routes:
         turns = "; ".join(f"{p.span(t)} in cell {c} (leave by {p.span(late)})" for t, c, late in r.no_return)

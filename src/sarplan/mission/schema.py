@@ -8,7 +8,7 @@ and within the ranges of ``sarplan.limits``.
 
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, BaseModel, Field, StrictBool, StrictStr, model_validator
+from pydantic import AfterValidator, AwareDatetime, BaseModel, Field, StrictBool, StrictStr, model_validator
 
 from sarplan import limits as L
 from sarplan.fields import STRICT_CONFIG, Name, Real, Whole
@@ -311,6 +311,8 @@ class MissionSpec(_Strict):
     zones: Zones = Field(default_factory=Zones)  # no-go and per-type zones (docs/zones.md)
     # how robots finish: return to a depot, swaps, power down (None: they idle where they finish)
     finish: Return | None = Field(default=None, alias="return")
+    # wall-clock time of t = 0 (ISO 8601 with a UTC offset): clock times in the answer and the KML
+    start_time: AwareDatetime | None = None
     # longest plan looked for when TRT cannot be met
     max_horizon_epochs: Whole(ge=1, le=L.MAX_HORIZON_EPOCHS) | None = None
     sizing: Sizing = Field(default_factory=Sizing)  # which robots to send (docs/fleet.md)

@@ -250,7 +250,7 @@ def write_report(view, folder, progress=None) -> list[str]:
     ``progress(label)`` is called before each part (for a progress display)."""
     from pathlib import Path
 
-    from sarplan.export import export_texts
+    from sarplan.export import MISSION_T0, export_texts
     from sarplan.report.plots import write_plots
 
     folder = Path(folder)
@@ -262,7 +262,7 @@ def write_report(view, folder, progress=None) -> list[str]:
     tick("report.html")
     texts = {"report.html": report_html(view, folder)}
     tick("exports")
-    texts.update(export_texts(view))
+    texts.update(export_texts(view, view.start_time or MISSION_T0))
     for name, text in texts.items():
         (folder / name).parent.mkdir(exist_ok=True)
         with open(folder / name, "w", newline="", encoding="utf-8") as fh:

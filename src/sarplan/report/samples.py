@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from datetime import datetime
 
 import numpy as np
 
@@ -166,6 +167,7 @@ class RunView:
     start_xy: tuple[tuple[float, float], ...]  # start of each robot of the plan (local metres)
     notes: tuple[str, ...] = ()
     unreachable: np.ndarray | None = None  # (rows, cols) bool: explorable cells no robot of the fleet can reach
+    start_time: datetime | None = None  # the mission's wall-clock start (mission ``start_time``), if given
 
     @property
     def name(self) -> str:
@@ -217,7 +219,8 @@ def _view(s: dict, mission, grid: Grid, plan: Plan | None, curves, base_xy, cost
     return RunView(summary=s, grid=grid, plan=plan, step_s=mission.step_s,
                    samples=route_samples(plan, grid, mission.step_s) if plan else None,
                    curves=tuple(curves), robots=_robot_infos(mission), base_xy=tuple(map(float, base_xy)),
-                   start_xy=starts, notes=tuple(s.get("notes", ())), unreachable=_unreachable(mission, grid, costs))
+                   start_xy=starts, notes=tuple(s.get("notes", ())), unreachable=_unreachable(mission, grid, costs),
+                   start_time=mission.spec.start_time)
 
 
 def document_view(doc, mission, grid: Grid, basis_cells: int, costs=None) -> RunView:
