@@ -419,3 +419,12 @@ def test_start_time_gives_clock_times_in_the_answer_and_the_kml(tmp_path):
     bad = dict(data, start_time="2026-12-15T18:00:00")  # no UTC offset: which 18:00?
     res = _run("plan", _write(tmp_path, "bad.yaml", bad))
     assert res.returncode == 2 and "start_time" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_a_best_effort_late_only_for_the_way_home_says_so():
+    from sarplan.cli import _late
+
+    assert _late({"meets_trt": False, "mission_time_s": 2348.0}, 2400.0) == \
+        ", but the robots are back at a depot only after the TRT of 2400 s"
+    assert _late({"meets_trt": False, "mission_time_s": 2500.0}, 2400.0) == " > TRT 2400 s"
+    assert _late({"meets_trt": True, "mission_time_s": 2348.0}, 2400.0) == ""

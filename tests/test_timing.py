@@ -257,3 +257,20 @@ def test_heartbeat_names_no_fleet_size_that_is_not_being_solved():
     assert "fleet size 2: still solving" in shown._heartbeat(5.0) and "bound 4.0 s" in shown._heartbeat(5.0)
     shown.size_done(2, SimpleNamespace())
     assert "fleet size" not in shown._heartbeat(6.0).replace("fleet size 2 done", "")
+
+
+def test_continuous_robots_default_to_their_own_top_speed():
+    # a mixed fleet with no speed_mps: in real time each robot drives at its profile's top
+    # speed (1 m/s would be above the wheeled robot's 0.4 m/s and refuse the mission); in epoch
+    # timing speed_mps still defaults to 1 m/s, the paper's cell-size rule
+    from sarplan.mission import parse_mission
+    from sarplan.profiles import load_profile
+
+    data = {"area": {"width_m": 50, "height_m": 50}, "err_percent": 50, "trt_s": 600, "tfs": 2,
+            "fleet": [{"profile": "wheeled", "count": 1}, {"profile": "quadruped", "count": 1}]}
+    m = parse_mission(data)
+    assert [r.speed_mps for r in m.fleet] == [load_profile("wheeled").max_speed_mps,
+                                              load_profile("quadruped").max_speed_mps]
+    paper = parse_mission({**data, "timing": "epochs", "fleet": [{"profile": "quadruped", "count": 2,
+                                                                   "overrides": {"max_speed_mps": 1.0}}]})
+    assert paper.cell_size_m == 1.0 * paper.spec.epoch_s and paper.fleet[0].speed_mps == 1.0

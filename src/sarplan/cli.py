@@ -380,7 +380,7 @@ def _print_summary(s: dict, written: list[Path]) -> None:
             out.print(f"[bold yellow]Undecided[/bold yellow]{why}")
         be = s.get("best_effort")
         if be:
-            late = "" if be["meets_trt"] else f" > TRT {s['trt_s']:g} s"
+            late = _late(be, s["trt_s"])
             out.print(f"Best with {be['fleet_size']} robots: ERR met in {_when(s, be['mission_epochs'], be['mission_time_s'])}"
                       f"{late}, status {be['status']}"
                       + (" (the least mission time, beyond the TRT)" if late and be["status"] == "optimal" else ""))
@@ -434,6 +434,15 @@ def _composition_label(robots: list[str], classes: list[dict]) -> str:
             parts.append(f"{len(sent)} {k['type']} ({', '.join(sent)})")
     return " + ".join(parts)
 # --- end fleet composition ---
+
+
+def _late(entry: dict, trt_s: float) -> str:
+    """Why a best effort misses TRT: ERR met after it, or (return plans) the robots back after it."""
+    if entry["meets_trt"]:
+        return ""
+    if entry["mission_time_s"] > trt_s + 1e-9:
+        return f" > TRT {trt_s:g} s"
+    return f", but the robots are back at a depot only after the TRT of {trt_s:g} s"
 
 
 def _print_written(written: list[Path]) -> None:

@@ -18,6 +18,12 @@ __all__ = ["Mission", "FleetMember", "load_mission", "parse_mission", "as_contin
            "check_cell_count", "check_rp_size", "area_fields"]
 
 _METRES_PER_DEGREE = 111_320.0  # along a meridian, and along the equator (scaled by cos(lat))
+EPOCH_SPEED_MPS = 1.0  # epoch timing's default speed_mps (with epoch_s it sets the cell size)
+
+
+def epoch_speed_mps(spec: MissionSpec) -> float:
+    """The mission's speed_mps in epoch timing: as given, else ``EPOCH_SPEED_MPS``."""
+    return spec.speed_mps if spec.speed_mps is not None else EPOCH_SPEED_MPS
 
 
 @dataclass(frozen=True)
@@ -53,7 +59,7 @@ class Mission:
         """Grid cell size (m): the area's, else speed x epoch (epochs) or DEFAULT_CELL_SIZE_M (continuous)."""
         if self.spec.area.cell_size_m:
             return self.spec.area.cell_size_m
-        return L.DEFAULT_CELL_SIZE_M if self.continuous else self.spec.speed_mps * self.spec.epoch_s
+        return L.DEFAULT_CELL_SIZE_M if self.continuous else epoch_speed_mps(self.spec) * self.spec.epoch_s
 
     @property
     def trt_s(self) -> float:
@@ -120,7 +126,7 @@ def as_continuous(data: dict) -> dict:
     if "trt_epochs" in d:
         d["trt_s"] = d.pop("trt_epochs") * epoch
     d.setdefault("area", {})
-    d["area"].setdefault("cell_size_m", d.get("speed_mps", 1.0) * epoch)
+    d["area"].setdefault("cell_size_m", d.get("speed_mps", EPOCH_SPEED_MPS) * epoch)
     d.get("conventions", {}).pop("moves", None)
     if d.get("solver", {}).get("method") in ("milp", "rp"):
         d["solver"]["method"] = "auto"
@@ -149,7 +155,8 @@ def parse_mission(data: dict, source: str = "mission", base_dir: Path | None = N
     fleet: list[FleetMember] = []
     for gi, group in enumerate(spec.fleet):
         profile = _resolve_profile(group, gi, source, base_dir)
-        speed = group.speed_mps or spec.speed_mps
+        speed = group.speed_mps or spec.speed_mps or (profile.max_speed_mps if spec.timing == "continuous"
+                                                      else EPOCH_SPEED_MPS)
         if speed > profile.max_speed_mps + 1e-12:
             where = f"fleet.{gi}.speed_mps" if group.speed_mps else "speed_mps"
             raise InputError(

@@ -295,7 +295,8 @@ class MissionSpec(_Strict):
     epoch_s: Real(ge=L.MIN_EPOCH_S, le=L.MAX_EPOCH_S) = 10.0
     # continuous only: the planners' time step (default: the quickest move / STEPS_PER_QUICKEST_MOVE)
     planning_step_s: Real(ge=L.MIN_EPOCH_S, le=L.MAX_EPOCH_S) | None = None
-    speed_mps: Speed = 1.0
+    # default: 1.0 in epoch timing (it sets the cell size); in continuous timing each profile's max_speed_mps
+    speed_mps: Speed | None = None
     err_percent: Real(gt=0, le=100) | None = None
     err_fraction: Real(gt=0, le=1) | None = None
     trt_s: Real(gt=0, le=L.MAX_TRT_S) | None = None
