@@ -160,7 +160,7 @@ def _clock(t0, seconds: float) -> str:
 
 def _print_return(result) -> None:
     """Return plans: when the robots are back, the charge they keep, and where each turns for home."""
-    answer = result.answer
+    answer = result.chosen  # the answer, else the best effort shown
     plan = answer.outcome.plan if answer else None
     if plan is None or not answer.problem.returns:
         return

@@ -63,7 +63,7 @@ def _spent(options: SolverOptions, budget) -> str:
     """What a search that stopped without a plan was given: its work limit, or its seconds."""
     if budget.deterministic:
         return f"within the work limit ({options.work_limit} steps per search)"
-    return f"in {options.time_limit_s:g} s"
+    return f"in {options.time_limit_s:.3g} s"
 
 
 @dataclass(frozen=True)
