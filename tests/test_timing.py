@@ -274,3 +274,18 @@ def test_continuous_robots_default_to_their_own_top_speed():
     paper = parse_mission({**data, "timing": "epochs", "fleet": [{"profile": "quadruped", "count": 2,
                                                                    "overrides": {"max_speed_mps": 1.0}}]})
     assert paper.cell_size_m == 1.0 * paper.spec.epoch_s and paper.fleet[0].speed_mps == 1.0
+
+
+def test_progress_names_the_composition_that_ended(capsys):
+    from types import SimpleNamespace
+
+    from sarplan.cli import _Progress
+    from sarplan.types import Status
+
+    shown = _Progress(quiet=False)
+    done = SimpleNamespace(status=Status.TIME_LIMIT, solve_time_s=1.2, method="bound+constructive")
+    shown.size_done(3, done, robots=["rover-a", "dog-2", "dog-1"])
+    shown.size_done(4, done)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].strip().startswith("fleet size 3 (rover-a, dog-2, dog-1): time_limit")
+    assert lines[1].strip().startswith("fleet size 4: time_limit")

@@ -247,11 +247,12 @@ class _Progress:
         self.last_line = time.perf_counter()
         err.print(text, markup=False)
 
-    def size_done(self, k: int, outcome) -> None:
-        """A fleet size has ended."""
+    def size_done(self, k: int, outcome, robots=None) -> None:
+        """A fleet size (of the composition search: one composition, its ``robots``) has ended."""
         self.k, self.incumbent, self.bound, self.last_solve = k + 1, None, None, 0.0
         if not self.quiet:
-            self._line(f"  fleet size {k}: {outcome.status.value} ({outcome.solve_time_s:.2f} s, {outcome.method})")
+            which = f" ({', '.join(robots)})" if robots else ""
+            self._line(f"  fleet size {k}{which}: {outcome.status.value} ({outcome.solve_time_s:.2f} s, {outcome.method})")
 
     def _time(self, steps) -> str:
         """A count of planning steps as the mission reads times: seconds, or epochs."""

@@ -179,7 +179,7 @@ class SearchContext:
     deadline: float
     trt: int
     alternatives: bool = True
-    progress: Callable | None = None  # progress(n, outcome) after each solve
+    progress: Callable | None = None  # progress(n, outcome, robots=names) after each solve
     capacity: Callable[[int], float] = lambda i: 0.0  # a fleet index -> cells it could explore by TRT
 
 
@@ -306,7 +306,7 @@ def _solve_one(s: CompositionSearch, ctx: SearchContext, r: CompositionRecord, l
     else:
         r.status, r.reason = UNDECIDED, out.reason or "no plan within TRT found, none proven impossible"
     if ctx.progress:
-        ctx.progress(r.size, out)
+        ctx.progress(r.size, out, robots=[rb.robot_id for rb in r.problem.robots])
 
 
 def _waitable(classes: tuple[RobotClass, ...], robots: tuple[int, ...], full: Problem, trt: int) -> tuple[int, ...]:
