@@ -478,6 +478,8 @@ def test_merge_keys_may_override_without_being_duplicates(tmp_path):
         ("tab:\n\t- 1\n", "not valid YAML"),
         ("name: a\x00b\n", "not UTF-8 text"),
         ("name: a\x07b\n", "not valid YAML"),
+        ("start_time: 2026-13-45T10:00:00+01:00\n", "a value cannot be read"),  # a timestamp YAML cannot build
+        ("day: 2026-02-30\n", "a value cannot be read"),
     ],
 )
 def test_non_mapping_and_broken_documents(tmp_path, text, needle):

@@ -84,6 +84,8 @@ def load_yaml(path: str | Path, what: str) -> dict:
         data = loader.construct_document(node)
     except yaml.YAMLError as exc:
         raise InputError(f"{path}: not valid YAML: {_yaml_problem(exc)}") from None
+    except (ValueError, OverflowError) as exc:  # a scalar YAML resolves but cannot build, e.g. 2026-13-45
+        raise InputError(f"{path}: not valid YAML: a value cannot be read ({exc}); quote it if it is text") from None
     except RecursionError:
         raise InputError(f"{path}: {what} is nested too deeply") from None
     finally:
