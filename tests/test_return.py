@@ -428,3 +428,18 @@ def test_a_best_effort_late_only_for_the_way_home_says_so():
         ", but the robots are back at a depot only after the TRT of 2400 s"
     assert _late({"meets_trt": False, "mission_time_s": 2500.0}, 2400.0) == " > TRT 2400 s"
     assert _late({"meets_trt": True, "mission_time_s": 2348.0}, 2400.0) == ""
+
+
+def test_return_lines_are_printed_for_a_best_effort_too(capsys):
+    # with no answer, the plan shown is the best effort: its way home is printed all the same
+    from types import SimpleNamespace
+
+    from sarplan.cli import _print_return
+    from sarplan.fleet import FleetSizeResult
+
+    m, p, out = _solve(ret="base", trt_s=400)
+    entry = FleetSizeResult(1, p, out)
+    result = SimpleNamespace(answer=None, chosen=entry, mission=m)
+    _print_return(result)
+    text = capsys.readouterr().out
+    assert "Back at a depot by" in text and "wheeled-1: turns for home at" in text
