@@ -57,7 +57,7 @@ from rich.table import Table  # noqa: E402
 
 from sarplan.display import markup_safe, printable  # noqa: E402
 from sarplan.errors import InputError  # noqa: E402
-from sarplan.limits import MAX_TIME_LIMIT_S, MAX_WORK_LIMIT, MIN_TIME_LIMIT_S  # noqa: E402
+from sarplan.limits import MAX_SIM_RUNS, MAX_TIME_LIMIT_S, MAX_WORK_LIMIT, MIN_TIME_LIMIT_S  # noqa: E402
 
 EXIT_OK = 0  # plan: a fleet <= TFS meets ERR within TRT; validate: the plan is valid and meets the goal
 EXIT_INVALID = 1  # validate: the plan is invalid for the mission (a false claim, an illegal route, another mission)
@@ -178,17 +178,19 @@ def _print_return(result) -> None:
 
 
 # ---- execution: plan --robust (docs/execution.md) ----
-MAX_ROBUST_RUNS = 100_000
-
-
 def _check_robust(robust: float | None, runs: int) -> None:
     """InputError unless --robust is a share in (0, 100] and --runs a count of runs."""
     if robust is None:
         return
     if not 0 < robust <= 100:  # NaN compares false: refused too
         raise InputError(f"--robust: {printable(robust)} is not a percentage of runs above 0 and at most 100")
-    if not 1 <= runs <= MAX_ROBUST_RUNS:
-        raise InputError(f"--runs: {runs} is not a number of runs from 1 to {MAX_ROBUST_RUNS:,}")
+    _check_runs(runs)
+
+
+def _check_runs(runs: int) -> None:
+    """InputError unless --runs is a count of seeded runs in the accepted range."""
+    if not 1 <= runs <= MAX_SIM_RUNS:
+        raise InputError(f"--runs: {runs} is not a number of runs from 1 to {MAX_SIM_RUNS:,}")
 
 
 def _robust(mission_file: Path, result, options, robust, runs: int, seed: int, scheduler, quiet: bool):
@@ -640,8 +642,7 @@ def simulate(
     from sarplan.execution.batch import SimJob, aggregate, load_inputs, run_many, summary_json
     from sarplan.io import load_yaml, read_text_file
 
-    if not 1 <= runs <= 100_000:
-        raise InputError(f"--runs: {runs} is not a number of runs from 1 to 100,000")
+    _check_runs(runs)
     events = load_yaml(events_file, "event file") if events_file is not None else None
     if events is not None:
         from sarplan.execution.events import parse_events
@@ -654,7 +655,8 @@ def simulate(
         from sarplan.mission import load_mission
         from sarplan.report import plan_document
 
-        plan_json = json.dumps(plan_document(plan_mission(load_mission(mission_file), options_of(load_mission(mission_file)))))
+        mission = load_mission(mission_file)
+        plan_json = json.dumps(plan_document(plan_mission(mission, options_of(mission))))
     jobs = [SimJob(str(mission_file), plan_json, events, seed + i, i, nominal, str(out_dir) if out_dir else None)
             for i in range(runs)]
     try:

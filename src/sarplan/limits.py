@@ -28,6 +28,7 @@ MAX_CELLS = 500_000  # = MAX_PLAN_BYTES with one cost table (e.g. 700 x 700 cell
 MAX_RP_SIZE = 200_000  # cells x TFS x longest horizon (the best effort's)
 MAX_INPUT_FILE_BYTES = 32 * 1024 * 1024  # mission, profile and plan files
 MAX_POLYGON_VERTICES = 100_000
+MAX_SIM_RUNS = 100_000  # seeded runs of one simulate or plan --robust call (per fleet size)
 MAX_ZONES = 1_000  # zones.areas entries (a GeoJSON file may hold more features)
 MAX_TABLE_ROWS = 1_000  # rows of a profile's slope or speed table
 MIN_TABLE_SPACING = 0.01  # least gap between two slopes (deg) or speeds (m/s) of a profile table
