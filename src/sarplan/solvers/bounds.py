@@ -476,8 +476,7 @@ def explain_unreachable(problem: Problem, horizon: int) -> str:
     grid = problem.grid
     reachable = np.zeros(grid.n_cells, dtype=bool)
     for r in problem.robots:
-        reachable |= np.isfinite(epochs_from(problem.costs[r.profile], grid.n_cells, r.start_cell))
-        reachable[r.start_cell] = True
+        reachable |= _reachable(problem.costs[r.profile], grid.n_cells, r.start_cell)
     n_reach = int(((reachable & grid.explorable) | problem.explored_at_start).sum())
     if n_reach < need:
         return (

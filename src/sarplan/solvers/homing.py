@@ -34,10 +34,9 @@ class HomeTable:
     next_cell: np.ndarray  # (n_cells,) next cell on the way back (-1 at a depot or where cut off)
     base_epoch_J: float
 
-    def cost_J(self, powered_steps: bool = True) -> np.ndarray:
+    def cost_J(self) -> np.ndarray:
         """Battery the way back may take from each cell: motion, exploring on the way and base energy."""
-        base = self.steps * self.base_epoch_J if powered_steps else 0.0
-        return self.motion_J + self.explore_J + base
+        return self.motion_J + self.explore_J + self.steps * self.base_epoch_J
 
     def path(self, cell: int) -> list[int]:
         """Cells after ``cell`` on its way back, the depot last (empty at a depot or where cut off)."""

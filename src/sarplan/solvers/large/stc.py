@@ -25,7 +25,7 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
-from sarplan.solvers.large.darp import mega_layout
+from sarplan.solvers.large.darp import darp_regions, mega_layout
 from sarplan.solvers.timeline import RawLeg, leading_wait
 from sarplan.types import ArcCosts, Problem
 
@@ -83,7 +83,6 @@ def _key(p: np.ndarray, q: np.ndarray, n: int) -> np.ndarray:
 
 def _tree(units: np.ndarray, full: np.ndarray, R: int, C: int, rng) -> tuple[np.ndarray, np.ndarray]:
     """Edges (u < v) of a spanning tree of the full mega-cells (4-adjacency, random weights for variety)."""
-    u_list, v_list = [], []
     right = units[(units % C < C - 1)]
     right = right[full[right + 1]]
     up = units[units // C < R - 1]
@@ -172,8 +171,7 @@ class _Weaver:
         costs = problem.costs[robot.profile]
         self.arc = costs.index
         self.steps = costs.epochs
-        moving = costs.src != costs.dst
-        self.q = int(self.steps[moving].min()) if moving.any() else 1
+        self.q = costs.quickest_steps
         self.nb, self.comp, self.reverse = nb, comp, reverse
         self.start = robot.start_cell
         self.nxt = np.full(n, -1, dtype=np.int64)
@@ -444,18 +442,6 @@ def sequence_legs(problem: Problem, robot: int, seq: list[int], finder: RouteFin
     return legs
 
 
-def stc_routes(problem: Problem, owner: np.ndarray, epochs_from: list[np.ndarray],
-               rng: np.random.Generator | None = None, trades: int = 0) -> list[list[RawLeg]]:
-    """Every robot's raw legs: its region's woven STC walk, along quickest routes.
-
-    With ``trades`` > 0, up to that many border trades (``trade_cells``) first even out the walks.
-    """
-    seqs = [region_sequence(problem, owner, i, epochs_from[i], rng) for i in range(len(problem.robots))]
-    if trades > 0:
-        owner, seqs = trade_cells(problem, owner, epochs_from, seqs, trades)
-    return _legs_of(problem, seqs)
-
-
 def _legs_of(problem: Problem, seqs: list[list[int]]) -> list[list[RawLeg]]:
     finders: dict[str, RouteFinder] = {}
     raw = []
@@ -557,8 +543,6 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
     the cells per step its walk achieved, and the walks that finish first (longest robot
     route, in steps) are kept.
     """
-    from sarplan.solvers.large.darp import darp_regions
-
     rng = np.random.default_rng(seed)
     cap = np.asarray(capacity, dtype=float).copy()
     best = None

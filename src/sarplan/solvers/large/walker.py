@@ -91,11 +91,10 @@ def walk(
         f = epochs_field(problem.costs[r.profile], n, cells, reverse=True) if cells.size else np.full(n, INF)
         to_region.append(f.tolist())
     graphs = [adj[r.profile] for r in problem.robots]
-    spare = [r.battery_J - r.reserve_J - T_plan * graphs[i].base for i, r in enumerate(problem.robots)]
     # with swaps a battery pays only its own sortie's base energy: paid move by move, not set aside for T
     per_move = problem.returns and problem.swap_steps is not None
-    if per_move:
-        spare = [r.battery_J - r.reserve_J - r.free_from * graphs[i].base for i, r in enumerate(problem.robots)]
+    spare = [r.battery_J - r.reserve_J - (r.free_from if per_move else T_plan) * graphs[i].base
+             for i, r in enumerate(problem.robots)]
     backs = []
     for r in problem.robots:
         b = return_energy(problem, r)
