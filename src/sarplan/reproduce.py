@@ -235,7 +235,7 @@ def slope_energy(figs: Figures = Figures()) -> list[Row]:
                              fleet=[{"profile": robot, "speed_mps": speed}], speed_mps=speed,
                              solver={"time_limit_s": 20})
                 _, r = _answer(m)
-                e = r.answer or r.best_effort or r.chosen
+                e = r.chosen
                 per_site[site] = motion_energy(e.problem, e.outcome.plan) if e and e.outcome.plan else None
                 if figs.wanted and timing == "epochs" and site != "montserrat" and r.chosen is not None:
                     from dataclasses import replace

@@ -37,9 +37,9 @@ def _origin(samples) -> dict:
     x0, y0 = samples.origin_xy
     out = {"crs": samples.crs, "x_m": x0, "y_m": y0, "lon": None, "lat": None}
     if samples.placed:
-        from pyproj import Transformer
+        from sarplan.terrain.geo import WGS84, transformer
 
-        lon, lat = Transformer.from_crs(samples.crs, "EPSG:4326", always_xy=True).transform(x0, y0)
+        lon, lat = transformer(samples.crs, WGS84).transform(x0, y0)
         out.update(lon=round(lon, 9), lat=round(lat, 9))
     else:
         out["note"] = "abstract area (not placed on the map): local frame only, no CRS and no lon/lat"

@@ -23,6 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import LightSource  # noqa: E402
+from sarplan.types import BLOCK_ZONE  # noqa: E402
 
 PLOTS = ("coverage", "map", "robot_curves")
 FORMATS = ("png", "svg")
@@ -195,10 +196,10 @@ def _zones(ax, grid) -> None:
     import shapely
 
     x0, y0 = grid.origin_xy
-    if grid.zones and grid.block_reason is not None and (grid.block_reason == 3).any():  # BLOCK_ZONE
+    if grid.zones and grid.block_reason is not None and (grid.block_reason == BLOCK_ZONE).any():
         from matplotlib.colors import ListedColormap
 
-        ax.imshow(np.where(grid.block_reason == 3, 1.0, np.nan), origin="lower", extent=_extent(grid),
+        ax.imshow(np.where(grid.block_reason == BLOCK_ZONE, 1.0, np.nan), origin="lower", extent=_extent(grid),
                   cmap=ListedColormap(["#f6d0cc"]), vmin=0, vmax=1, interpolation="nearest", zorder=3)
         ax.plot([], [], "s", color="#f6d0cc", ms=8, label="cells a no-go zone closes")
     labelled = set()

@@ -29,7 +29,6 @@ import numpy as np
 
 from sarplan.types import Grid, Plan, RobotRoute
 
-ACTIONS = ("start", "move", "explore", "wait")
 
 
 @dataclass(frozen=True)
@@ -62,7 +61,6 @@ class PlanSamples:
 
     robots: tuple[RouteSamples, ...]
     step_s: float
-    mission_s: float
     crs: str | None  # planning CRS; None: an abstract area (local frame, no lon/lat)
     origin_xy: tuple[float, float]  # the area's south-west corner in the planning CRS (m)
 
@@ -125,7 +123,7 @@ def route_samples(plan: Plan, grid: Grid, step_s: float) -> PlanSamples:
     if not (step_s > 0 and math.isfinite(step_s)):
         raise ValueError(f"route_samples: step_s must be a positive number of seconds, not {step_s!r}")
     robots = tuple(robot_samples(r, grid, step_s, plan.end) for r in plan.routes)  # end: back at a depot
-    return PlanSamples(robots=robots, step_s=step_s, mission_s=plan.end * step_s, crs=grid.crs,
+    return PlanSamples(robots=robots, step_s=step_s, crs=grid.crs,
                        origin_xy=tuple(float(v) for v in grid.origin_xy))
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sarplan.report.plots import DPI, FORMATS, plt, save_figure
+from sarplan.report.plots import FORMATS, plt, save_figure
 
 SIM_PLOTS = ("sim_energy", "sim_coverage")
 SIM_PLOT_FILES = tuple(f"{p}.{f}" for p in SIM_PLOTS for f in FORMATS)
@@ -133,7 +133,7 @@ def coverage_figure(runs: list[SimRun], summaries: list[dict], basis: int, err_f
     fig, ax = plt.subplots(figsize=SIM_SIZE_IN)
     s0 = summaries[0]
     many = len(runs) > MANY_RUNS
-    for k, (run, s) in enumerate(zip(runs, summaries)):
+    for k, run in enumerate(runs):
         t = np.concatenate(([0.0], run.coverage_times_s))
         ax.step(t, 100 * np.arange(t.size) / basis, where="post", color="tab:orange", lw=0.7 if many else 1.2,
                 alpha=0.25 if many else 0.9, zorder=3, label="executed" + (f" ({len(runs)} runs)" if len(runs) > 1
@@ -177,5 +177,5 @@ def write_sim_plots(folder: Path | str, summaries: list[dict], plan_summary: dic
     return names
 
 
-__all__ = ["DPI", "SIM_PLOT_FILES", "SimRun", "coverage_figure", "energy_figure", "fleet_motion_energy",
+__all__ = ["SIM_PLOT_FILES", "SimRun", "coverage_figure", "energy_figure", "fleet_motion_energy",
            "write_sim_plots"]
