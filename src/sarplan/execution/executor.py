@@ -74,7 +74,6 @@ class Robot:
     sensing: int = -1  # cell being sensed (data on its way or held)
     sense_left_s: float = 0.0
     offline_s: float = 0.0  # seconds of the current cell sensed with the link down (that data is held)
-    explore_target: int = -1  # cell the current move will sense
     held: list = field(default_factory=list)  # (cell, upload seconds) sensed with the link down
     upload_left_s: float = 0.0
     pose: str = "up"  # up | to_down | down | to_up
@@ -352,7 +351,6 @@ class Executor:
         target = task.dst
         fresh = (self.grid.explorable[target] and not self.blocked[target] and self.uploaded[target] < 0
                  and target not in self.claimed and self.sensed_at[target] < 0)
-        r.explore_target = target if fresh else -1
         r.sense_scale = 1.0
         if fresh:
             self.claimed[target] = r.rid
@@ -480,7 +478,7 @@ class Executor:
         """The robot is out: its claims are released and data it still held is lost."""
         r.status = status
         r.v = 0.0
-        r.leg, r.sensing, r.explore_target, r.upload_left_s = None, -1, -1, 0.0
+        r.leg, r.sensing, r.upload_left_s = None, -1, 0.0
         r.held.clear()
         for c in [c for c, who in self.claimed.items() if who == r.rid]:
             del self.claimed[c]

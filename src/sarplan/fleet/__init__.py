@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from sarplan.fleet.composition import MIN_SOLVE_S  # no solve is given less than this
 from sarplan.grid import build_grid
 from sarplan.mission import Mission
 from sarplan.problem import (build_problem, err_basis_cells, fleet_costs, free_from_steps, member_charge_J,
@@ -39,7 +40,6 @@ from sarplan.validate import validate_plan
 
 SIZE_SHARE = 0.5  # share of the time left that one fleet size may use
 LAST_SIZE_SHARE = 0.75  # ... the whole fleet (the rest is for the best efforts)
-MIN_SOLVE_S = 0.2  # no solve is given less than this
 COVERAGE_RUNS = 64  # greedy runs for the most-coverage best effort
 COVERAGE_PROBES = 6  # solves that try to explore more than the greedy runs did
 

@@ -165,7 +165,6 @@ class Engine:
         self.ctl = controller or ControllerConfig()
         self.grid = grid
         self.terrain = terrain or terrain_of(grid, self.cfg, seed)
-        self.rng = np.random.default_rng(seed)
         parts = []
         for run in runs:
             xy = grid.centres_xy()[run.start_cell]
@@ -185,7 +184,7 @@ class Engine:
         self.settle()
 
     def _first_heading(self, grid: Grid, run: RobotRun) -> float:
-        """Start facing the first move (seeded jitter of a few degrees)."""
+        """Start facing the first move."""
         c = grid.centres_xy()
         for leg in run.legs:
             if leg.dst != leg.src:
