@@ -63,6 +63,7 @@ MAX_PLAN_STEPS = 4 * MAX_TRT_STEPS  # the longest horizon planned in continuous 
 DEFAULT_CELL_SIZE_M = 10.0  # continuous timing's cell when area.cell_size_m is not given (docs/timing.md)
 MAX_DWELL_S = 3_600.0  # a profile's scan stop per cell (dwell_s)
 MAX_DEPOTS = 64  # depots of a mission's ``return.to`` list
+MAX_BAYS = 10_000  # swap bays of one depot (``return.capacity``)
 
 
 def planning_bytes(cells: float, tables: int) -> float:

@@ -236,9 +236,25 @@ def finish_fields(mission: Mission, grid: Grid, keys: tuple[str, ...], members) 
     else:
         depots = [resolve_cell(mission, grid, p, f"return.to.{i}") for i, p in enumerate(rule.to)]
     out["depots"] = tuple(sorted(set(depots)))
+    out["bays"] = depot_bays(mission, rule, depots)
     if rule.swap_s is not None:
         out["swap_steps"] = max(1, int(math.ceil(rule.swap_s / mission.step_s - 1e-9)))
         out["full_J"] = {keys[i]: float(mission.fleet[i].profile.battery_J) for i in members}
+    return out
+
+
+def depot_bays(mission: Mission, rule, depots: list[int]) -> dict[int, int]:
+    """Depot cell -> swap bays (``return.capacity``, a depot's own ``capacity`` first); absent: no limit.
+    InputError for a cell named twice as a depot when bays are given (whose bays would it have?)."""
+    own = [d.capacity for d in rule.to] if isinstance(rule.to, list) else [None]
+    bays = [c if c is not None else rule.capacity for c in own]
+    out: dict[int, int] = {}
+    for i, (cell, n) in enumerate(zip(depots, bays)):
+        if depots.index(cell) != i and any(b is not None for b in bays):
+            raise InputError(f"{mission.source}: field 'return.to.{i}': the same cell as return.to.{depots.index(cell)}; "
+                             "with swap bays (capacity) give each depot once")
+        if n is not None:
+            out[cell] = n
     return out
 
 

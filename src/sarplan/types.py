@@ -207,6 +207,7 @@ class Problem:
     depots: tuple[int, ...] = ()  # cells every robot must end in by TRT (empty: it stays where it finishes)
     swap_steps: int | None = None  # steps a battery swap / recharge at a depot takes (None: no swaps)
     full_J: dict[str, float] = field(default_factory=dict)  # per cost table: charge after a swap
+    bays: dict[int, int] = field(default_factory=dict)  # depot cell -> robots that may swap there at once (absent: any)
 
     @property
     def returns(self) -> bool:

@@ -192,6 +192,15 @@ class Battery(_Strict):
 
 
 # --- return to base (docs/return.md) ---
+Bays = Whole(ge=1, le=L.MAX_BAYS)  # robots that may swap at one depot at once
+
+
+class Depot(Point):
+    """A depot of ``return.to``: a point, and optionally its swap bays (default ``return.capacity``)."""
+
+    capacity: Bays | None = None
+
+
 class Return(_Strict):
     """How robots finish: back at a depot (``to``), battery swaps there, powering down when done.
 
@@ -200,8 +209,9 @@ class Return(_Strict):
 
     # base: the base station (default: the start); a list: depots (cells, local metres or lat/lon);
     # stay: no return, robots only power down where they finish
-    to: Literal["base", "stay"] | Annotated[list[Point], Field(min_length=1, max_length=L.MAX_DEPOTS)] = "base"
+    to: Literal["base", "stay"] | Annotated[list[Depot], Field(min_length=1, max_length=L.MAX_DEPOTS)] = "base"
     swap_s: Real(gt=0, le=L.MAX_TRT_S) | None = None  # battery swap / recharge time at a depot: allows sorties
+    capacity: Bays | None = None  # swap bays at every depot (robots swapping at once); None: no limit
     power_down: StrictBool = True  # a robot that is done powers down (lies down) instead of idling
 
     @model_validator(mode="before")
@@ -215,6 +225,9 @@ class Return(_Strict):
     def _swaps_need_depots(self) -> "Return":
         if self.swap_s is not None and self.to == "stay":
             raise ValueError("swap_s needs a depot to swap at: give to: base or a list of depots")
+        bays = self.capacity is not None or (isinstance(self.to, list) and any(d.capacity is not None for d in self.to))
+        if bays and self.swap_s is None:
+            raise ValueError("capacity (swap bays) needs swap_s: without swaps there is nothing to queue for")
         return self
 
 

@@ -21,7 +21,7 @@ import time
 
 
 from sarplan.problem import return_energy
-from sarplan.solvers.homing import WayHome
+from sarplan.solvers.homing import fleet_ways
 from sarplan.solvers.timeline import RawLeg, assemble_plan, battery_ok, explored_at_start, leading_wait, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
 
@@ -60,7 +60,7 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
             pending[i] = r.start_cell
             claimed.add(r.start_cell)
             battery[i] -= graphs[r.profile].explore[r.start_cell]
-    homes = [WayHome(problem, r, horizon) for r in problem.robots] if problem.returns else None
+    homes = fleet_ways(problem, horizon) if problem.returns else None
     need = problem.required_cells
     order = list(range(k))
     t = min(free_at, default=0)
@@ -115,7 +115,7 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
                         dst = None
                         paths[i].clear()
                 if dst is None and homes is not None:
-                    trip = homes[i].sortie(here, t, bool(short) or fresh_left(g, here, fresh))
+                    trip = homes[i].sortie(here, t, bool(short) or fresh_left(g, here, fresh), battery[i])
                     if trip is None:  # done: the assembly takes it home
                         idle = idle_steps(free_at, i, t, horizon)
                         if short or not affordable(here, idle, 0.0, False):

@@ -128,7 +128,7 @@ def _homed(problem: Problem, raw_routes: list[list[RawLeg]], first: "_Pass") -> 
     """Return plans: each robot's legs up to its last useful exploration, then its way to the nearest
     depot, waiting there until the last robot is back; re-trimmed while ERR is met earlier.
     Returns the exploring pass of the final routes and the (robot, leg) indices of the swaps."""
-    from sarplan.solvers.homing import robot_home
+    from sarplan.solvers.homing import home_legs, robot_home
 
     routes, done = raw_routes, first
     for _ in range(RETURN_ROUNDS):
@@ -137,11 +137,7 @@ def _homed(problem: Problem, raw_routes: list[list[RawLeg]], first: "_Pass") -> 
         for robot, legs, full in zip(problem.robots, kept, routes):
             legs = list(full[: max(len(legs), len(leading_wait(robot)))])
             here = legs[-1][1] if legs else robot.start_cell
-            costs = problem.costs[robot.profile]
-            for nxt in robot_home(problem, robot).path(here):
-                legs.append((here, nxt, int(costs.epochs[costs.index[(here, nxt)]])))
-                here = nxt
-            homed.append(legs)
+            homed.append(legs + home_legs(problem.costs[robot.profile], robot_home(problem, robot), here))
         result = _explore_pass(problem, homed)
         stable = result.mission >= done.mission or not result.meets
         routes, done = homed, result
@@ -256,10 +252,12 @@ def motion_energy(problem: Problem, plan: Plan) -> float:
 
 
 def battery_ok(problem: Problem, plan: Plan) -> bool:
-    """True when every robot stays above its reserve (and keeps its return energy)."""
+    """True when every robot stays above its reserve (and keeps its return energy); return plans
+    also end by the horizon, at depots, with no depot swapping more robots at once than its bays."""
     from sarplan.problem import return_energy
+    from sarplan.solvers.homing import bays_ok
 
-    if problem.returns and plan.end > problem.horizon_epochs:
+    if problem.returns and (plan.end > problem.horizon_epochs or not bays_ok(problem, plan.routes)):
         return False
     for robot, route in zip(problem.robots, plan.routes):
         if route.battery_J.min() < robot.reserve_J - 1e-6:

@@ -12,8 +12,8 @@ enters a zone its type may not enter (``_check_zones``). With a ``return`` secti
 (docs/return.md): nothing but waits after a robot's ``off_epoch`` and no base energy charged
 after it, swaps only at a depot, at least the swap time long, the battery full after them and
 reset nowhere else, nothing explored after the mission end, every robot at a depot at the end
-(``meets_trt`` also needs it there by TRT) and each point of no return the one its route and
-battery give. Every number must be
+(``meets_trt`` also needs it there by TRT), each point of no return the one its route and
+battery give and no depot swapping more robots at once than its bays (``return.capacity``). Every number must be
 finite: NaN or an infinity anywhere in a plan is an error (comparisons are written so that
 NaN fails them).
 
@@ -152,7 +152,22 @@ def _check_return(problem: Problem, plan: Plan, rep: ValidationReport) -> None:
         if claimed != want:
             err(f"{at}.no_return: {robot.robot_id}: points of no return {claimed[:3]} claimed, route and battery "
                 f"give {want[:3]} (step, cell, latest step to leave)")
+    _check_bays(problem, plan, err)
     rep.meets_trt = rep.meets_trt and plan.done_by(problem.trt_epochs)
+
+
+def _check_bays(problem: Problem, plan: Plan, err) -> None:
+    """5b. no depot has more robots swapping at one instant than its swap bays (``return.capacity``):
+    at the start of each swap leg, the swap legs under way at that depot, from the routes."""
+    swaps = [(leg.start_epoch, leg.start_epoch + leg.epochs, ri, li, leg.src)
+             for ri, route in enumerate(plan.routes) for li, leg in enumerate(route.legs)
+             if leg.swap and leg.src in problem.bays]
+    for t, _, ri, li, depot in sorted(swaps):
+        busy = [problem.robots[rj].robot_id for s, e, rj, _, d in swaps if d == depot and s <= t < e]
+        if len(busy) > problem.bays[depot]:
+            err(f"plan.robots.{ri}.legs.{li}: {len(busy)} robots swap at depot cell {depot} at step {t} "
+                f"({', '.join(busy[:6])}), it has {problem.bays[depot]} bay(s) (return.capacity)")
+            return
 
 
 def _check_routes(problem: Problem, plan: Plan, err) -> list:

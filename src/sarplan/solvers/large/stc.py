@@ -569,7 +569,15 @@ def battery_trim(problem: Problem, raw: list[list[RawLeg]], rounds: int = 3) -> 
     Paid as if every move entered a fresh cell (motion + exploring energy), with the base
     energy of the whole mission (the longest route, in steps) set aside; cutting shortens
     the mission, so it is repeated. Cells left out are what the target's slack is for.
+    Return plans turn for home where a depot stops being reachable with the reserve, and with
+    swaps fly sorties there and resume the walk (``homing.with_sorties``).
     """
+    if problem.returns:
+        from sarplan.solvers.homing import with_sorties
+
+        finders = {key: RouteFinder(problem.costs[key], problem.grid.n_cells, problem.grid.cols)
+                   for key in {r.profile for r in problem.robots}}
+        return with_sorties(problem, raw, problem.horizon_epochs, lambda robot, a, b: finders[robot.profile].legs(a, b))
     for _ in range(rounds):
         T = max((sum(leg[2] for leg in legs) for legs in raw), default=0)
         out = []

@@ -37,7 +37,7 @@ import time
 import numpy as np
 
 from sarplan.problem import return_energy
-from sarplan.solvers.homing import WayHome, robot_home
+from sarplan.solvers.homing import fleet_ways, robot_home
 from sarplan.solvers.constructive import idle_steps
 from sarplan.solvers.large.graph import Adjacency, epochs_field
 from sarplan.solvers.timeline import RawLeg, explored_at_start, leading_wait
@@ -102,7 +102,7 @@ def walk(
     # return plans: steps of each robot's way back to a depot, which must end by the horizon
     homes = [robot_home(problem, r).steps.tolist() for r in problem.robots] if problem.returns else None
     # with battery swaps, a robot short of battery flies home, swaps and comes back out
-    ways = [WayHome(problem, r, horizon) for r in problem.robots] if homes and problem.swap_steps else None
+    ways = fleet_ways(problem, horizon) if homes and problem.swap_steps else None
     cell = [r.start_cell for r in problem.robots]
     free_at = [r.free_from for r in problem.robots]  # a busy robot departs when it is free
     pending = [-1] * k
@@ -224,7 +224,7 @@ def walk(
                         paths[i] = []
                         stuck[i] = True
             if move is None and ways is not None and refused:
-                trip = ways[i].sortie(here, t, True)
+                trip = ways[i].sortie(here, t, True, sp + problem.robots[i].reserve_J)
                 if trip is not None:  # home, swap, and out again with a full battery
                     legs[i].extend(trip.legs)
                     cell[i], free_at[i], paths[i] = trip.depot, t + trip.steps, []
