@@ -8,7 +8,8 @@ and within the ranges of ``sarplan.limits``.
 
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, AwareDatetime, BaseModel, Field, StrictBool, StrictStr, model_validator
+from pydantic import AfterValidator, AwareDatetime, BaseModel, Field, StrictBool, StrictStr, WrapValidator, model_validator
+from pydantic_core import PydanticCustomError
 
 from sarplan import limits as L
 from sarplan.fields import STRICT_CONFIG, Name, Real, Whole
@@ -201,15 +202,28 @@ class Depot(Point):
     capacity: Bays | None = None
 
 
+def _named_or_depots(value, handler):
+    """``base`` / ``stay`` as they are, anything else checked as the list of depots (so that an error in
+    a depot is named ``return.to.0.cell``, not by the union's members)."""
+    if isinstance(value, list):
+        return handler(value)
+    if isinstance(value, str) and value in ("base", "stay"):
+        return value
+    raise PydanticCustomError("literal_error", "Input should be 'base', 'stay' or a list of depots")
+
+
+# base: the base station (default: the start); a list: depots (cells, local metres or lat/lon);
+# stay: no return, robots only power down where they finish
+Depots = Annotated[list[Depot], Field(min_length=1, max_length=L.MAX_DEPOTS), WrapValidator(_named_or_depots)]
+
+
 class Return(_Strict):
     """How robots finish: back at a depot (``to``), battery swaps there, powering down when done.
 
     ``return: base`` is short for ``{to: base}``; a list is short for ``{to: [depots]}``.
     """
 
-    # base: the base station (default: the start); a list: depots (cells, local metres or lat/lon);
-    # stay: no return, robots only power down where they finish
-    to: Literal["base", "stay"] | Annotated[list[Depot], Field(min_length=1, max_length=L.MAX_DEPOTS)] = "base"
+    to: Depots = "base"  # or "stay" (names pass ``Depots``' validator as they are)
     swap_s: Real(gt=0, le=L.MAX_TRT_S) | None = None  # battery swap / recharge time at a depot: allows sorties
     capacity: Bays | None = None  # swap bays at every depot (robots swapping at once); None: no limit
     power_down: StrictBool = True  # a robot that is done powers down (lies down) instead of idling
