@@ -184,10 +184,14 @@ class WayHome:
         if not back < math.inf or at + back > self.horizon:
             return False, False
         keep = self.reserve + self.cost[cell] + (self.base * (self.horizon - at - back) if self.idle_to_end else 0.0)
-        if self.queue:
-            arrive = at + int(back)
-            keep += self.base * (self.bays.first_free(self.depot[cell], arrive, self.swap) - arrive)
-        return True, battery_J >= keep
+        return True, battery_J >= keep + (self.wait_J(cell, at) if self.queue else 0.0)
+
+    def wait_J(self, cell: int, at: int) -> float:
+        """Base energy of the wait for a free bay of a sortie from ``cell`` at step ``at`` (0 with no limit)."""
+        if not self.queue or not self.steps[cell] < math.inf:
+            return 0.0
+        arrive = at + int(self.steps[cell])
+        return self.base * (self.bays.first_free(self.depot[cell], arrive, self.swap) - arrive)
 
     def sortie(self, here: int, t: int, wanted: bool, battery_J: float):
         """Legs home, a wait for a free bay, a swap and the charge after it, when a swap is allowed,

@@ -147,6 +147,7 @@ def walk(
             straight = g.quick * STRAIGHT_SLACK  # a neighbour this quick is a straight move, not a diagonal
 
             home = homes[i] if homes is not None else None
+            queue = ways[i].wait_J if ways is not None and ways[i].queue else None  # limited swap bays
             refused = []  # moves refused for their battery (a swap sortie may help)
 
             def ok(d: int, ep: int, en: float, new: bool) -> bool:
@@ -155,7 +156,7 @@ def walk(
                 if home is not None and not t + ep + home[d] <= horizon:
                     return False  # could not be back at a depot by the horizon
                 cost = en + (ex[d] if new else 0.0) + (ep * g.base if per_move else 0.0)
-                if sp - cost >= (back[d] if back is not None else 0.0) - 1e-9:
+                if sp - cost >= (back[d] if back is not None else 0.0) + (queue(d, t + ep) if queue else 0.0) - 1e-9:
                     return True
                 refused.append(d)
                 return False
