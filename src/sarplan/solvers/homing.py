@@ -184,7 +184,7 @@ class WayHome:
         if not back < math.inf or at + back > self.horizon:
             return False, False
         keep = self.reserve + self.cost[cell] + (self.base * (self.horizon - at - back) if self.idle_to_end else 0.0)
-        return True, battery_J >= keep + (self.wait_J(cell, at) if self.queue else 0.0)
+        return True, battery_J >= keep + self.wait_J(cell, at)
 
     def wait_J(self, cell: int, at: int) -> float:
         """Base energy of the wait for a free bay of a sortie from ``cell`` at step ``at`` (0 with no limit)."""
@@ -242,6 +242,7 @@ def with_sorties(problem: Problem, raw: list[list[tuple[int, int, int]]], horizo
 
 
 def _sorties_of(problem: Problem, robot, legs: list, way: WayHome, route_to) -> list:
+    """One robot's legs followed while its way home holds, with a sortie (or the cut) where it fails."""
     costs = problem.costs[robot.profile]
     out, t, battery, i = [], 0, robot.battery_J, 0
     while i < len(legs):
@@ -252,10 +253,12 @@ def _sorties_of(problem: Problem, robot, legs: list, way: WayHome, route_to) -> 
             out.append(legs[i])
             t, battery, i = t + ep, battery - cost, i + 1
             continue
-        # not before its first leg (a busy robot's leading wait), nor again right after a swap
-        trip = way.sortie(src, t, ok_t, battery) if out and not isinstance(out[-1], SwapLeg) else None
-        back = route_to(robot, trip.depot, src) if trip is not None else []
-        if trip is None or (trip.depot != src and not back):
+        if not out or isinstance(out[-1], SwapLeg):  # not before its first leg, nor again right after a swap
+            break
+        depot = way.depot[src]
+        back = route_to(robot, depot, src) if depot >= 0 and depot != src else []
+        trip = way.sortie(src, t, ok_t, battery) if back or depot == src else None
+        if trip is None:
             break
         out += trip.legs
         t, battery = t + trip.steps, trip.battery_J
