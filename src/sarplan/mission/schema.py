@@ -8,7 +8,8 @@ and within the ranges of ``sarplan.limits``.
 
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, AwareDatetime, BaseModel, Field, StrictBool, StrictStr, model_validator
+from pydantic import AfterValidator, AwareDatetime, BaseModel, Field, StrictBool, StrictStr, WrapValidator, model_validator
+from pydantic_core import PydanticCustomError
 
 from sarplan import limits as L
 from sarplan.fields import STRICT_CONFIG, Name, Real, Whole
@@ -192,16 +193,39 @@ class Battery(_Strict):
 
 
 # --- return to base (docs/return.md) ---
+Bays = Whole(ge=1, le=L.MAX_BAYS)  # robots that may swap at one depot at once
+
+
+class Depot(Point):
+    """A depot of ``return.to``: a point, and optionally its swap bays (default ``return.capacity``)."""
+
+    capacity: Bays | None = None
+
+
+def _named_or_depots(value, handler):
+    """``base`` / ``stay`` as they are, anything else checked as the list of depots (so that an error in
+    a depot is named ``return.to.0.cell``, not by the union's members)."""
+    if isinstance(value, list):
+        return handler(value)
+    if isinstance(value, str) and value in ("base", "stay"):
+        return value
+    raise PydanticCustomError("literal_error", "Input should be 'base', 'stay' or a list of depots")
+
+
+# base: the base station (default: the start); a list: depots (cells, local metres or lat/lon);
+# stay: no return, robots only power down where they finish
+Depots = Annotated[list[Depot], Field(min_length=1, max_length=L.MAX_DEPOTS), WrapValidator(_named_or_depots)]
+
+
 class Return(_Strict):
     """How robots finish: back at a depot (``to``), battery swaps there, powering down when done.
 
     ``return: base`` is short for ``{to: base}``; a list is short for ``{to: [depots]}``.
     """
 
-    # base: the base station (default: the start); a list: depots (cells, local metres or lat/lon);
-    # stay: no return, robots only power down where they finish
-    to: Literal["base", "stay"] | Annotated[list[Point], Field(min_length=1, max_length=L.MAX_DEPOTS)] = "base"
+    to: Depots = "base"  # or "stay" (names pass ``Depots``' validator as they are)
     swap_s: Real(gt=0, le=L.MAX_TRT_S) | None = None  # battery swap / recharge time at a depot: allows sorties
+    capacity: Bays | None = None  # swap bays at every depot (robots swapping at once); None: no limit
     power_down: StrictBool = True  # a robot that is done powers down (lies down) instead of idling
 
     @model_validator(mode="before")
@@ -215,6 +239,9 @@ class Return(_Strict):
     def _swaps_need_depots(self) -> "Return":
         if self.swap_s is not None and self.to == "stay":
             raise ValueError("swap_s needs a depot to swap at: give to: base or a list of depots")
+        bays = self.capacity is not None or (isinstance(self.to, list) and any(d.capacity is not None for d in self.to))
+        if bays and self.swap_s is None:
+            raise ValueError("capacity (swap bays) needs swap_s: without swaps there is nothing to queue for")
         return self
 
 

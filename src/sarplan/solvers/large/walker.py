@@ -37,7 +37,7 @@ import time
 import numpy as np
 
 from sarplan.problem import return_energy
-from sarplan.solvers.homing import WayHome, robot_home
+from sarplan.solvers.homing import fleet_ways, robot_home
 from sarplan.solvers.constructive import idle_steps
 from sarplan.solvers.large.graph import Adjacency, epochs_field
 from sarplan.solvers.timeline import RawLeg, explored_at_start, leading_wait
@@ -102,7 +102,7 @@ def walk(
     # return plans: steps of each robot's way back to a depot, which must end by the horizon
     homes = [robot_home(problem, r).steps.tolist() for r in problem.robots] if problem.returns else None
     # with battery swaps, a robot short of battery flies home, swaps and comes back out
-    ways = [WayHome(problem, r, horizon) for r in problem.robots] if homes and problem.swap_steps else None
+    ways = fleet_ways(problem, horizon) if homes and problem.swap_steps else None
     cell = [r.start_cell for r in problem.robots]
     free_at = [r.free_from for r in problem.robots]  # a busy robot departs when it is free
     pending = [-1] * k
@@ -147,6 +147,7 @@ def walk(
             straight = g.quick * STRAIGHT_SLACK  # a neighbour this quick is a straight move, not a diagonal
 
             home = homes[i] if homes is not None else None
+            queue = ways[i].wait_J if ways is not None and ways[i].queue else None  # limited swap bays
             refused = []  # moves refused for their battery (a swap sortie may help)
 
             def ok(d: int, ep: int, en: float, new: bool) -> bool:
@@ -155,7 +156,7 @@ def walk(
                 if home is not None and not t + ep + home[d] <= horizon:
                     return False  # could not be back at a depot by the horizon
                 cost = en + (ex[d] if new else 0.0) + (ep * g.base if per_move else 0.0)
-                if sp - cost >= (back[d] if back is not None else 0.0) - 1e-9:
+                if sp - cost >= (back[d] if back is not None else 0.0) + (queue(d, t + ep) if queue else 0.0) - 1e-9:
                     return True
                 refused.append(d)
                 return False
@@ -224,7 +225,7 @@ def walk(
                         paths[i] = []
                         stuck[i] = True
             if move is None and ways is not None and refused:
-                trip = ways[i].sortie(here, t, True)
+                trip = ways[i].sortie(here, t, True, sp + problem.robots[i].reserve_J)
                 if trip is not None:  # home, swap, and out again with a full battery
                     legs[i].extend(trip.legs)
                     cell[i], free_at[i], paths[i] = trip.depot, t + trip.steps, []
