@@ -94,7 +94,8 @@ def _tree(units: np.ndarray, full: np.ndarray, R: int, C: int, rng) -> tuple[np.
     w = 1.0 + (rng.random(u_list.size) if rng is not None else np.zeros(u_list.size))
     g = coo_matrix((w, (u_list, v_list)), shape=(R * C, R * C)).tocsr()
     t = minimum_spanning_tree(g).tocoo()
-    return np.minimum(t.row, t.col), np.maximum(t.row, t.col)
+    row, col = t.row.astype(np.int64), t.col.astype(np.int64)  # scipy's int32 overflows in _key beyond 46,340 cells
+    return np.minimum(row, col), np.maximum(row, col)
 
 
 def walk_cycle(nb: np.ndarray, start: int, reverse: bool = False) -> list[int]:
