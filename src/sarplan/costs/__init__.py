@@ -298,10 +298,18 @@ def energy_to_reach(costs: ArcCosts, n_cells: int, target: int) -> np.ndarray:
 def epochs_from(costs: ArcCosts, n_cells: int, source: int, bound: bool = False) -> np.ndarray:
     """Fewest steps from ``source`` to every cell (inf where unreachable); with ``bound``, on
     the durations the lower bound may assume (``ArcCosts.bound_durations``)."""
-    moving = costs.src != costs.dst
-    steps = costs.bound_durations if bound else costs.epochs
-    graph = csr_matrix(
-        (steps[moving].astype(float), (costs.src[moving], costs.dst[moving])),
-        shape=(n_cells, n_cells),
-    )
-    return dijkstra(graph, directed=True, indices=source)
+    return dijkstra(step_graph(costs, n_cells, bound), directed=True, indices=source)
+
+
+def step_graph(costs: ArcCosts, n_cells: int, bound: bool = False, reverse: bool = False) -> csr_matrix:
+    """The moving arcs as a sparse matrix of their steps (``bound``: the bound's durations;
+    ``reverse``: arcs turned round, for distances *to* a cell), built once per cost table and
+    kept with it (the bounds and the planners ask for it once per robot and candidate)."""
+    cache = costs.__dict__.setdefault("_step_graphs", {})
+    key = (n_cells, bool(bound), bool(reverse))
+    if key not in cache:
+        moving = costs.src != costs.dst
+        steps = (costs.bound_durations if bound else costs.epochs)[moving].astype(float)
+        s, d = (costs.dst[moving], costs.src[moving]) if reverse else (costs.src[moving], costs.dst[moving])
+        cache[key] = csr_matrix((steps, (s, d)), shape=(n_cells, n_cells))
+    return cache[key]

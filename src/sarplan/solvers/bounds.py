@@ -55,7 +55,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sarplan.costs import epochs_from, sample_elevation
+from scipy.sparse.csgraph import breadth_first_order, dijkstra
+
+from sarplan.costs import sample_elevation, step_graph
 from sarplan.types import ArcCosts, Problem
 
 _EPS_J = 1e-6  # slack against rounding in the reduced costs (J)
@@ -137,19 +139,22 @@ def _feasible(P0: np.ndarray, src: np.ndarray, dst: np.ndarray, e: np.ndarray) -
 
 def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -> np.ndarray:
     """UB on explored cells at each epoch 0..horizon."""
+    ub = _time_upper_bound(problem, horizon)
+    if battery and problem.swap_steps is None:  # a swap refills it: only time bounds hold
+        _apply_battery(problem, ub, 0, horizon)
+    return ub
+
+
+def _time_upper_bound(problem: Problem, horizon: int) -> np.ndarray:
+    """Explored at 0 plus the minimum of the time terms (fan-out, per-robot and fleet time), per epoch."""
     grid = problem.grid
     explorable = grid.explorable
     T = np.arange(horizon + 1)
-    battery = battery and problem.swap_steps is None  # a swap refills it: only time bounds hold
     done = problem.explored_at_start
     at0 = int(done.sum())
     # earliest epoch at which any robot can be in each cell (a wait explores the start cell);
     # a robot busy until f explores nothing before f (its start at f at the earliest)
-    first = np.full(grid.n_cells, np.inf)
-    for r in problem.robots:
-        d = epochs_from(problem.costs[r.profile], grid.n_cells, r.start_cell, bound=True)
-        d[r.start_cell] = 0 if problem.start_explored else 1
-        first = np.minimum(first, d + _lag(r))
+    first = _first_arrival(problem)
     first[done] = np.inf  # already counted in at0
     if problem.returns:  # a cell no robot can explore and still get back to a depot is out of reach
         first[~round_trip_cells(problem, horizon)] = np.inf
@@ -167,15 +172,47 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
         cand = reach[t] + slots[: horizon + 1 - t]
         np.minimum(fan[t:], cand, out=fan[t:])
     np.minimum(fan, reach, out=fan)
+    caps = _RobotCaps(problem)
     per_robot = np.zeros(horizon + 1)
     for r in problem.robots:
-        per_robot += _robot_capacity(problem, r, T, battery)
+        per_robot += _robot_capacity(problem, r, T, False, caps)
     ub = np.minimum(fan, per_robot)
     ub = np.minimum(ub, _fleet_time_capacity(problem, T))
-    if battery:
-        ub = np.minimum(ub, _fleet_energy_capacity(problem, T))
-        ub = np.minimum(ub, _mixed_capacity(problem, T))
     return at0 + ub
+
+
+def _apply_battery(problem: Problem, ub: np.ndarray, lo: int, hi: int) -> None:
+    """Lower ``ub[lo..hi]`` (in place) by the battery terms: per-robot time and battery, the
+    fleet's pooled batteries and the mixed sets. They are evaluated only on the epochs asked
+    for: each is a bound on its own epoch, so any subset of epochs gives a valid bound."""
+    T = np.arange(lo, hi + 1)
+    caps = _RobotCaps(problem)
+    per_robot = np.zeros(T.size)
+    for r in problem.robots:
+        per_robot += _robot_capacity(problem, r, T, True, caps)
+    pool = _FleetPool(problem, T)
+    terms = np.minimum(per_robot, _fleet_energy_capacity(problem, T, pool))
+    terms = np.minimum(terms, _mixed_capacity(problem, T, caps, pool))
+    at0 = int(problem.explored_at_start.sum())
+    np.minimum(ub[lo : hi + 1], at0 + terms, out=ub[lo : hi + 1])
+
+
+def _first_arrival(problem: Problem) -> np.ndarray:
+    """Earliest step any robot can be in each cell (bound durations; its start: 0, or 1 when the
+    start must be explored by a wait; a robot busy until ``f`` arrives ``f - 1`` later).
+
+    One multi-source Dijkstra per (profile, lag) group: the earliest of the group's robots is
+    the group's nearest start; every other robot reaches a start cell at step >= 1."""
+    n = problem.grid.n_cells
+    first = np.full(n, np.inf)
+    groups: dict[tuple[str, int], list[int]] = {}
+    for r in problem.robots:
+        groups.setdefault((r.profile, _lag(r)), []).append(r.start_cell)
+    for (key, lag), starts in groups.items():
+        d = dijkstra(step_graph(problem.costs[key], n, bound=True), directed=True, indices=starts, min_only=True)
+        d[starts] = 0 if problem.start_explored else 1
+        first = np.minimum(first, d + lag)
+    return first
 
 
 FAN_POINTS = 2_000  # most t tried in the fan-out bound's min-plus (see coverage_upper_bound)
@@ -275,11 +312,8 @@ def _fleet_time_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
     return np.searchsorted(need, time_left + 1e-9, side="right") - 1.0
 
 
-def _fleet_energy_capacity(problem: Problem, T: np.ndarray, pool: np.ndarray | None = None) -> np.ndarray:
+def _fleet_energy_capacity(problem: Problem, T: np.ndarray, pool: "_FleetPool | None" = None) -> np.ndarray:
     """Most cells the whole fleet's batteries can explore by ``T`` (cells are explored once).
-
-    ``pool`` (robots x T, bool) restricts the batteries summed to some robots per ``T``
-    (the cells those robots explore obey the same argument); default: every robot.
 
     Robot ``r`` spends at most ``B_r - reserve_r - T base_r`` on motion and exploring by
     epoch ``T`` (its battery must stay above the reserve at every epoch). With a feasible
@@ -293,34 +327,46 @@ def _fleet_energy_capacity(problem: Problem, T: np.ndarray, pool: np.ndarray | N
     pays; the minimum over the candidate potentials (each is a valid bound). A robot that
     cannot pay its base energy makes a mission of ``T`` epochs impossible.
     """
-    cells = np.flatnonzero(_counted(problem))
-    keys = sorted({r.profile for r in problem.robots})
-    tables = {key: _profile_prices(problem, problem.costs[key])[0] for key in keys}
-    n_pot = min(len(v) for v in tables.values())
-    waits = _start_waits(problem, cells)
-    best = np.full(T.size, np.inf)
-    for j in range(n_pot):
-        price = np.full(cells.size, np.inf)
-        offset = 0.0
-        for key in keys:
-            price = np.minimum(price, tables[key][j].price_J[cells] + _powered_J(problem, key)[cells])
+    pool = pool or _FleetPool(problem, T)
+    return np.where(pool.dead, -np.inf, np.maximum(pool.capacity(np.arange(len(problem.robots))), 0.0))
+
+
+class _FleetPool:
+    """The pooled-battery argument of ``_fleet_energy_capacity`` for any set of robots: per
+    candidate potential the fleet's cumulative cheapest prices, per robot its spare energy
+    at each ``T`` and its potential offsets (computed once, shared by the nested sets of
+    ``_mixed_capacity``)."""
+
+    def __init__(self, problem: Problem, T: np.ndarray):
+        cells = np.flatnonzero(_counted(problem))
+        keys = sorted({r.profile for r in problem.robots})
+        tables = {key: _profile_prices(problem, problem.costs[key])[0] for key in keys}
+        n_pot = min(len(v) for v in tables.values())
+        waits = _start_waits(problem, cells)
         ex_min = np.min([problem.costs[key].explore_J[cells] + _wait_base_J(problem, key) for key in keys], axis=0)
-        price = np.where(waits, np.minimum(price, ex_min), price)
-        spare = np.zeros(T.size)
-        dead = np.zeros(T.size, dtype=bool)
-        for i, r in enumerate(problem.robots):
-            c = problem.costs[r.profile]
-            avail = r.battery_J - r.reserve_J - _base_to_T(problem, c, T)
-            dead |= avail < 0
-            use = np.ones(T.size, dtype=bool) if pool is None else pool[i]
-            spare += np.where(use, np.maximum(avail, 0.0), 0.0)
-            offset = offset + np.where(use, _offset(problem, r, tables[r.profile][j].potential), 0.0)
-        price = np.sort(price[np.isfinite(price)])
-        need = np.concatenate([[0.0], np.cumsum(price)])
-        cap = np.searchsorted(need, spare - offset + 1e-9, side="right") - 1.0
-        cap = np.where(dead, -np.inf, np.maximum(cap, 0.0))
-        best = np.minimum(best, cap)
-    return best
+        self.need_J = []
+        for j in range(n_pot):
+            price = np.min([tables[key][j].price_J[cells] + _powered_J(problem, key)[cells] for key in keys], axis=0)
+            price = np.sort(np.where(waits, np.minimum(price, ex_min), price))
+            self.need_J.append(np.concatenate([[0.0], np.cumsum(price[np.isfinite(price)])]))
+        avail = np.array([r.battery_J - r.reserve_J - _base_to_T(problem, problem.costs[r.profile], T)
+                          for r in problem.robots]).reshape(len(problem.robots), T.size)
+        self.dead = np.any(avail < 0, axis=0)
+        self.spare = np.maximum(avail, 0.0)  # (robots, T)
+        self.offset = np.array([[_offset(problem, r, tables[r.profile][j].potential) for r in problem.robots]
+                                for j in range(n_pot)])  # (potentials, robots)
+
+    def capacity(self, robots: np.ndarray) -> np.ndarray:
+        """Most distinct cells the batteries of ``robots`` pay for, per T (before the dead check)."""
+        spare = self.spare[robots].sum(axis=0)
+        return self.capacity_of(spare, self.offset[:, robots].sum(axis=1))
+
+    def capacity_of(self, spare: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """As ``capacity``, from the summed spare energy per T and the summed offsets per potential."""
+        best = np.full(spare.size, np.inf)
+        for need, off in zip(self.need_J, offsets):
+            best = np.minimum(best, np.searchsorted(need, spare - off + 1e-9, side="right") - 1.0)
+        return best
 
 
 def _base_to_T(problem: Problem, costs: ArcCosts, T: np.ndarray) -> np.ndarray:
@@ -356,13 +402,14 @@ def _reachable(c, n_cells: int, start: int) -> np.ndarray:
     capacities ask for it once per robot, potential and horizon."""
     cache = c.__dict__.setdefault("_reachable_from", {})
     if (n_cells, start) not in cache:
-        reach = np.isfinite(epochs_from(c, n_cells, start))
+        reach = np.zeros(n_cells, dtype=bool)
+        reach[breadth_first_order(step_graph(c, n_cells), start, directed=True, return_predecessors=False)] = True
         reach[start] = True
         cache[(n_cells, start)] = reach
     return cache[(n_cells, start)]
 
 
-def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool) -> np.ndarray:
+def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool, caps: "_RobotCaps | None" = None) -> np.ndarray:
     """Most cells ``robot`` can explore in a mission of ``T`` epochs (per epoch of ``T``).
 
     Time: the cells it explores are distinct and each is entered by a moving arc of at
@@ -373,39 +420,68 @@ def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool) -> np
     potential, its walk gaining at most the potential offset; so ``n`` cells need at least
     the ``n`` cheapest prices. Valid for every candidate potential; the minimum is kept.
     """
-    time_cap, energy_cap, dead = _robot_caps(problem, robot, T)
+    time_cap, energy_cap, dead = (caps or _RobotCaps(problem))(robot, T)
     if not battery:
         return time_cap
     # a robot that cannot even pay its base energy makes the whole mission of length T impossible
     return np.where(dead, -np.inf, np.minimum(time_cap, np.maximum(energy_cap, 0)))
 
 
-def _robot_caps(problem: Problem, robot, T: np.ndarray):
-    """(time capacity, battery capacity, cannot pay its base energy) of one robot, per T."""
-    costs = problem.costs[robot.profile]
-    tables, entry_ep = _profile_prices(problem, costs)
-    cells = np.flatnonzero(_counted(problem))
-    own_start = np.zeros(problem.grid.n_cells, dtype=bool)
-    if not problem.start_explored:
-        own_start[robot.start_cell] = True
-    wait = own_start[cells]
-    ent = np.sort(np.where(wait, 1.0, entry_ep[cells]))
-    ent = ent[np.isfinite(ent)]
-    need_t = np.concatenate([[0.0], np.cumsum(ent)])
-    cap = np.searchsorted(need_t, np.maximum(T - _lag(robot), 0) + 1e-9, side="right") - 1.0
-    avail = robot.battery_J - robot.reserve_J - _base_to_T(problem, costs, T)
-    by_energy = np.full(T.size, np.inf)
-    for tab in tables:
-        price = np.where(wait, costs.explore_J[cells] + _wait_base_J(problem, robot.profile),
-                         tab.price_J[cells] + _powered_J(problem, robot.profile)[cells])
-        price = np.sort(price[np.isfinite(price)])
-        need_J = np.concatenate([[0.0], np.cumsum(price)])
-        off = _offset(problem, robot, tab.potential)
-        by_energy = np.minimum(by_energy, np.searchsorted(need_J, avail - off + 1e-9, side="right") - 1.0)
-    return cap, by_energy, avail < 0
+class _RobotCaps:
+    """(time capacity, battery capacity, cannot pay its base energy) of one robot, per T.
+
+    The sorted entries and prices depend only on the robot's profile and (when starts are
+    not explored at 0) its start cell: robots that share both share them."""
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        self.cells = np.flatnonzero(_counted(problem))
+        self._sorted: dict[tuple[str, int], tuple[np.ndarray, list[np.ndarray]]] = {}
+        self._done: dict[tuple[int, int], tuple] = {}
+
+    def _tables(self, robot) -> tuple[np.ndarray, list[np.ndarray]]:
+        problem, cells = self.problem, self.cells
+        key = (robot.profile, -1 if problem.start_explored else robot.start_cell)
+        if key not in self._sorted:
+            costs = problem.costs[robot.profile]
+            tables, entry_ep = _profile_prices(problem, costs)
+            own_start = np.zeros(problem.grid.n_cells, dtype=bool)
+            if not problem.start_explored:
+                own_start[robot.start_cell] = True
+            wait = own_start[cells]
+            ent = np.sort(np.where(wait, 1.0, entry_ep[cells]))
+            need_t = np.concatenate([[0.0], np.cumsum(ent[np.isfinite(ent)])])
+            needs = []
+            for tab in tables:
+                price = np.where(wait, costs.explore_J[cells] + _wait_base_J(problem, robot.profile),
+                                 tab.price_J[cells] + _powered_J(problem, robot.profile)[cells])
+                price = np.sort(price[np.isfinite(price)])
+                needs.append(np.concatenate([[0.0], np.cumsum(price)]))
+            self._sorted[key] = (need_t, needs)
+        return self._sorted[key]
+
+    def __call__(self, robot, T: np.ndarray):
+        key = (id(robot), id(T))  # asked once per robot by the per-robot sum and once by _mixed_capacity
+        if key not in self._done:
+            self._done[key] = (T, self._caps(robot, T))  # T kept alive so its id stays its own
+        return self._done[key][1]
+
+    def _caps(self, robot, T: np.ndarray):
+        problem = self.problem
+        costs = problem.costs[robot.profile]
+        need_t, needs = self._tables(robot)
+        tables, _ = _profile_prices(problem, costs)
+        cap = np.searchsorted(need_t, np.maximum(T - _lag(robot), 0) + 1e-9, side="right") - 1.0
+        avail = robot.battery_J - robot.reserve_J - _base_to_T(problem, costs, T)
+        by_energy = np.full(T.size, np.inf)
+        for tab, need_J in zip(tables, needs):
+            off = _offset(problem, robot, tab.potential)
+            by_energy = np.minimum(by_energy, np.searchsorted(need_J, avail - off + 1e-9, side="right") - 1.0)
+        return cap, by_energy, avail < 0
 
 
-def _mixed_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
+def _mixed_capacity(problem: Problem, T: np.ndarray, caps: "_RobotCaps | None" = None,
+                    pool: "_FleetPool | None" = None) -> np.ndarray:
     """Most cells by ``T`` when some robots are short of time and others of battery.
 
     For any set ``S`` of robots, the robots outside ``S`` explore at most their time
@@ -417,30 +493,62 @@ def _mixed_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
     robots with full batteries cannot make up for robots with half-empty ones: the cheap
     cells near the base are shared between them, not doubled.
     """
-    caps = [_robot_caps(problem, r, T) for r in problem.robots]
-    time_cap = np.array([c[0] for c in caps])
-    dead = np.any([c[2] for c in caps], axis=0)
+    caps = caps or _RobotCaps(problem)
+    per = [caps(r, T) for r in problem.robots]
+    time_cap = np.array([c[0] for c in per])
+    dead = np.any([c[2] for c in per], axis=0)
     spare = [r.battery_J - r.reserve_J for r in problem.robots]
     order = np.argsort(spare, kind="stable")
+    pool = pool or _FleetPool(problem, T)
     best = np.full(T.size, np.inf)
-    in_s = np.zeros((len(problem.robots), T.size), dtype=bool)
+    total_time = time_cap.sum(axis=0)
+    in_time = np.zeros(T.size)
+    in_spare = np.zeros(T.size)
+    in_off = np.zeros(len(pool.need_J))
     for i in order[:-1] if len(order) > 1 else []:  # S = everyone is _fleet_energy_capacity
-        in_s[i] = True
-        outside = np.where(in_s, 0.0, time_cap).sum(axis=0)
-        pooled = np.minimum(_fleet_energy_capacity(problem, T, in_s), np.where(in_s, time_cap, 0.0).sum(axis=0))
-        best = np.minimum(best, outside + np.maximum(pooled, 0.0))
+        in_time += time_cap[i]
+        in_spare += pool.spare[i]
+        in_off += pool.offset[:, i]
+        pooled = np.minimum(pool.capacity_of(in_spare, in_off), in_time)
+        best = np.minimum(best, (total_time - in_time) + np.maximum(pooled, 0.0))
     return np.where(dead, -np.inf, best)
 
 
+BOUND_WINDOW = 256  # epochs the battery terms are first evaluated on, from the first epoch time allows
+
+
 def lower_bound(problem: Problem, horizon: int | None = None) -> BoundResult:
-    """First epoch at which coverage could reach the required cells, with the reason if never."""
+    """First epoch at which coverage could reach the required cells, with the reason if never.
+
+    The battery terms only lower the time terms, so the answer is at or after the first epoch
+    the time terms allow; they are evaluated on windows from there (a quarter of the epoch
+    reached, at least BOUND_WINDOW, growing) until one reaches ERR, not over the whole horizon
+    (on long horizons with many robots they are most of the work). ``ub_coverage`` is an upper
+    bound at every epoch: all terms where they were evaluated, the time terms elsewhere (all
+    terms everywhere when ERR is out of reach, as the reason reads them)."""
     horizon = problem.horizon_epochs if horizon is None else horizon
-    ub = coverage_upper_bound(problem, horizon)
-    hit = np.flatnonzero(ub >= problem.required_cells)
-    if hit.size:
-        return BoundResult(int(hit[0]), "", ub)
-    reason = explain_unreachable(problem, horizon) or f"the bound rules out ERR within {problem.span(horizon)}"
+    need = problem.required_cells
+    ub = _time_upper_bound(problem, horizon)
+    battery = problem.swap_steps is None
+    lo = _first_at_least(ub, need, 0)
+    while battery and lo is not None:
+        hi = min(horizon, lo + max(BOUND_WINDOW, lo // 4))
+        _apply_battery(problem, ub, lo, hi)
+        hit = _first_at_least(ub[: hi + 1], need, lo)
+        if hit is not None:
+            return BoundResult(hit, "", ub)
+        lo = _first_at_least(ub, need, hi + 1)
+    if not battery and lo is not None:
+        return BoundResult(lo, "", ub)
+    ub = coverage_upper_bound(problem, horizon)  # every term at every epoch, for the reason
+    reason = explain_unreachable(problem, horizon, ub) or f"the bound rules out ERR within {problem.span(horizon)}"
     return BoundResult(None, reason, ub)
+
+
+def _first_at_least(ub: np.ndarray, need: int, start: int) -> int | None:
+    """First index >= ``start`` with ``ub >= need``, or None."""
+    hit = np.flatnonzero(ub[start:] >= need)
+    return int(hit[0]) + start if hit.size else None
 
 
 def stop_bound(problem: Problem, horizon: int, lb: int) -> int:
@@ -470,8 +578,10 @@ def bound_or_infeasible(problem: Problem, horizon: int, t0: float):
     return bound.lower_bound_epochs, None
 
 
-def explain_unreachable(problem: Problem, horizon: int) -> str:
-    """Why the required coverage cannot be reached by ``horizon`` epochs: blocked, time, battery."""
+def explain_unreachable(problem: Problem, horizon: int, ub: np.ndarray | None = None) -> str:
+    """Why the required coverage cannot be reached by ``horizon`` epochs: blocked, time, battery.
+
+    ``ub``: ``coverage_upper_bound(problem, horizon)`` when the caller has it (not computed again)."""
     need = problem.required_cells
     grid = problem.grid
     reachable = np.zeros(grid.n_cells, dtype=bool)
@@ -489,7 +599,7 @@ def explain_unreachable(problem: Problem, horizon: int) -> str:
             return (f"return: only {trip} cells can be explored on a round trip back to a depot within "
                     f"{problem.span(horizon)} and a battery (ERR needs {need})")
     no_batt = int(max(coverage_upper_bound(problem, horizon, battery=False).max(), 0))
-    with_batt = int(max(coverage_upper_bound(problem, horizon, battery=True).max(), 0))
+    with_batt = int(max((coverage_upper_bound(problem, horizon) if ub is None else ub).max(), 0))
     if no_batt < need:
         if with_batt < no_batt:
             return (

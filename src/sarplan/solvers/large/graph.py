@@ -14,6 +14,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from sarplan.costs import step_graph
 from sarplan.types import ArcCosts, Problem
 
 
@@ -50,7 +51,7 @@ def _matrix(costs: ArcCosts, n_cells: int, weight: np.ndarray, reverse: bool = F
 
 def epochs_field(costs: ArcCosts, n_cells: int, sources, reverse: bool = False) -> np.ndarray:
     """Fewest epochs from (or, with ``reverse``, to) the nearest of ``sources``; inf if cut off."""
-    g = _matrix(costs, n_cells, costs.epochs.astype(float), reverse)
+    g = step_graph(costs, n_cells, reverse=reverse)  # built once per cost table
     sources = np.atleast_1d(np.asarray(sources, dtype=np.int64))
     if sources.size == 0:
         return np.full(n_cells, np.inf)
@@ -59,8 +60,10 @@ def epochs_field(costs: ArcCosts, n_cells: int, sources, reverse: bool = False) 
 
 def energy_field(costs: ArcCosts, n_cells: int, source: int) -> np.ndarray:
     """Least energy (motion + base per epoch) from ``source`` to every cell."""
-    w = costs.energy_J + costs.epochs * costs.base_epoch_J
-    return dijkstra(_matrix(costs, n_cells, w), directed=True, indices=int(source))
+    cache = costs.__dict__.setdefault("_energy_graphs", {})
+    if n_cells not in cache:  # built once per cost table (one field per robot start)
+        cache[n_cells] = _matrix(costs, n_cells, costs.energy_J + costs.epochs * costs.base_epoch_J)
+    return dijkstra(cache[n_cells], directed=True, indices=int(source))
 
 
 def entry_energy(costs: ArcCosts, n_cells: int) -> np.ndarray:
