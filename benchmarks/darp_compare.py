@@ -52,6 +52,7 @@ from sarplan.solvers import SolverOptions  # noqa: E402
 from sarplan.solvers.bounds import lower_bound  # noqa: E402
 from sarplan.types import Problem  # noqa: E402
 from sarplan.grid import random_blocks  # noqa: E402
+from sarplan.limits import MAX_TRT_STEPS  # noqa: E402
 from sarplan.validate import validate_plan  # noqa: E402
 
 OBSTACLE_SHARE = 0.10
@@ -84,17 +85,30 @@ def instance(n: int, k: int, starts: str, with_obstacles: bool, seed: int = 0) -
     return build_problem(m, k, g, horizon_epochs=int(need / k * 2.5) + 100), st, blocked
 
 
+# the terrain instance's TRT: 2 s per cell of the area per robot (1,311 s at 256 x 256 with 100 robots,
+# about twice the bound), and its planning step: a 4 m move at 1 m/s in 100 steps, so rounding a
+# move's time up to the step costs at most 1 % (the default, 1/15 of the move under the longer TRT
+# this instance had before, cost 6.7 % on every move: a move on the DEM's gentle slopes takes
+# 4.0004 s, just over 15 steps, so 16)
+TERRAIN_TRT_S_PER_CELL = 2.0
+TERRAIN_STEPS_PER_MOVE = 100
+
+
 def terrain_instance(n: int = 256, k: int = 100, seed: int = 0, cell_m: float = 4.0) -> Problem:
     """n x n cells of Barcelona's Eixample (DEM slopes + OSM buildings blocked), k robots at distinct
     street cells (seed), real wheeled batteries (10 % reserve), continuous timing, ERR 40 % of the
-    reachable cells (at 256 x 256 with 100 robots about 160 cells a robot; a battery pays for about 200)."""
+    reachable cells (at 256 x 256 with 100 robots about 160 cells a robot; a battery pays for about 200),
+    TRT and planning step as above."""
     root = Path(__file__).resolve().parents[1]
+    trt_s = TERRAIN_TRT_S_PER_CELL * n * n / k
+    per_move = min(TERRAIN_STEPS_PER_MOVE, int(cell_m / (trt_s / MAX_TRT_STEPS)))  # whole steps per move (1 m/s)
     spec = {
         "area": {"width_m": n * cell_m, "height_m": n * cell_m, "centre": {"lat": 41.3838, "lon": 2.1547},
                  "cell_size_m": cell_m},
         "terrain": {"dem": "data/barcelona_dem_1arcsec.tif", "osm": "data/barcelona_eixample_2012.osm",
                     "allow_partial_osm": True},
-        "timing": "continuous", "speed_mps": 1.0, "err_percent": 40, "trt_s": 4 * n * n * cell_m / k, "tfs": k,
+        "timing": "continuous", "speed_mps": 1.0, "err_percent": 40, "tfs": k,
+        "trt_s": trt_s, "planning_step_s": cell_m / per_move,
         "fleet": [{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0}}],
         "battery": {"reserve_percent": 10}, "conventions": {"err_of": "reachable"},
     }
@@ -113,23 +127,114 @@ def terrain_instance(n: int = 256, k: int = 100, seed: int = 0, cell_m: float = 
     return build_problem(m, k, g)
 
 
+# stages of solve_large timed by the terrain benchmark: (label, module attribute wrapped)
+STAGES = (("bound", "bound_or_infeasible"), ("stop bound", "stop_bound"), ("fields", "robot_fields"),
+          ("graphs", "adjacency_cache"), ("partition", "partition"), ("walks", "walk"),
+          ("DARP candidates", "darp_stc_routes"), ("assemble", "assemble_plan"), ("local search", "improve_plan"))
+
+
+class StageTimer:
+    """Wall time and calls of the stages of ``solve_large``, by wrapping its module's names."""
+
+    def __init__(self):
+        self.seconds = {label: 0.0 for label, _ in STAGES}
+        self.calls = {label: 0 for label, _ in STAGES}
+        self._saved = {}
+
+    def __enter__(self):
+        for label, name in STAGES:
+            fn = getattr(large, name)
+            self._saved[name] = fn
+            setattr(large, name, self._wrap(label, fn))
+        return self
+
+    def __exit__(self, *exc):
+        for name, fn in self._saved.items():
+            setattr(large, name, fn)
+
+    def _wrap(self, label, fn):
+        def timed(*a, **kw):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **kw)
+            finally:
+                self.seconds[label] += time.perf_counter() - t0
+                self.calls[label] += 1
+        return timed
+
+
+def gap_parts(p: Problem, plan, lb: int) -> dict[str, float]:
+    """Where the plan's steps go beyond the bound's, as shares of ``k * lb`` (robot-steps).
+
+    The bound is about the fleet's explored cells each entered by its quickest entry on the
+    bound's durations. Per robot, up to the mission end: *rounding* (each exploring move's
+    planned steps over its bound duration), *slower entries* (an exploring move's bound
+    duration over the quickest entry of its cell: uphill, diagonal), *moves that explore
+    nothing*, *waits* (idle, or done early), and the quickest entries of the cells the plan
+    explored less the bound's robot-steps (negative where the bound counts more than those
+    entries, e.g. its fan-out term). They add up to the gap."""
+    from sarplan.solvers.bounds import _profile_prices
+
+    M, k = plan.mission_epochs, len(p.robots)
+    parts = dict.fromkeys(("rounding", "slower entries", "non-exploring moves", "waits", "entries less the bound"), 0.0)
+    entries = 0.0
+    for robot, route in zip(p.robots, plan.routes):
+        c = p.costs[robot.profile]
+        quick = _profile_prices(p, c)[1]
+        dur = {(int(s), int(d)): int(b) for s, d, b in zip(c.src, c.dst, c.bound_durations)}
+        busy = 0
+        for leg in route.legs:
+            if leg.start_epoch >= M:
+                break
+            steps = min(leg.epochs, M - leg.start_epoch)
+            busy += steps
+            if leg.src == leg.dst:
+                parts["waits"] += steps
+            elif not leg.explores:
+                parts["non-exploring moves"] += steps
+            else:
+                b = dur[(leg.src, leg.dst)]
+                q = float(quick[leg.dst])
+                parts["rounding"] += steps - b
+                parts["slower entries"] += b - q
+                entries += q
+        parts["waits"] += M - busy
+    parts["entries less the bound"] = entries - k * lb
+    return {key: v / (k * lb) for key, v in parts.items()}
+
+
 def run_terrain(n: int, k: int, time_limit: float) -> None:
-    """The large terrain instance: sarplan only (DARP knows neither batteries nor terrain)."""
+    """The large terrain instance: sarplan only (DARP knows neither batteries nor terrain).
+
+    Prints the time of each stage (within one run: compare stages, not machines) and the gap
+    to the bound split by where the plan's time goes (``gap_parts``)."""
     t0 = time.perf_counter()
     p = terrain_instance(n, k)
     t_build = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    out = large.solve_large(p, SolverOptions(time_limit_s=time_limit))
-    dt = time.perf_counter() - t0
+    with StageTimer() as stages:
+        t0 = time.perf_counter()
+        out = large.solve_large(p, SolverOptions(time_limit_s=time_limit))
+        dt = time.perf_counter() - t0
     lb = out.lower_bound_epochs
+    print(f"terrain {n}x{n} k={k}: {p.grid.n_cells:,} cells, {p.required_cells:,} to explore, planning step "
+          f"{p.epoch_s:.3g} s, horizon {p.span(p.horizon_epochs)}")
+    print(f"| stage | calls | s |\n|---|---:|---:|\n| build the problem | 1 | {t_build:.2f} |")
+    for label, _ in STAGES:
+        print(f"| {label} | {stages.calls[label]} | {stages.seconds[label]:.2f} |")
+    t0 = time.perf_counter()
+    rep = validate_plan(p, out.plan) if out.plan is not None else None
+    t_val = time.perf_counter() - t0
+    print(f"| solve_large (all) | 1 | {dt:.2f} |\n| validate | {int(rep is not None)} | {t_val:.2f} |")
     if out.plan is None:
-        print(f"terrain {n}x{n} k={k}: no plan ({out.reason}); build {t_build:.1f} s, solve {dt:.1f} s")
+        print(f"no plan ({out.reason}); bound {p.span(lb) if lb is not None else '-'}")
         return
-    rep = validate_plan(p, out.plan)
     assert rep.ok, rep.errors[:3]
     m = out.plan.mission_epochs
-    print(f"terrain {n}x{n} k={k}: mission {p.span(m)}, bound {p.span(lb)}, gap {100 * (m / lb - 1):.1f} %, "
-          f"build {t_build:.1f} s, solve {dt:.1f} s, valid")
+    print(f"mission {p.span(m)}, bound {p.span(lb)}, gap {100 * (m / lb - 1):.1f} %, valid; total "
+          f"{t_build + dt:.1f} s")
+    print("| where the gap goes (share of the bound) | % |\n|---|---:|")
+    for key, v in gap_parts(p, out.plan, lb).items():
+        print(f"| {key} | {100 * v:.1f} |")
 
 
 def previous(problem: Problem, options: SolverOptions):

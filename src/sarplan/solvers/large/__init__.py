@@ -53,6 +53,11 @@ PATIENCE = 12  # candidates without a better plan before the multi-start stops
 # (one epoch in epoch timing; in continuous timing gains of a few steps do not keep it going)
 PATIENCE_GAIN_MOVES = 0.5
 CLOSE_GAP, CLOSE_PATIENCE = 0.01, 2  # within 1 % (+1 step) of the bound: stop after 2 candidates without a better plan
+# the DARP candidates' work (its rebalancing relabels regions over the grid for every robot) grows
+# with cells x robots, and it cannot stop at the deadline: measured (one run, cProfile) 2 s a
+# candidate at 128 x 128 cells with 25 robots, 85 s at 256 x 256 with 100 (2-core machine under
+# load); beyond this size the walks get the time instead
+DARP_MAX_CELL_ROBOTS = 1_000_000
 
 
 def exact_is_practical(problem: Problem, horizon: int | None = None) -> bool:
@@ -91,7 +96,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     weights_adj = np.ones(len(problem.robots))
     runs = stale = 0
     max_runs, patience = budget.loop_steps(MAX_CANDIDATES), PATIENCE
-    configs = _configs()
+    configs = [c for c in _configs() if c[0] != "darp" or darp_practical(problem)]
     fails = _Failures(problem.required_cells, problem.span)
     # multi-start: until the bound is met, or (once a plan exists) patience runs out; while no
     # plan exists it keeps trying, with ever more diverse configurations, until the time limit
@@ -154,6 +159,11 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     reason = "" if status is Status.OPTIMAL else f"{plan_kind(problem, best, stop)}; mission time proven >= {problem.span(lb)}"
     info = SolveInfo(status, METHOD, lb, elapsed, reason, "heuristic")
     return SolveOutcome(status, replace(best, info=info), lb, elapsed, reason, METHOD)
+
+
+def darp_practical(problem: Problem) -> bool:
+    """True when the DARP candidates fit a large-area search (cells x robots, see DARP_MAX_CELL_ROBOTS)."""
+    return problem.grid.n_cells * len(problem.robots) <= DARP_MAX_CELL_ROBOTS
 
 
 def quickest_move_steps(problem: Problem) -> int:

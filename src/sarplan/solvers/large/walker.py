@@ -117,6 +117,7 @@ def walk(
         return explorable[c] and not explored[c] and claim_at[c] < 0
 
     stuck = [False] * k
+    nowhere: list[tuple[int, bool] | None] = [None] * k  # (cell, own region left) where a route search found no goal
     t = rounds = 0
     while t < horizon and n_explored < need:
         rounds += 1
@@ -208,10 +209,12 @@ def walk(
                 else:
                     goal = lambda c: is_target[c] and fresh(c)  # noqa: E731
                 p = paths[i]
-                if not p or not goal(p[-1]):
+                if (not p or not goal(p[-1])) and nowhere[i] != (here, left_r[ri] > 0):
                     p = _route(out, here, goal, fresh)
                     if p is None and left_r[ri] == 0:
                         p = _route(out, here, fresh, fresh)
+                    if p is None:  # fresh cells only get fewer: from here there never will be one
+                        nowhere[i] = (here, left_r[ri] > 0)
                     paths[i] = p = p or []
                 if p:
                     d = p[0]
