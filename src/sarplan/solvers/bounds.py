@@ -139,13 +139,14 @@ def _feasible(P0: np.ndarray, src: np.ndarray, dst: np.ndarray, e: np.ndarray) -
 
 def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -> np.ndarray:
     """UB on explored cells at each epoch 0..horizon."""
-    ub = _time_upper_bound(problem, horizon)
+    caps = _RobotCaps(problem)
+    ub = _time_upper_bound(problem, horizon, caps)
     if battery and problem.swap_steps is None:  # a swap refills it: only time bounds hold
-        _apply_battery(problem, ub, 0, horizon)
+        _apply_battery(problem, ub, 0, horizon, caps)
     return ub
 
 
-def _time_upper_bound(problem: Problem, horizon: int) -> np.ndarray:
+def _time_upper_bound(problem: Problem, horizon: int, caps: "_RobotCaps | None" = None) -> np.ndarray:
     """Explored at 0 plus the minimum of the time terms (fan-out, per-robot and fleet time), per epoch."""
     grid = problem.grid
     explorable = grid.explorable
@@ -172,7 +173,7 @@ def _time_upper_bound(problem: Problem, horizon: int) -> np.ndarray:
         cand = reach[t] + slots[: horizon + 1 - t]
         np.minimum(fan[t:], cand, out=fan[t:])
     np.minimum(fan, reach, out=fan)
-    caps = _RobotCaps(problem)
+    caps = caps or _RobotCaps(problem)
     per_robot = np.zeros(horizon + 1)
     for r in problem.robots:
         per_robot += _robot_capacity(problem, r, T, False, caps)
@@ -181,12 +182,12 @@ def _time_upper_bound(problem: Problem, horizon: int) -> np.ndarray:
     return at0 + ub
 
 
-def _apply_battery(problem: Problem, ub: np.ndarray, lo: int, hi: int) -> None:
+def _apply_battery(problem: Problem, ub: np.ndarray, lo: int, hi: int, caps: "_RobotCaps | None" = None) -> None:
     """Lower ``ub[lo..hi]`` (in place) by the battery terms: per-robot time and battery, the
     fleet's pooled batteries and the mixed sets. They are evaluated only on the epochs asked
     for: each is a bound on its own epoch, so any subset of epochs gives a valid bound."""
     T = np.arange(lo, hi + 1)
-    caps = _RobotCaps(problem)
+    caps = caps or _RobotCaps(problem)
     per_robot = np.zeros(T.size)
     for r in problem.robots:
         per_robot += _robot_capacity(problem, r, T, True, caps)
@@ -438,27 +439,40 @@ class _RobotCaps:
         self.cells = np.flatnonzero(_counted(problem))
         self._sorted: dict[tuple[str, int], tuple[np.ndarray, list[np.ndarray]]] = {}
         self._done: dict[tuple[int, int], tuple] = {}
+        self._base: dict[str, tuple[np.ndarray, list[np.ndarray]]] = {}
+        self._entry: dict[str, np.ndarray] = {}
+        self._price: dict[str, list[np.ndarray]] = {}
+        self._at: dict[int, int] = {}
 
     def _tables(self, robot) -> tuple[np.ndarray, list[np.ndarray]]:
-        problem, cells = self.problem, self.cells
-        key = (robot.profile, -1 if problem.start_explored else robot.start_cell)
+        """Cumulative sorted entries and prices (one per potential) of the robot's counted cells."""
+        problem = self.problem
+        wait = None if problem.start_explored else robot.start_cell
+        key = (robot.profile, -1 if wait is None else wait)
         if key not in self._sorted:
-            costs = problem.costs[robot.profile]
-            tables, entry_ep = _profile_prices(problem, costs)
-            own_start = np.zeros(problem.grid.n_cells, dtype=bool)
-            if not problem.start_explored:
-                own_start[robot.start_cell] = True
-            wait = own_start[cells]
-            ent = np.sort(np.where(wait, 1.0, entry_ep[cells]))
-            need_t = np.concatenate([[0.0], np.cumsum(ent[np.isfinite(ent)])])
-            needs = []
-            for tab in tables:
-                price = np.where(wait, costs.explore_J[cells] + _wait_base_J(problem, robot.profile),
-                                 tab.price_J[cells] + _powered_J(problem, robot.profile)[cells])
-                price = np.sort(price[np.isfinite(price)])
-                needs.append(np.concatenate([[0.0], np.cumsum(price)]))
-            self._sorted[key] = (need_t, needs)
+            ent, prices, at = self._profile_sorted(robot.profile)
+            if wait is not None and wait in at:  # its own unexplored start: explored by a one-step wait
+                c, j = problem.costs[robot.profile], at[wait]
+                ent = _swap_sorted(ent, self._entry[robot.profile][j], 1.0)
+                wait_J = float(c.explore_J[wait]) + _wait_base_J(problem, robot.profile)
+                prices = [_swap_sorted(a, float(raw[j]), wait_J) for a, raw in zip(prices, self._price[robot.profile])]
+            cum = lambda a: np.concatenate([[0.0], np.cumsum(a)])  # noqa: E731
+            self._sorted[key] = (cum(ent), [cum(a) for a in prices])
         return self._sorted[key]
+
+    def _profile_sorted(self, profile: str):
+        """The profile's sorted finite entries and prices over the counted cells (no start waits),
+        and the position of each counted cell in ``self.cells``."""
+        if profile not in self._base:
+            problem, cells = self.problem, self.cells
+            tables, entry_ep = _profile_prices(problem, problem.costs[profile])
+            self._entry[profile] = entry_ep[cells]
+            self._price[profile] = [tab.price_J[cells] + _powered_J(problem, profile)[cells] for tab in tables]
+            fin = lambda a: np.sort(a[np.isfinite(a)])  # noqa: E731
+            self._base[profile] = (fin(self._entry[profile]), [fin(a) for a in self._price[profile]])
+            if not self._at:
+                self._at.update({int(c): j for j, c in enumerate(cells.tolist())})
+        return (*self._base[profile], self._at)
 
     def __call__(self, robot, T: np.ndarray):
         key = (id(robot), id(T))  # asked once per robot by the per-robot sum and once by _mixed_capacity
@@ -478,6 +492,13 @@ class _RobotCaps:
             off = _offset(problem, robot, tab.potential)
             by_energy = np.minimum(by_energy, np.searchsorted(need_J, avail - off + 1e-9, side="right") - 1.0)
         return cap, by_energy, avail < 0
+
+
+def _swap_sorted(a: np.ndarray, old: float, new: float) -> np.ndarray:
+    """Sorted finite ``a`` with one ``old`` (if finite) replaced by ``new`` (dropped if not finite)."""
+    if np.isfinite(old):
+        a = np.delete(a, int(np.searchsorted(a, old)))
+    return np.insert(a, int(np.searchsorted(a, new)), new) if np.isfinite(new) else a
 
 
 def _mixed_capacity(problem: Problem, T: np.ndarray, caps: "_RobotCaps | None" = None,
@@ -528,12 +549,13 @@ def lower_bound(problem: Problem, horizon: int | None = None) -> BoundResult:
     terms everywhere when ERR is out of reach, as the reason reads them)."""
     horizon = problem.horizon_epochs if horizon is None else horizon
     need = problem.required_cells
-    ub = _time_upper_bound(problem, horizon)
+    caps = _RobotCaps(problem)
+    ub = _time_upper_bound(problem, horizon, caps)
     battery = problem.swap_steps is None
     lo = _first_at_least(ub, need, 0)
     while battery and lo is not None:
         hi = min(horizon, lo + max(BOUND_WINDOW, lo // 4))
-        _apply_battery(problem, ub, lo, hi)
+        _apply_battery(problem, ub, lo, hi, caps)
         hit = _first_at_least(ub[: hi + 1], need, lo)
         if hit is not None:
             return BoundResult(hit, "", ub)

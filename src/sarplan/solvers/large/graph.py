@@ -49,13 +49,14 @@ def _matrix(costs: ArcCosts, n_cells: int, weight: np.ndarray, reverse: bool = F
     return csr_matrix((weight[moving] + 1e-12, (s, d)), shape=(n_cells, n_cells))
 
 
-def epochs_field(costs: ArcCosts, n_cells: int, sources, reverse: bool = False) -> np.ndarray:
-    """Fewest epochs from (or, with ``reverse``, to) the nearest of ``sources``; inf if cut off."""
+def epochs_field(costs: ArcCosts, n_cells: int, sources, reverse: bool = False, limit: float = np.inf) -> np.ndarray:
+    """Fewest epochs from (or, with ``reverse``, to) the nearest of ``sources``; inf if cut off
+    (or, with ``limit``, farther than ``limit`` epochs: the search stops there)."""
     g = step_graph(costs, n_cells, reverse=reverse)  # built once per cost table
     sources = np.atleast_1d(np.asarray(sources, dtype=np.int64))
     if sources.size == 0:
         return np.full(n_cells, np.inf)
-    return np.round(dijkstra(g, directed=True, indices=sources, min_only=True), 9)
+    return np.round(dijkstra(g, directed=True, indices=sources, min_only=True, limit=limit), 9)
 
 
 def energy_field(costs: ArcCosts, n_cells: int, source: int) -> np.ndarray:

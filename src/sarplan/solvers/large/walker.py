@@ -44,6 +44,7 @@ from sarplan.solvers.timeline import RawLeg, explored_at_start, leading_wait
 from sarplan.types import Problem
 
 INF = math.inf
+REGION_REACH = 64  # quickest moves the field into a robot's region is first searched out to (see _region_fields)
 STRAIGHT_SLACK = 1.2  # moves up to this times the quickest count as straight (diagonals take sqrt(2) times)
 
 
@@ -85,11 +86,7 @@ def walk(
     for c in np.flatnonzero(owner >= 0).tolist():
         if not explored[c]:
             left_r[own[c]] += 1
-    to_region = []
-    for i, r in enumerate(problem.robots):
-        cells = np.flatnonzero(np.asarray(own) == reg[i])
-        f = epochs_field(problem.costs[r.profile], n, cells, reverse=True) if cells.size else np.full(n, INF)
-        to_region.append(f.tolist())
+    to_region = _region_fields(problem, np.asarray(own), reg, horizon)
     graphs = [adj[r.profile] for r in problem.robots]
     # with swaps a battery pays only its own sortie's base energy: paid move by move, not set aside for T
     per_move = problem.returns and problem.swap_steps is not None
@@ -110,7 +107,6 @@ def walk(
     paths: list[list[int]] = [[] for _ in range(k)]
     entered = [False] * k
     need = problem.required_cells
-    order = list(range(k))
     rand = rng.random
 
     def fresh(c: int) -> bool:
@@ -133,11 +129,10 @@ def walk(
                 pending[i] = -1
         if n_explored >= need:
             break
-        if robot_order == "shuffle":
+        order = [i for i in range(k) if free_at[i] == t]  # the robots free now, in a random order if asked
+        if robot_order == "shuffle" and len(order) > 1:
             rng.shuffle(order)
         for i in order:
-            if free_at[i] != t:
-                continue
             g = graphs[i]
             ri = reg[i]
             here = cell[i]
@@ -259,6 +254,30 @@ def walk(
     if stats is not None:
         stats.update(explored=n_explored, epochs=t, battery_stuck=sum(stuck))
     return legs
+
+
+def _region_fields(problem: Problem, own: np.ndarray, reg: list[int], horizon: int) -> list[list[float]]:
+    """Per robot, fewest steps from each cell into its region, as far as the walk reads it.
+
+    A robot reads the field only until it first enters its region, from its start or (with
+    swaps) a depot, moving down the field (or, when a field move is refused, along a route
+    towards its region); so the field is searched out to twice the farthest of those cells
+    (from REGION_REACH quickest moves, doubled until then; exact there, inf beyond), at a
+    fraction of the cost of the whole grid."""
+    n = problem.grid.n_cells
+    fields = []
+    for i, r in enumerate(problem.robots):
+        cells = np.flatnonzero(own == reg[i])
+        costs = problem.costs[r.profile]
+        where = [r.start_cell, *(problem.depots if problem.swap_steps is not None else ())]
+        limit = REGION_REACH * costs.quickest_steps
+        while True:
+            f = epochs_field(costs, n, cells, reverse=True, limit=limit) if cells.size else np.full(n, INF)
+            if not cells.size or np.all(f[where] <= limit / 2) or limit > horizon:
+                break
+            limit *= 2
+        fields.append(f.tolist())
+    return fields
 
 
 def _route(out, here: int, goal, fresh) -> list[int] | None:
