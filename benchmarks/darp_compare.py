@@ -181,7 +181,6 @@ def gap_parts(p: Problem, plan, lb: int) -> dict[str, float]:
     for robot, route in zip(p.robots, plan.routes):
         c = p.costs[robot.profile]
         quick = _profile_prices(p, c)[1]
-        dur = {(int(s), int(d)): int(b) for s, d, b in zip(c.src, c.dst, c.bound_durations)}
         busy = 0
         for leg in route.legs:
             if leg.start_epoch >= M:
@@ -193,7 +192,7 @@ def gap_parts(p: Problem, plan, lb: int) -> dict[str, float]:
             elif not leg.explores:
                 parts["non-exploring moves"] += steps
             else:
-                b = dur[(leg.src, leg.dst)]
+                b = int(c.bound_durations[c.index[(leg.src, leg.dst)]])
                 q = float(quick[leg.dst])
                 parts["rounding"] += steps - b
                 parts["slower entries"] += b - q
