@@ -421,9 +421,10 @@ def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool, caps:
     potential, its walk gaining at most the potential offset; so ``n`` cells need at least
     the ``n`` cheapest prices. Valid for every candidate potential; the minimum is kept.
     """
-    time_cap, energy_cap, dead = (caps or _RobotCaps(problem))(robot, T)
+    caps = caps or _RobotCaps(problem)
     if not battery:
-        return time_cap
+        return caps.time_cap(robot, T)
+    time_cap, energy_cap, dead = caps(robot, T)
     # a robot that cannot even pay its base energy makes the whole mission of length T impossible
     return np.where(dead, -np.inf, np.minimum(time_cap, np.maximum(energy_cap, 0)))
 
@@ -480,12 +481,17 @@ class _RobotCaps:
             self._done[key] = (T, self._caps(robot, T))  # T kept alive so its id stays its own
         return self._done[key][1]
 
+    def time_cap(self, robot, T: np.ndarray) -> np.ndarray:
+        """The time capacity alone: the robot's quickest entries that fit in ``T`` (less its lag)."""
+        need_t, _ = self._tables(robot)
+        return np.searchsorted(need_t, np.maximum(T - _lag(robot), 0) + 1e-9, side="right") - 1.0
+
     def _caps(self, robot, T: np.ndarray):
         problem = self.problem
         costs = problem.costs[robot.profile]
-        need_t, needs = self._tables(robot)
+        _, needs = self._tables(robot)
         tables, _ = _profile_prices(problem, costs)
-        cap = np.searchsorted(need_t, np.maximum(T - _lag(robot), 0) + 1e-9, side="right") - 1.0
+        cap = self.time_cap(robot, T)
         avail = robot.battery_J - robot.reserve_J - _base_to_T(problem, costs, T)
         by_energy = np.full(T.size, np.inf)
         for tab, need_J in zip(tables, needs):
