@@ -281,14 +281,19 @@ def _region_fields(problem: Problem, own: np.ndarray, reg: list[int], horizon: i
 
 
 def _route(out, here: int, goal, fresh) -> list[int] | None:
-    """Cells of the quickest route from ``here`` to the nearest goal cell (excluding ``here``)."""
-    dist = {here: (0, 0, 0.0)}
+    """Cells of the quickest route from ``here`` to the nearest goal cell (excluding ``here``).
+
+    Ties: fewest explored cells crossed, then least energy. Steps and cells crossed are one
+    integer key (steps shifted past any count of cells), so the heap compares pairs."""
+    shift = len(out).bit_length() + 1
+    dist = {here: (0, 0.0)}
     prev: dict[int, int] = {}
-    heap = [(0, 0, 0.0, here)]
+    heap = [(0, 0.0, here)]
+    pop, push = heapq.heappop, heapq.heappush
     target = None
     while heap:
-        d, w, e, u = heapq.heappop(heap)
-        if (d, w, e) > dist.get(u, (INF,)):
+        dw, e, u = pop(heap)
+        if (dw, e) > dist[u]:
             continue
         if u != here and goal(u):
             target = u
@@ -296,11 +301,12 @@ def _route(out, here: int, goal, fresh) -> list[int] | None:
         for v, ep, en in out[u]:
             if v == u:
                 continue
-            key = (d + ep, w + (0 if fresh(v) else 1), e + en)
-            if key < dist.get(v, (INF,)):
+            key = (dw + (ep << shift) + (0 if fresh(v) else 1), e + en)
+            old = dist.get(v)
+            if old is None or key < old:
                 dist[v] = key
                 prev[v] = u
-                heapq.heappush(heap, (*key, v))
+                push(heap, (*key, v))
     if target is None:
         return None
     path = []
