@@ -263,20 +263,27 @@ def _region_fields(problem: Problem, own: np.ndarray, reg: list[int], horizon: i
     swaps) a depot, moving down the field (or, when a field move is refused, along a route
     towards its region); so the field is searched out to twice the farthest of those cells
     (from REGION_REACH quickest moves, doubled until then; exact there, inf beyond), at a
-    fraction of the cost of the whole grid."""
+    fraction of the cost of the whole grid. Robots of one profile sharing a region (the
+    shared mode: one region for the fleet) share one field."""
     n = problem.grid.n_cells
-    fields = []
+    depots = list(problem.depots) if problem.swap_steps is not None else []
+    groups: dict[tuple[str, int], list[int]] = {}
     for i, r in enumerate(problem.robots):
-        cells = np.flatnonzero(own == reg[i])
-        costs = problem.costs[r.profile]
-        where = [r.start_cell, *(problem.depots if problem.swap_steps is not None else ())]
+        groups.setdefault((r.profile, reg[i]), []).append(i)
+    fields: list[list[float]] = [[] for _ in problem.robots]
+    for (profile, region), members in groups.items():
+        cells = np.flatnonzero(own == region)
+        costs = problem.costs[profile]
+        where = [problem.robots[i].start_cell for i in members] + depots
         limit = REGION_REACH * costs.quickest_steps
         while True:
             f = epochs_field(costs, n, cells, reverse=True, limit=limit) if cells.size else np.full(n, INF)
             if not cells.size or np.all(f[where] <= limit / 2) or limit > horizon:
                 break
             limit *= 2
-        fields.append(f.tolist())
+        field = f.tolist()
+        for i in members:
+            fields[i] = field  # read only
     return fields
 
 
