@@ -100,3 +100,13 @@ def test_darp_candidates_are_left_out_beyond_their_size(terrain, monkeypatch):
     monkeypatch.setattr(large, "DARP_MAX_CELL_ROBOTS", terrain.grid.n_cells * len(terrain.robots) - 1)
     out = large.solve_large(terrain, opts)
     assert not calls and out.plan is not None
+
+
+def test_spanning_tree_cycle_on_a_grid_past_int32_cell_pairs():
+    # 256 x 256 cells: cell-pair keys pass 2**31 (scipy's tree indices are int32)
+    from sarplan.solvers.large.darp import mega_layout
+    from sarplan.solvers.large.stc import stc_cycle, walk_cycle
+
+    R, C, _ = mega_layout(256, 256)
+    nb = stc_cycle(256, 256, np.ones(R * C, dtype=bool), np.random.default_rng(0))
+    assert len(set(walk_cycle(nb, 0))) == 256 * 256
