@@ -110,3 +110,27 @@ def test_spanning_tree_cycle_on_a_grid_past_int32_cell_pairs():
     R, C, _ = mega_layout(256, 256)
     nb = stc_cycle(256, 256, np.ones(R * C, dtype=bool), np.random.default_rng(0))
     assert len(set(walk_cycle(nb, 0))) == 256 * 256
+
+
+def test_region_fields_are_exact_where_the_walk_reads_them(terrain, monkeypatch):
+    import sarplan.solvers.large.walker as walker
+    from sarplan.solvers.large.graph import epochs_field
+    from sarplan.solvers.large.partition import capacities, partition, robot_fields, target_cells
+    from sarplan.solvers.large.walker import _region_fields
+
+    monkeypatch.setattr(walker, "REGION_REACH", 1)  # a search from one quickest move: the doubling is exercised
+    p = terrain
+    f = robot_fields(p)
+    owner = partition(p, f, target_cells(p, f, 0.0), capacities(p, p.horizon_epochs, f))
+    k = len(p.robots)
+    # own regions, each robot given its neighbour's (so it starts outside), and one shared region
+    for reg in (list(range(k)), [(i + 1) % k for i in range(k)], [0] * k):
+        own = owner if reg[1] else np.where(owner >= 0, 0, -1)
+        got = _region_fields(p, own, reg, p.horizon_epochs)
+        for i, r in enumerate(p.robots):
+            full = epochs_field(p.costs[r.profile], p.grid.n_cells, np.flatnonzero(own == reg[i]), reverse=True)
+            g = np.asarray(got[i])
+            assert np.isfinite(g[r.start_cell])
+            assert np.array_equal(g[np.isfinite(g)], full[np.isfinite(g)])
+            assert np.all(g[np.isfinite(full) & ~np.isfinite(g)] == np.inf)
+            assert np.all(full[~np.isfinite(g)] > g[r.start_cell])  # cut off only beyond where it starts
