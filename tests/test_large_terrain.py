@@ -41,7 +41,8 @@ def _eixample(n: int, k: int, battery_J: float | None = None, seed: int = 0):
     lab, _ = ndimage.label(~g.blocked)
     free = np.argwhere(lab == np.argmax(np.bincount(lab.ravel())[1:]) + 1)
     starts = free[np.random.default_rng(seed).choice(len(free), k, replace=False)]
-    fleet = [{"profile": "wheeled", "count": 1, "start": {"cell": [int(r), int(c)]}, "overrides": ov} for r, c in starts]
+    fleet = [{"profile": "wheeled", "count": 1, "start": {"cell": [int(r), int(c)]}, "overrides": ov}
+             for r, c in starts]
     return build_problem(parse_mission({**spec, "fleet": fleet}, base_dir=ROOT), k, g)
 
 

@@ -410,7 +410,8 @@ def _reachable(c, n_cells: int, start: int) -> np.ndarray:
     return cache[(n_cells, start)]
 
 
-def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool, caps: "_RobotCaps | None" = None) -> np.ndarray:
+def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool,
+                    caps: "_RobotCaps | None" = None) -> np.ndarray:
     """Most cells ``robot`` can explore in a mission of ``T`` epochs (per epoch of ``T``).
 
     Time: the cells it explores are distinct and each is entered by a moving arc of at
