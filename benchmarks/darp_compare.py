@@ -23,8 +23,10 @@ the column says "n/a" unless a module ``darp_published`` exposing
 environment; sarplan neither depends on it nor copies it).
 
 ``--terrain N K``: N x N cells of Barcelona's Eixample (4 m cells, DEM slopes, OSM buildings
-blocked), K robots at distinct street cells, real wheeled batteries, continuous timing:
-sarplan alone, its mission time, bound, gap and wall time (``terrain_instance``).
+blocked), K robots at distinct street cells, real wheeled batteries, continuous timing
+(``terrain_instance``): sarplan alone; a table of the time of each stage of ``solve_large``
+in the run (``StageTimer``), its mission time, bound and gap, and the gap split by where
+the plan's time goes (``gap_parts``).
 
 Columns: instance, lower bound (``bounds.lower_bound``), then per method makespan, gap
 (makespan / bound - 1) and wall time (s). Every plan is run through the validator.
