@@ -44,6 +44,7 @@ from sarplan.solvers.timeline import RawLeg, explored_at_start, leading_wait
 from sarplan.types import Problem
 
 INF = math.inf
+REGION_REACH = 64  # quickest moves the field into a robot's region is first searched out to (see _region_fields)
 STRAIGHT_SLACK = 1.2  # moves up to this times the quickest count as straight (diagonals take sqrt(2) times)
 
 
@@ -85,11 +86,7 @@ def walk(
     for c in np.flatnonzero(owner >= 0).tolist():
         if not explored[c]:
             left_r[own[c]] += 1
-    to_region = []
-    for i, r in enumerate(problem.robots):
-        cells = np.flatnonzero(np.asarray(own) == reg[i])
-        f = epochs_field(problem.costs[r.profile], n, cells, reverse=True) if cells.size else np.full(n, INF)
-        to_region.append(f.tolist())
+    to_region = _region_fields(problem, np.asarray(own), reg, horizon)
     graphs = [adj[r.profile] for r in problem.robots]
     # with swaps a battery pays only its own sortie's base energy: paid move by move, not set aside for T
     per_move = problem.returns and problem.swap_steps is not None
@@ -110,13 +107,13 @@ def walk(
     paths: list[list[int]] = [[] for _ in range(k)]
     entered = [False] * k
     need = problem.required_cells
-    order = list(range(k))
     rand = rng.random
 
     def fresh(c: int) -> bool:
         return explorable[c] and not explored[c] and claim_at[c] < 0
 
     stuck = [False] * k
+    nowhere: list[tuple[int, bool] | None] = [None] * k  # (cell, own region left) where a route search found no goal
     t = rounds = 0
     while t < horizon and n_explored < need:
         rounds += 1
@@ -132,11 +129,10 @@ def walk(
                 pending[i] = -1
         if n_explored >= need:
             break
-        if robot_order == "shuffle":
+        order = [i for i in range(k) if free_at[i] == t]  # the robots free now, in a random order if asked
+        if robot_order == "shuffle" and len(order) > 1:
             rng.shuffle(order)
         for i in order:
-            if free_at[i] != t:
-                continue
             g = graphs[i]
             ri = reg[i]
             here = cell[i]
@@ -209,10 +205,12 @@ def walk(
                 else:
                     goal = lambda c: is_target[c] and fresh(c)  # noqa: E731
                 p = paths[i]
-                if not p or not goal(p[-1]):
+                if (not p or not goal(p[-1])) and nowhere[i] != (here, left_r[ri] > 0):
                     p = _route(out, here, goal, fresh)
                     if p is None and left_r[ri] == 0:
                         p = _route(out, here, fresh, fresh)
+                    if p is None:  # fresh cells only get fewer: from here there never will be one
+                        nowhere[i] = (here, left_r[ri] > 0)
                     paths[i] = p = p or []
                 if p:
                     d = p[0]
@@ -259,15 +257,51 @@ def walk(
     return legs
 
 
+def _region_fields(problem: Problem, own: np.ndarray, reg: list[int], horizon: int) -> list[list[float]]:
+    """Per robot, fewest steps from each cell into its region, as far as the walk reads it.
+
+    A robot reads the field only until it first enters its region, from its start or (with
+    swaps) a depot, moving down the field (or, when a field move is refused, along a route
+    towards its region); so the field is searched out to twice the farthest of those cells
+    (from REGION_REACH quickest moves, doubled until then; exact there, inf beyond), at a
+    fraction of the cost of the whole grid. Robots of one profile sharing a region (the
+    shared mode: one region for the fleet) share one field."""
+    n = problem.grid.n_cells
+    depots = list(problem.depots) if problem.swap_steps is not None else []
+    groups: dict[tuple[str, int], list[int]] = {}
+    for i, r in enumerate(problem.robots):
+        groups.setdefault((r.profile, reg[i]), []).append(i)
+    fields: list[list[float]] = [[] for _ in problem.robots]
+    for (profile, region), members in groups.items():
+        cells = np.flatnonzero(own == region)
+        costs = problem.costs[profile]
+        where = [problem.robots[i].start_cell for i in members] + depots
+        limit = REGION_REACH * costs.quickest_steps
+        while True:
+            f = epochs_field(costs, n, cells, reverse=True, limit=limit) if cells.size else np.full(n, INF)
+            if not cells.size or np.all(f[where] <= limit / 2) or limit > horizon:
+                break
+            limit *= 2
+        field = f.tolist()
+        for i in members:
+            fields[i] = field  # read only
+    return fields
+
+
 def _route(out, here: int, goal, fresh) -> list[int] | None:
-    """Cells of the quickest route from ``here`` to the nearest goal cell (excluding ``here``)."""
-    dist = {here: (0, 0, 0.0)}
+    """Cells of the quickest route from ``here`` to the nearest goal cell (excluding ``here``).
+
+    Ties: fewest explored cells crossed, then least energy. Steps and cells crossed are one
+    integer key (steps shifted past any count of cells), so the heap compares pairs."""
+    shift = len(out).bit_length() + 1
+    dist = {here: (0, 0.0)}
     prev: dict[int, int] = {}
-    heap = [(0, 0, 0.0, here)]
+    heap = [(0, 0.0, here)]
+    pop, push = heapq.heappop, heapq.heappush
     target = None
     while heap:
-        d, w, e, u = heapq.heappop(heap)
-        if (d, w, e) > dist.get(u, (INF,)):
+        dw, e, u = pop(heap)
+        if (dw, e) > dist[u]:
             continue
         if u != here and goal(u):
             target = u
@@ -275,11 +309,12 @@ def _route(out, here: int, goal, fresh) -> list[int] | None:
         for v, ep, en in out[u]:
             if v == u:
                 continue
-            key = (d + ep, w + (0 if fresh(v) else 1), e + en)
-            if key < dist.get(v, (INF,)):
+            key = (dw + (ep << shift) + (0 if fresh(v) else 1), e + en)
+            old = dist.get(v)
+            if old is None or key < old:
                 dist[v] = key
                 prev[v] = u
-                heapq.heappush(heap, (*key, v))
+                push(heap, (*key, v))
     if target is None:
         return None
     path = []
