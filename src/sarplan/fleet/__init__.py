@@ -119,10 +119,15 @@ class _Sizing:
     costs: dict[str, ArcCosts]
     order: tuple[int, ...]
     basis: int
+    _built: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def problem(self, k: int, horizon: int | None = None) -> Problem:
-        """The first ``k`` robots of the joining order, planned within ``horizon`` (default TRT)."""
-        return build_problem(self.mission, k, self.grid, self.costs, horizon, members=self.order, basis_cells=self.basis)
+        """The first ``k`` robots of the joining order, planned within ``horizon`` (default TRT);
+        built once (for its bound and its solve)."""
+        if (k, horizon) not in self._built:
+            self._built[k, horizon] = build_problem(self.mission, k, self.grid, self.costs, horizon,
+                                                    members=self.order, basis_cells=self.basis)
+        return self._built[k, horizon]
 
 
 def plan_mission(
@@ -269,7 +274,7 @@ def _by_composition(mission: Mission) -> bool:
 def _plan_by_composition(result: MissionResult, sizing: _Sizing, options: SolverOptions, deadline: float,
                          solver, progress) -> None:
     """Fill ``result`` from the composition search: the answer, and the fleet sizes leading to it."""
-    from sarplan.fleet.composition import SearchContext, search_compositions
+    from sarplan.fleet.composition import SearchContext, record_problem, search_compositions
 
     mission, trt = sizing.mission, sizing.mission.trt_epochs
 
@@ -282,9 +287,11 @@ def _plan_by_composition(result: MissionResult, sizing: _Sizing, options: Solver
                         capacity=lambda i: robot_capacity(mission, sizing.costs, i))
     search = search_compositions(mission, ctx)
     result.composition = search
-    result.required_cells = problem_of(next(iter(search.records.values())).robots).required_cells
-    target = search.answer if search.answer is not None else tuple(len(c.members) for c in search.classes)
+    full = tuple(len(c.members) for c in search.classes)
+    result.required_cells = record_problem(search.records[full], problem_of).required_cells
+    target = search.answer if search.answer is not None else full
     result.tried = _chain(search, target, problem_of, options, deadline, solver, trt)
+    search.forget_unsolved_problems()
     chain_proven = all(_proven_too_small(e.outcome, trt) for e in result.tried[:-1 if search.answer else None])
     result.minimal_proven = chain_proven and search.minimal_proven
     if search.answer is not None:  # (found by the search, or by the fleet sizes of the whole pool)
@@ -300,14 +307,14 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
     """Fleet sizes 1 .. |target|, each the previous plus one robot of ``target`` (class by class,
     most charge first): every one a composition of the search, with its own outcome; one never
     solved nor ruled out by its own bound is bounded (and solved if the bound does not rule it out)."""
-    from sarplan.fleet.composition import _bound
+    from sarplan.fleet.composition import _bound, record_problem
 
     klass = {i: k for k, c in enumerate(search.classes) for i in c.members}
     out, counts = [], [0] * len(target)
     for i in search.records[target].robots:  # most capable first, each class most charged first
         counts[klass[i]] += 1
         rec = search.records[tuple(counts)]
-        problem = rec.problem or problem_of(rec.robots)
+        problem = record_problem(rec, problem_of)
         if rec.outcome is None and _bound(search, _BoundOnly(problem_of), rec.counts):
             b = search.bounds[rec.counts]
             rec.status, rec.reason = "bound", b.reason
@@ -316,7 +323,6 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
             limit = max(MIN_SOLVE_S, 0.5 * (deadline - time.perf_counter()))
             rec.outcome = solver(problem, replace(options, time_limit_s=limit))
             _check(problem, rec.outcome)
-        rec.problem = problem
         out.append(FleetSizeResult(rec.size, problem, rec.outcome))
         plan = rec.outcome.plan
         if plan is not None and plan.done_by(trt):  # the search ran out of time before this one

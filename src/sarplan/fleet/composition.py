@@ -146,6 +146,12 @@ class CompositionSearch:
 
         return {c for c in key if not beaten(c)}
 
+    def forget_unsolved_problems(self) -> None:
+        """Drop the problems built only for a bound (a composition never solved keeps none)."""
+        for r in self.records.values():
+            if r.outcome is None:
+                r.problem = None
+
 
 def robot_classes(mission) -> tuple[RobotClass, ...]:
     """The pool's classes, in an order that does not depend on how the fleet is listed."""
@@ -194,7 +200,7 @@ def search_compositions(mission, ctx: SearchContext) -> CompositionSearch:
             robots = tuple(i for i in order if i in chosen)
             s.records[counts] = CompositionRecord(counts, robots, cost=sum(mission.fleet[i].cost for i in robots))
     full = tuple(len(c.members) for c in classes)
-    s.waitable = _waitable(classes, s.records[full].robots, ctx.problem_of(s.records[full].robots), ctx.trt)
+    s.waitable = _waitable(classes, s.records[full].robots, record_problem(s.records[full], ctx.problem_of), ctx.trt)
     t0 = time.perf_counter()
     _bound_phase(s, ctx, full)
     s.bound_time_s = time.perf_counter() - t0
@@ -216,13 +222,26 @@ def _joining_order(classes: tuple[RobotClass, ...], capacity) -> list[int]:
     return [next(slots[key[i][1]]) for i in order]
 
 
-def _bound(s: CompositionSearch, ctx: SearchContext, counts: tuple[int, ...]) -> bool:
+def record_problem(r: CompositionRecord, problem_of: Callable[[tuple[int, ...]], Problem]) -> Problem:
+    """The composition's problem within TRT, built once for its bound and its solve."""
+    if r.problem is None:
+        r.problem = problem_of(r.robots)
+    return r.problem
+
+
+def rules_out(s: CompositionSearch, counts: tuple[int, ...], problem_of: Callable[[tuple[int, ...]], Problem],
+              bound_of: Callable[[Problem], BoundResult]) -> bool:
     """Bound one composition (once); True when the bound rules it out."""
     if counts not in s.bounds:
-        s.bounds[counts] = ctx.bound_of(ctx.problem_of(s.records[counts].robots))
+        s.bounds[counts] = bound_of(record_problem(s.records[counts], problem_of))
         if s.bounds[counts].lower_bound_epochs is None:
             s.tops.append(counts)
     return s.bounds[counts].lower_bound_epochs is None
+
+
+def _bound(s: CompositionSearch, ctx: SearchContext, counts: tuple[int, ...]) -> bool:
+    """``rules_out`` with the search context's problems and bound."""
+    return rules_out(s, counts, ctx.problem_of, ctx.bound_of)
 
 
 def _bound_phase(s: CompositionSearch, ctx: SearchContext, full: tuple[int, ...]) -> None:
@@ -293,7 +312,7 @@ def _preference(names: tuple[str, ...], r: CompositionRecord, prefer: str) -> tu
 
 def _solve_one(s: CompositionSearch, ctx: SearchContext, r: CompositionRecord, limit: float) -> None:
     """Solve one composition within ``limit`` seconds and record how it ended."""
-    r.problem = ctx.problem_of(r.robots)
+    record_problem(r, ctx.problem_of)
     out = ctx.solver(r.problem, replace(ctx.options, time_limit_s=limit))
     ctx.check(r.problem, out)
     r.outcome = out
