@@ -307,7 +307,7 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
     """Fleet sizes 1 .. |target|, each the previous plus one robot of ``target`` (class by class,
     most charge first): every one a composition of the search, with its own outcome; one never
     solved nor ruled out by its own bound is bounded (and solved if the bound does not rule it out)."""
-    from sarplan.fleet.composition import _bound, record_problem
+    from sarplan.fleet.composition import record_problem, rules_out
 
     klass = {i: k for k, c in enumerate(search.classes) for i in c.members}
     out, counts = [], [0] * len(target)
@@ -315,7 +315,7 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
         counts[klass[i]] += 1
         rec = search.records[tuple(counts)]
         problem = record_problem(rec, problem_of)
-        if rec.outcome is None and _bound(search, _BoundOnly(problem_of), rec.counts):
+        if rec.outcome is None and rules_out(search, rec.counts, problem_of, lower_bound):
             b = search.bounds[rec.counts]
             rec.status, rec.reason = "bound", b.reason
             rec.outcome = SolveOutcome(Status.SKIPPED, None, None, 0.0, "bound: " + b.reason, "bound")
@@ -332,12 +332,6 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
     return out
 
 
-@dataclass(frozen=True)
-class _BoundOnly:
-    """The part of a search context that bounding needs."""
-
-    problem_of: object
-    bound_of: object = lower_bound
 # --- end fleet composition ---
 
 

@@ -337,4 +337,4 @@ def _waitable(classes: tuple[RobotClass, ...], robots: tuple[int, ...], full: Pr
 
 
 __all__ = ["RobotClass", "CompositionRecord", "CompositionSearch", "SearchContext", "robot_classes",
-           "search_compositions", "composition_count", "MAX_COMPOSITIONS"]
+           "search_compositions", "composition_count", "record_problem", "rules_out", "MAX_COMPOSITIONS"]
