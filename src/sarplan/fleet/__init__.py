@@ -29,8 +29,8 @@ import numpy as np
 from sarplan.fleet.composition import MIN_SOLVE_S  # no solve is given less than this
 from sarplan.grid import build_grid
 from sarplan.mission import Mission
-from sarplan.problem import (build_problem, err_basis_cells, fleet_costs, free_from_steps, member_charge_J,
-                             member_cost_keys, reachable_cells)
+from sarplan.problem import (build_problem, err_basis_cells, fleet_costs, free_from_steps, member_cost_keys,
+                             reachable_cells)
 from sarplan.solvers import SolveOutcome, SolverOptions, solve
 from sarplan.solvers.bounds import BoundResult, coverage_upper_bound, lower_bound
 from sarplan.solvers.constructive import greedy_walks, legs_of
@@ -210,7 +210,7 @@ def robot_capacity(mission: Mission, costs: dict[str, ArcCosts], i: int) -> floa
         return 0.0
     epochs = float(np.median(c.epochs[moving]))
     per_cell = float(np.median(c.energy_J[moving])) + float(np.median(c.explore_J)) + 1e-9
-    charge = member_charge_J(mission, member) - member.profile.battery_J * spec.battery.reserve_percent / 100.0
+    charge = member.charge_J - member.profile.battery_J * spec.battery.reserve_percent / 100.0
     by_battery = max(0.0, charge - trt * c.base_epoch_J) / per_cell
     return min(trt / epochs, by_battery)
 
@@ -257,7 +257,7 @@ def _can_pad(problem: Problem, trt: int) -> bool:
 def _interchangeable(mission: Mission, cost: bool = False) -> bool:
     """True when every robot of the fleet has the same figures, start, charge and availability
     (any k of them are alike), and with ``cost`` the same cost."""
-    alike = {(m.start.model_dump_json(), member_charge_J(mission, m), free_from_steps(mission, m), m.cost if cost else 0)
+    alike = {(m.start.model_dump_json(), m.charge_J, free_from_steps(mission, m), m.cost if cost else 0)
              for m in mission.fleet}
     return len(set(member_cost_keys(mission))) == 1 and len(alike) == 1
 

@@ -34,7 +34,7 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
-from sarplan.problem import free_from_steps, member_charge_J, member_cost_keys
+from sarplan.problem import free_from_steps, member_cost_keys
 from sarplan.solvers import SolveOutcome, SolverOptions
 from sarplan.solvers.bounds import BoundResult
 from sarplan.types import Problem, Status
@@ -162,8 +162,7 @@ def robot_classes(mission) -> tuple[RobotClass, ...]:
         groups.setdefault(sig, []).append(i)
     out = []
     for sig in sorted(groups):
-        members = sorted(groups[sig], key=lambda i: (-member_charge_J(mission, mission.fleet[i]),
-                                                     mission.fleet[i].robot_id))
+        members = sorted(groups[sig], key=lambda i: (-mission.fleet[i].charge_J, mission.fleet[i].robot_id))
         out.append(RobotClass(sig[0], tuple(members)))
     return tuple(out)
 

@@ -34,7 +34,7 @@ class FleetMember:
     profile: RobotProfile
     speed_mps: float
     start: Point
-    charge_J: float | None = None  # charge at the start (None: battery.initial_percent of the battery)
+    charge_J: float  # charge at the start, resolved here (``_charge_J``): the one home of a robot's start charge
     available_from_s: float = 0.0  # free to move from then on (a robot still on its way)
     cost: float = 0.0  # per robot sent (fleet.N.cost)
     group: int = 0  # index of its fleet group (for error messages)
