@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from sarplan.fleet.composition import MIN_SOLVE_S  # no solve is given less than this
+from sarplan.fleet.composition import MIN_SOLVE_S, can_wait  # MIN_SOLVE_S: no solve is given less than this
 from sarplan.grid import build_grid
 from sarplan.mission import Mission
 from sarplan.problem import (build_problem, err_basis_cells, fleet_costs, free_from_steps, member_cost_keys,
@@ -233,7 +233,7 @@ def screen_by_bound(sizing: _Sizing, tfs: int, trt: int, bound_of=lower_bound) -
 
     if bound(tfs).lower_bound_epochs is None:
         lo = tfs + 1
-    elif _can_pad(sizing.problem(tfs), trt):
+    elif all(can_wait(sizing.problem(tfs), trt)):  # every robot can wait: pad with waiting robots
         lo, hi = 1, tfs
         while lo < hi:
             mid = (lo + hi) // 2
@@ -247,11 +247,6 @@ def screen_by_bound(sizing: _Sizing, tfs: int, trt: int, bound_of=lower_bound) -
         why = b.reason if j == k else f"the bound rules out {j} robots ({b.reason}), so fewer cannot do it"
         out[k] = SolveOutcome(Status.SKIPPED, None, None, spent if j == k else 0.0, "bound: " + why, "bound")
     return out
-
-
-def _can_pad(problem: Problem, trt: int) -> bool:
-    """True when every robot can stay powered at its start for TRT epochs above its reserve."""
-    return all(r.battery_J - r.reserve_J >= trt * problem.costs[r.profile].base_epoch_J for r in problem.robots)
 
 
 def _interchangeable(mission: Mission, cost: bool = False) -> bool:

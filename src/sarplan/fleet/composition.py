@@ -330,10 +330,14 @@ def _solve_one(s: CompositionSearch, ctx: SearchContext, r: CompositionRecord, l
 def _waitable(classes: tuple[RobotClass, ...], robots: tuple[int, ...], full: Problem, trt: int) -> tuple[int, ...]:
     """Per class, how many of its most charged robots can stay powered at their start through
     TRT above their reserve (``full``: the problem of the whole pool, its robots ``robots``)."""
-    spec = dict(zip(robots, full.robots))
-    can = {i: r.battery_J - r.reserve_J >= trt * full.costs[r.profile].base_epoch_J for i, r in spec.items()}
+    can = dict(zip(robots, can_wait(full, trt)))
     return tuple(next((p for p, i in enumerate(c.members) if not can[i]), len(c.members)) for c in classes)
 
 
+def can_wait(problem: Problem, trt: int) -> tuple[bool, ...]:
+    """Per robot of ``problem``: True when it can stay powered at its start for ``trt`` epochs above its reserve."""
+    return tuple(r.battery_J - r.reserve_J >= trt * problem.costs[r.profile].base_epoch_J for r in problem.robots)
+
+
 __all__ = ["RobotClass", "CompositionRecord", "CompositionSearch", "SearchContext", "robot_classes",
-           "search_compositions", "composition_count", "record_problem", "rules_out", "MAX_COMPOSITIONS"]
+           "search_compositions", "composition_count", "record_problem", "rules_out", "can_wait", "MAX_COMPOSITIONS"]
