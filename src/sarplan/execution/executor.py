@@ -490,7 +490,6 @@ class Executor:
         """Replan the required cells still unexplored for the robots still available (see ``state.py``)."""
         from sarplan.execution.state import apply_replan, replan_problem
         from sarplan.solvers import solve
-        from sarplan.solvers.bounds import lower_bound
 
         t0 = time.perf_counter()
         pending = self._pending_cells()
@@ -508,14 +507,10 @@ class Executor:
             out = None
             entry["status"], entry["message"] = "no robots", "no robot is available: ERR cannot be met"
         else:
-            bound = lower_bound(problem)
-            if bound.lower_bound_epochs is None:
-                entry["message"] = (f"ERR can no longer be met within TRT: {bound.reason} "
-                                    f"({problem.span(problem.horizon_epochs)} left)")
             out = solve(problem, self.options)
             if out.plan is None:  # ERR not within TRT: say so, and still plan the earliest completion
-                if not entry["message"]:
-                    entry["message"] = f"ERR can no longer be met within TRT: {out.reason}"
+                left = f" ({problem.span(problem.horizon_epochs)} left)" if out.method == "bound" else ""
+                entry["message"] = f"ERR can no longer be met within TRT: {out.reason}{left}"
                 longer = replace(problem, horizon_epochs=problem.horizon_epochs + BEST_EFFORT_STEPS(problem))
                 late = solve(longer, self.options)
                 if late.plan is not None:
