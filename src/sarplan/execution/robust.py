@@ -45,9 +45,13 @@ def robust_fleet(mission_path: str, nominal, options, percent: float, runs: int,
     if nominal.answer is None:
         out.reason = "no fleet up to TFS meets ERR within TRT even without faults"
         return out
-    mission = nominal.mission
+    mission, sizing = nominal.mission, None
     for k in range(nominal.answer.fleet_size, mission.spec.tfs + 1):
-        entry = nominal.answer if k == nominal.answer.fleet_size else _plan_size(nominal, k, options)
+        if k == nominal.answer.fleet_size:
+            entry = nominal.answer
+        else:
+            sizing = sizing or _sizing(nominal)
+            entry = _plan_size(sizing, k, options)
         if entry is None:
             out.sizes.append({"fleet_size": k, "robots": [], "planned_s": None, "p_meets_trt": None,
                               "p_meets_err": None, "failed_runs": [], "note": "no plan within TRT was found"})
@@ -61,22 +65,22 @@ def robust_fleet(mission_path: str, nominal, options, percent: float, runs: int,
     return out
 
 
-def _plan_size(nominal, k: int, options):
-    """The Mission Planner's plan for the first ``k`` robots of its joining order, if it meets TRT."""
-    from sarplan.fleet import FleetSizeResult, PlanInvalidError, sizing_order
-    from sarplan.problem import build_problem, err_basis_cells
-    from sarplan.solvers import solve
-    from sarplan.validate import validate_plan
+def _sizing(nominal):
+    """The Mission Planner's sizing of the nominal run (its joining order, ERR basis and costs)."""
+    from sarplan.fleet import Sizing
 
-    mission, grid = nominal.mission, nominal.grid
-    costs = nominal.answer.problem.costs
-    order = sizing_order(mission, grid, costs)
-    problem = build_problem(mission, k, grid, costs, None, members=order,
-                            basis_cells=err_basis_cells(mission, grid, costs))
+    return Sizing.of(nominal.mission, nominal.grid, nominal.answer.problem.costs)
+
+
+def _plan_size(sizing, k: int, options):
+    """The Mission Planner's plan for the first ``k`` robots of its joining order, if it meets TRT."""
+    from sarplan.fleet import FleetSizeResult, check_plan
+    from sarplan.solvers import solve
+
+    problem = sizing.problem(k)
     solved = solve(problem, options)
-    if solved.plan is not None and not (rep := validate_plan(problem, solved.plan)).ok:
-        raise PlanInvalidError("solver produced an invalid plan:\n" + "\n".join(rep.errors[:10]))
-    if solved.plan is None or not solved.plan.done_by(mission.trt_epochs):
+    check_plan(problem, solved)
+    if solved.plan is None or not solved.plan.done_by(sizing.mission.trt_epochs):
         return None
     return FleetSizeResult(k, problem, solved)
 

@@ -111,7 +111,7 @@ def options_of(mission: Mission) -> SolverOptions:
 
 
 @dataclass(frozen=True)
-class _Sizing:
+class Sizing:
     """What every fleet size shares: the mission, its grid and costs, the joining order."""
 
     mission: Mission
@@ -120,6 +120,11 @@ class _Sizing:
     order: tuple[int, ...]
     basis: int
     _built: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, mission: Mission, grid: Grid, costs: dict[str, ArcCosts]) -> "Sizing":
+        """The Mission Planner's sizing of ``mission`` on ``grid``: its joining order and ERR basis."""
+        return cls(mission, grid, costs, sizing_order(mission, grid, costs), err_basis_cells(mission, grid, costs))
 
     def problem(self, k: int, horizon: int | None = None) -> Problem:
         """The first ``k`` robots of the joining order, planned within ``horizon`` (default TRT);
@@ -148,7 +153,7 @@ def plan_mission(
     if grid is None:
         grid, terrain = build_grid(mission)
     costs = fleet_costs(mission, grid)
-    sizing = _Sizing(mission, grid, costs, sizing_order(mission, grid, costs), err_basis_cells(mission, grid, costs))
+    sizing = Sizing.of(mission, grid, costs)
     result = MissionResult(mission, grid, terrain)
     result.reachable_cells = int(reachable_cells(mission, grid, costs).sum())
     tfs, trt = mission.spec.tfs, mission.trt_epochs
@@ -167,7 +172,7 @@ def plan_mission(
             limit = max(MIN_SOLVE_S, share * (deadline - time.perf_counter()))
             tick = (lambda *a, k=k: solve_progress(k, *a)) if solve_progress else None
             out = solver(problem, replace(options, time_limit_s=limit), progress=tick)
-            _check(problem, out)
+            check_plan(problem, out)
         entry = FleetSizeResult(k, problem, out)
         result.tried.append(entry)
         if progress:
@@ -215,7 +220,7 @@ def robot_capacity(mission: Mission, costs: dict[str, ArcCosts], i: int) -> floa
     return min(trt / epochs, by_battery)
 
 
-def screen_by_bound(sizing: _Sizing, tfs: int, trt: int, bound_of=lower_bound) -> dict[int, SolveOutcome]:
+def screen_by_bound(sizing: Sizing, tfs: int, trt: int, bound_of=lower_bound) -> dict[int, SolveOutcome]:
     """Fleet sizes a lower bound proves unable to meet ERR within TRT, as SKIPPED outcomes.
 
     The whole fleet is bounded first. Where every robot can afford to wait at its start
@@ -266,7 +271,7 @@ def _by_composition(mission: Mission) -> bool:
     return not _interchangeable(mission, cost=True) and composition_count(robot_classes(mission)) <= MAX_COMPOSITIONS
 
 
-def _plan_by_composition(result: MissionResult, sizing: _Sizing, options: SolverOptions, deadline: float,
+def _plan_by_composition(result: MissionResult, sizing: Sizing, options: SolverOptions, deadline: float,
                          solver, progress) -> None:
     """Fill ``result`` from the composition search: the answer, and the fleet sizes leading to it."""
     from sarplan.fleet.composition import SearchContext, record_problem, search_compositions
@@ -277,7 +282,7 @@ def _plan_by_composition(result: MissionResult, sizing: _Sizing, options: Solver
         return build_problem(mission, len(members), sizing.grid, sizing.costs, members=members,
                              basis_cells=sizing.basis)
 
-    ctx = SearchContext(problem_of, lower_bound, solver, _check, options, deadline, trt,
+    ctx = SearchContext(problem_of, lower_bound, solver, check_plan, options, deadline, trt,
                         alternatives=mission.spec.sizing.alternatives, progress=progress,
                         capacity=lambda i: robot_capacity(mission, sizing.costs, i))
     search = search_compositions(mission, ctx)
@@ -317,7 +322,7 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
         elif rec.outcome is None:
             limit = max(MIN_SOLVE_S, 0.5 * (deadline - time.perf_counter()))
             rec.outcome = solver(problem, replace(options, time_limit_s=limit))
-            _check(problem, rec.outcome)
+            check_plan(problem, rec.outcome)
         out.append(FleetSizeResult(rec.size, problem, rec.outcome))
         plan = rec.outcome.plan
         if plan is not None and plan.done_by(trt):  # the search ran out of time before this one
@@ -349,11 +354,11 @@ def _without_idle(entry: FleetSizeResult) -> FleetSizeResult:
     if kept.mission_epochs != plan.mission_epochs or not kept.meets_err or not battery_ok(sub, kept):
         return entry
     out = replace(entry.outcome, plan=kept)
-    _check(sub, out)
+    check_plan(sub, out)
     return FleetSizeResult(len(busy), sub, out)
 
 
-def _explain_and_best_efforts(result: MissionResult, sizing: _Sizing, options: SolverOptions, deadline: float,
+def _explain_and_best_efforts(result: MissionResult, sizing: Sizing, options: SolverOptions, deadline: float,
                               solver=solve) -> None:
     """Why no fleet size met the goal, and what all TFS robots can do instead."""
     mission, last = sizing.mission, result.tried[-1]
@@ -368,7 +373,7 @@ def _explain_and_best_efforts(result: MissionResult, sizing: _Sizing, options: S
     problem = sizing.problem(tfs, horizon)
     left = max(MIN_SOLVE_S, 0.5 * (deadline - time.perf_counter()))
     out = solver(problem, replace(options, time_limit_s=left, energy_tiebreak=False))
-    _check(problem, out)
+    check_plan(problem, out)
     if out.plan is not None:
         result.best_effort = FleetSizeResult(tfs, problem, out)
         if out.plan.done_by(trt):  # the sizing loop ran out of time; this plan answers
@@ -400,7 +405,7 @@ def most_coverage(problem: Problem, options: SolverOptions, deadline: float,
         ask = replace(problem, required_cells=mid)
         out = solver(ask, replace(options, time_limit_s=max(MIN_SOLVE_S, left / 3), energy_tiebreak=False))
         if out.plan is not None:
-            _check(ask, out)
+            check_plan(ask, out)
             best_plan, lo = out.plan, int(out.plan.coverage[-1])
         elif out.status is Status.INFEASIBLE:
             hi = mid - 1
@@ -412,7 +417,7 @@ def most_coverage(problem: Problem, options: SolverOptions, deadline: float,
     reason = f"at most {hi} cells can be explored by {problem.span(horizon)} (bound)"
     info = SolveInfo(Status.INFEASIBLE, "most coverage", None, 0.0, reason, best_plan.info.energy_status)
     out = SolveOutcome(Status.INFEASIBLE, replace(best_plan, info=info), None, 0.0, reason, "most coverage")
-    _check(capped, out)
+    check_plan(capped, out)
     return FleetSizeResult(len(problem.robots), capped, out), hi
 
 
@@ -438,7 +443,8 @@ def _greedy_coverage(problem: Problem, target: int, seed: int) -> tuple[Plan | N
     return best, best_n
 
 
-def _check(problem: Problem, out: SolveOutcome) -> None:
+def check_plan(problem: Problem, out: SolveOutcome) -> None:
+    """Raise PlanInvalidError when the outcome's plan fails the independent validator."""
     if out.plan is None:
         return
     rep = validate_plan(problem, out.plan)
@@ -446,5 +452,5 @@ def _check(problem: Problem, out: SolveOutcome) -> None:
         raise PlanInvalidError("solver produced an invalid plan:\n" + "\n".join(rep.errors[:10]))
 
 
-__all__ = ["plan_mission", "MissionResult", "FleetSizeResult", "PlanInvalidError", "options_of", "sizing_order",
-           "screen_by_bound", "most_coverage"]
+__all__ = ["plan_mission", "MissionResult", "FleetSizeResult", "PlanInvalidError", "Sizing", "check_plan", "options_of",
+           "sizing_order", "screen_by_bound", "most_coverage"]
