@@ -120,9 +120,10 @@ def _simulate(job: SimJob) -> dict:
         if ex.done() and not queue:
             break
     table = trace_table(ex)
-    digest = hashlib.sha256(trace_csv(table).encode()).hexdigest()
+    csv_text = trace_csv(table)
+    digest = hashlib.sha256(csv_text.encode()).hexdigest()
     if job.out_dir:
-        write_trace(table, Path(job.out_dir), job.run)
+        write_trace(table, csv_text, Path(job.out_dir), job.run)
     return summarise(ex, problem, plan, job, digest, mission.spec.epoch_s)
 
 
@@ -197,14 +198,14 @@ def trace_csv(table) -> str:
     return out.getvalue()
 
 
-def write_trace(table, out_dir: Path, run: int) -> list[Path]:
-    """run_<n>.parquet and run_<n>.csv in ``out_dir``."""
+def write_trace(table, csv_text: str, out_dir: Path, run: int) -> list[Path]:
+    """run_<n>.parquet (of ``table``) and run_<n>.csv (``csv_text``: ``trace_csv(table)``) in ``out_dir``."""
     import pyarrow.parquet as pq
 
     out_dir.mkdir(parents=True, exist_ok=True)
     pq_path, csv_path = out_dir / f"run_{run}.parquet", out_dir / f"run_{run}.csv"
     pq.write_table(table, pq_path)
-    csv_path.write_text(trace_csv(table))
+    csv_path.write_text(csv_text)
     return [pq_path, csv_path]
 
 
