@@ -50,8 +50,9 @@ def export_texts(view, t0: datetime = MISSION_T0) -> dict[str, str]:
     texts: dict[str, str] = {}
     for stem, rs in zip(robot_stems(r.robot_id for r in view.samples.robots), view.samples.robots):
         info = view.robots.get(rs.robot_id)
-        texts[f"{ROBOT_DIR}/{stem}.path.json"] = ros.path_json(rs, view.samples)
-        texts[f"{ROBOT_DIR}/{stem}.path.yaml"] = ros.path_yaml(rs, view.samples)
+        message = ros.path_message(rs, view.samples)
+        texts[f"{ROBOT_DIR}/{stem}.path.json"] = ros.path_json(message)
+        texts[f"{ROBOT_DIR}/{stem}.path.yaml"] = ros.path_yaml(message)
         texts[f"{ROBOT_DIR}/{stem}.nav2.yaml"] = ros.nav2_waypoints_yaml(rs, view.samples)
         texts[f"{ROBOT_DIR}/{stem}.waypoints.csv"] = table.waypoints_csv(rs, info)
     if view.samples.placed:

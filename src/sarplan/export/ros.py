@@ -72,12 +72,14 @@ def path_message(rs, samples) -> dict:
     }
 
 
-def path_json(rs, samples) -> str:
-    return json.dumps(path_message(rs, samples), indent=1, allow_nan=False) + "\n"
+def path_json(message: dict) -> str:
+    """A ``path_message`` as JSON text."""
+    return json.dumps(message, indent=1, allow_nan=False) + "\n"
 
 
-def path_yaml(rs, samples) -> str:
-    return yaml.safe_dump(path_message(rs, samples), sort_keys=False)
+def path_yaml(message: dict) -> str:
+    """A ``path_message`` as YAML text."""
+    return yaml.safe_dump(message, sort_keys=False)
 
 
 def nav2_waypoints_yaml(rs, samples) -> str:
