@@ -17,8 +17,6 @@ import html
 import io
 import json
 
-import numpy as np
-
 MAX_SLIDER_STEPS = 2000  # slider positions at most (every n-th planning step beyond)
 
 STYLE = """
@@ -100,17 +98,16 @@ def _data_uri(path, mime: str) -> str:
 
 
 def _hillshade_uri(grid) -> str | None:
-    """The hillshade (plots' style) as an inline PNG, None where the ground is flat."""
-    from matplotlib.colors import LightSource
+    """The map plot's hillshade as an inline PNG, None where the ground is flat."""
     import matplotlib.pyplot as plt
 
-    elev = grid.elevation_fine_m if grid.elevation_fine_m is not None else grid.elevation_m
-    if np.ptp(elev) <= 0:
+    from sarplan.report.plots import SHADE_RANGE, hillshade
+
+    shade = hillshade(grid)
+    if shade is None:
         return None
-    d = grid.cell_size_m * grid.rows / elev.shape[0]
-    shade = LightSource(azdeg=315, altdeg=45).hillshade(elev, dx=d, dy=d)
     buf = io.BytesIO()
-    plt.imsave(buf, shade[::-1], cmap="gray", vmin=-0.8, vmax=1.1, format="png")
+    plt.imsave(buf, shade[::-1], cmap="gray", vmin=SHADE_RANGE[0], vmax=SHADE_RANGE[1], format="png")
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 

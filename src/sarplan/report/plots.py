@@ -41,6 +41,8 @@ UNREACHABLE_CMAP = matplotlib.colors.ListedColormap([UNREACHABLE_COLOUR], name="
 EXPLORED_CMAP = "viridis"  # cells tinted by the time they are explored
 EXPLORED_ALPHA = 0.45
 SVG_META = {"Date": None}  # reproducible SVGs: no creation date
+SHADE_LIGHT = {"azdeg": 315, "altdeg": 45}  # the hillshade's light: from the north-west, 45 deg up
+SHADE_RANGE = (-0.8, 1.1)  # hillshade values mapped to black .. white: a light grey ground
 
 
 def colours(n: int) -> np.ndarray:
@@ -122,15 +124,29 @@ def _extent(grid) -> tuple[float, float, float, float]:
     return (x0, x0 + grid.cols * grid.cell_size_m, y0, y0 + grid.rows * grid.cell_size_m)
 
 
+def shown_elevation(grid) -> np.ndarray:
+    """The elevation the map shows (m): the fine DEM sample where there is one, else one value per cell."""
+    return grid.elevation_fine_m if grid.elevation_fine_m is not None else grid.elevation_m
+
+
+def hillshade(grid) -> np.ndarray | None:
+    """Hillshade of ``shown_elevation`` (rows south first, as the grid's), None where the ground is flat;
+    drawn in grey over ``SHADE_RANGE`` by the map plot and report.html."""
+    elev = shown_elevation(grid)
+    if np.ptp(elev) <= 0:
+        return None
+    spacing = grid.cell_size_m / (elev.shape[0] / grid.rows)
+    return LightSource(**SHADE_LIGHT).hillshade(elev, vert_exag=1.0, dx=spacing, dy=spacing)
+
+
 def _background(ax, grid) -> None:
     """Hillshade of the elevation (where it varies), blocked cells dark grey."""
     ext = _extent(grid)
-    elev = grid.elevation_fine_m if grid.elevation_fine_m is not None else grid.elevation_m
-    if np.ptp(elev) > 0:
-        fine = elev.shape[0] / grid.rows
-        shade = LightSource(azdeg=315, altdeg=45).hillshade(elev, vert_exag=1.0, dx=grid.cell_size_m / fine,
-                                                            dy=grid.cell_size_m / fine)
-        ax.imshow(shade, origin="lower", extent=ext, cmap="gray", vmin=-0.8, vmax=1.1, interpolation="bilinear")
+    shade = hillshade(grid)
+    if shade is not None:
+        elev = shown_elevation(grid)
+        ax.imshow(shade, origin="lower", extent=ext, cmap="gray", vmin=SHADE_RANGE[0], vmax=SHADE_RANGE[1],
+                  interpolation="bilinear")
         xs = np.linspace(ext[0], ext[1], elev.shape[1])
         ys = np.linspace(ext[2], ext[3], elev.shape[0])
         cs = ax.contour(xs, ys, elev, colors="sienna", linewidths=0.5, alpha=0.7)
