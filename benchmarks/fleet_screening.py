@@ -13,28 +13,29 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import yaml
 
-from sarplan.fleet import _Sizing, screen_by_bound, sizing_order
+from sarplan.fleet import Sizing, screen_by_bound
 from sarplan.grid import build_grid
 from sarplan.mission import parse_mission
-from sarplan.problem import err_basis_cells, fleet_costs
+from sarplan.problem import fleet_costs
 from sarplan.solvers.bounds import lower_bound
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ("paper-50m-wheeled", "battery-binds-wheeled", "paper-500m-quadruped", "eixample-500m-wheeled")
 
 
-def _sizing(name: str, tfs: int) -> _Sizing:
+def _sizing(name: str, tfs: int) -> Sizing:
     path = ROOT / "examples" / f"{name}.yaml"
     data = yaml.safe_load(path.read_text())
     data["tfs"] = tfs
     m = parse_mission(data, source=str(path), base_dir=path.parent)
     grid, _ = build_grid(m)
     costs = fleet_costs(m, grid)
-    return _Sizing(m, grid, costs, sizing_order(m, grid, costs), err_basis_cells(m, grid, costs))
+    return Sizing.of(m, grid, costs)
 
 
 def main() -> None:
@@ -47,8 +48,9 @@ def main() -> None:
         sz = _sizing(name, args.tfs)
         trt = sz.mission.trt_epochs
         sz.problem(1)  # warm the caches shared by both
+        fresh = replace(sz)  # each side builds its own problems (a Sizing keeps those it built)
         t = time.perf_counter()
-        every = [lower_bound(sz.problem(k)).lower_bound_epochs for k in range(1, args.tfs + 1)]
+        every = [lower_bound(fresh.problem(k)).lower_bound_epochs for k in range(1, args.tfs + 1)]
         base_s = time.perf_counter() - t
         first_base = next((k for k, b in enumerate(every, 1) if b is not None), None)
         calls = []
@@ -58,7 +60,7 @@ def main() -> None:
             return lower_bound(problem)
 
         t = time.perf_counter()
-        skipped = screen_by_bound(sz, args.tfs, trt, bound_of=counted)
+        skipped = screen_by_bound(replace(sz), args.tfs, trt, bound_of=counted)
         screen_s = time.perf_counter() - t
         bounded = len(calls)
         first = next((k for k in range(1, args.tfs + 1) if k not in skipped), None)
