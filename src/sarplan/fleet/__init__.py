@@ -26,11 +26,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from sarplan.fleet.composition import MIN_SOLVE_S  # no solve is given less than this
+from sarplan.fleet.composition import MIN_SOLVE_S, can_wait  # MIN_SOLVE_S: no solve is given less than this
 from sarplan.grid import build_grid
 from sarplan.mission import Mission
-from sarplan.problem import (build_problem, err_basis_cells, fleet_costs, free_from_steps, member_charge_J,
-                             member_cost_keys, reachable_cells)
+from sarplan.problem import (build_problem, err_basis_cells, fleet_costs, free_from_steps, member_cost_keys,
+                             reachable_cells)
 from sarplan.solvers import SolveOutcome, SolverOptions, solve
 from sarplan.solvers.bounds import BoundResult, coverage_upper_bound, lower_bound
 from sarplan.solvers.constructive import greedy_walks, legs_of
@@ -111,7 +111,7 @@ def options_of(mission: Mission) -> SolverOptions:
 
 
 @dataclass(frozen=True)
-class _Sizing:
+class Sizing:
     """What every fleet size shares: the mission, its grid and costs, the joining order."""
 
     mission: Mission
@@ -119,10 +119,20 @@ class _Sizing:
     costs: dict[str, ArcCosts]
     order: tuple[int, ...]
     basis: int
+    _built: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, mission: Mission, grid: Grid, costs: dict[str, ArcCosts]) -> "Sizing":
+        """The Mission Planner's sizing of ``mission`` on ``grid``: its joining order and ERR basis."""
+        return cls(mission, grid, costs, sizing_order(mission, grid, costs), err_basis_cells(mission, grid, costs))
 
     def problem(self, k: int, horizon: int | None = None) -> Problem:
-        """The first ``k`` robots of the joining order, planned within ``horizon`` (default TRT)."""
-        return build_problem(self.mission, k, self.grid, self.costs, horizon, members=self.order, basis_cells=self.basis)
+        """The first ``k`` robots of the joining order, planned within ``horizon`` (default TRT);
+        built once (for its bound and its solve)."""
+        if (k, horizon) not in self._built:
+            self._built[k, horizon] = build_problem(self.mission, k, self.grid, self.costs, horizon,
+                                                    members=self.order, basis_cells=self.basis)
+        return self._built[k, horizon]
 
 
 def plan_mission(
@@ -143,7 +153,7 @@ def plan_mission(
     if grid is None:
         grid, terrain = build_grid(mission)
     costs = fleet_costs(mission, grid)
-    sizing = _Sizing(mission, grid, costs, sizing_order(mission, grid, costs), err_basis_cells(mission, grid, costs))
+    sizing = Sizing.of(mission, grid, costs)
     result = MissionResult(mission, grid, terrain)
     result.reachable_cells = int(reachable_cells(mission, grid, costs).sum())
     tfs, trt = mission.spec.tfs, mission.trt_epochs
@@ -162,7 +172,7 @@ def plan_mission(
             limit = max(MIN_SOLVE_S, share * (deadline - time.perf_counter()))
             tick = (lambda *a, k=k: solve_progress(k, *a)) if solve_progress else None
             out = solver(problem, replace(options, time_limit_s=limit), progress=tick)
-            _check(problem, out)
+            check_plan(problem, out)
         entry = FleetSizeResult(k, problem, out)
         result.tried.append(entry)
         if progress:
@@ -205,12 +215,12 @@ def robot_capacity(mission: Mission, costs: dict[str, ArcCosts], i: int) -> floa
         return 0.0
     epochs = float(np.median(c.epochs[moving]))
     per_cell = float(np.median(c.energy_J[moving])) + float(np.median(c.explore_J)) + 1e-9
-    charge = member_charge_J(mission, member) - member.profile.battery_J * spec.battery.reserve_percent / 100.0
+    charge = member.charge_J - member.profile.battery_J * spec.battery.reserve_percent / 100.0
     by_battery = max(0.0, charge - trt * c.base_epoch_J) / per_cell
     return min(trt / epochs, by_battery)
 
 
-def screen_by_bound(sizing: _Sizing, tfs: int, trt: int, bound_of=lower_bound) -> dict[int, SolveOutcome]:
+def screen_by_bound(sizing: Sizing, tfs: int, trt: int, bound_of=lower_bound) -> dict[int, SolveOutcome]:
     """Fleet sizes a lower bound proves unable to meet ERR within TRT, as SKIPPED outcomes.
 
     The whole fleet is bounded first. Where every robot can afford to wait at its start
@@ -228,7 +238,7 @@ def screen_by_bound(sizing: _Sizing, tfs: int, trt: int, bound_of=lower_bound) -
 
     if bound(tfs).lower_bound_epochs is None:
         lo = tfs + 1
-    elif _can_pad(sizing.problem(tfs), trt):
+    elif all(can_wait(sizing.problem(tfs), trt)):  # every robot can wait: pad with waiting robots
         lo, hi = 1, tfs
         while lo < hi:
             mid = (lo + hi) // 2
@@ -244,15 +254,10 @@ def screen_by_bound(sizing: _Sizing, tfs: int, trt: int, bound_of=lower_bound) -
     return out
 
 
-def _can_pad(problem: Problem, trt: int) -> bool:
-    """True when every robot can stay powered at its start for TRT epochs above its reserve."""
-    return all(r.battery_J - r.reserve_J >= trt * problem.costs[r.profile].base_epoch_J for r in problem.robots)
-
-
 def _interchangeable(mission: Mission, cost: bool = False) -> bool:
     """True when every robot of the fleet has the same figures, start, charge and availability
     (any k of them are alike), and with ``cost`` the same cost."""
-    alike = {(m.start.model_dump_json(), member_charge_J(mission, m), free_from_steps(mission, m), m.cost if cost else 0)
+    alike = {(m.start.model_dump_json(), m.charge_J, free_from_steps(mission, m), m.cost if cost else 0)
              for m in mission.fleet}
     return len(set(member_cost_keys(mission))) == 1 and len(alike) == 1
 
@@ -266,10 +271,10 @@ def _by_composition(mission: Mission) -> bool:
     return not _interchangeable(mission, cost=True) and composition_count(robot_classes(mission)) <= MAX_COMPOSITIONS
 
 
-def _plan_by_composition(result: MissionResult, sizing: _Sizing, options: SolverOptions, deadline: float,
+def _plan_by_composition(result: MissionResult, sizing: Sizing, options: SolverOptions, deadline: float,
                          solver, progress) -> None:
     """Fill ``result`` from the composition search: the answer, and the fleet sizes leading to it."""
-    from sarplan.fleet.composition import SearchContext, search_compositions
+    from sarplan.fleet.composition import SearchContext, record_problem, search_compositions
 
     mission, trt = sizing.mission, sizing.mission.trt_epochs
 
@@ -277,14 +282,16 @@ def _plan_by_composition(result: MissionResult, sizing: _Sizing, options: Solver
         return build_problem(mission, len(members), sizing.grid, sizing.costs, members=members,
                              basis_cells=sizing.basis)
 
-    ctx = SearchContext(problem_of, lower_bound, solver, _check, options, deadline, trt,
+    ctx = SearchContext(problem_of, lower_bound, solver, check_plan, options, deadline, trt,
                         alternatives=mission.spec.sizing.alternatives, progress=progress,
                         capacity=lambda i: robot_capacity(mission, sizing.costs, i))
     search = search_compositions(mission, ctx)
     result.composition = search
-    result.required_cells = problem_of(next(iter(search.records.values())).robots).required_cells
-    target = search.answer if search.answer is not None else tuple(len(c.members) for c in search.classes)
+    full = tuple(len(c.members) for c in search.classes)
+    result.required_cells = record_problem(search.records[full], problem_of).required_cells
+    target = search.answer if search.answer is not None else full
     result.tried = _chain(search, target, problem_of, options, deadline, solver, trt)
+    search.forget_unsolved_problems()
     chain_proven = all(_proven_too_small(e.outcome, trt) for e in result.tried[:-1 if search.answer else None])
     result.minimal_proven = chain_proven and search.minimal_proven
     if search.answer is not None:  # (found by the search, or by the fleet sizes of the whole pool)
@@ -300,23 +307,22 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
     """Fleet sizes 1 .. |target|, each the previous plus one robot of ``target`` (class by class,
     most charge first): every one a composition of the search, with its own outcome; one never
     solved nor ruled out by its own bound is bounded (and solved if the bound does not rule it out)."""
-    from sarplan.fleet.composition import _bound
+    from sarplan.fleet.composition import record_problem, rules_out
 
     klass = {i: k for k, c in enumerate(search.classes) for i in c.members}
     out, counts = [], [0] * len(target)
     for i in search.records[target].robots:  # most capable first, each class most charged first
         counts[klass[i]] += 1
         rec = search.records[tuple(counts)]
-        problem = rec.problem or problem_of(rec.robots)
-        if rec.outcome is None and _bound(search, _BoundOnly(problem_of), rec.counts):
+        problem = record_problem(rec, problem_of)
+        if rec.outcome is None and rules_out(search, rec.counts, problem_of, lower_bound):
             b = search.bounds[rec.counts]
             rec.status, rec.reason = "bound", b.reason
             rec.outcome = SolveOutcome(Status.SKIPPED, None, None, 0.0, "bound: " + b.reason, "bound")
         elif rec.outcome is None:
             limit = max(MIN_SOLVE_S, 0.5 * (deadline - time.perf_counter()))
             rec.outcome = solver(problem, replace(options, time_limit_s=limit))
-            _check(problem, rec.outcome)
-        rec.problem = problem
+            check_plan(problem, rec.outcome)
         out.append(FleetSizeResult(rec.size, problem, rec.outcome))
         plan = rec.outcome.plan
         if plan is not None and plan.done_by(trt):  # the search ran out of time before this one
@@ -326,12 +332,6 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
     return out
 
 
-@dataclass(frozen=True)
-class _BoundOnly:
-    """The part of a search context that bounding needs."""
-
-    problem_of: object
-    bound_of: object = lower_bound
 # --- end fleet composition ---
 
 
@@ -354,11 +354,11 @@ def _without_idle(entry: FleetSizeResult) -> FleetSizeResult:
     if kept.mission_epochs != plan.mission_epochs or not kept.meets_err or not battery_ok(sub, kept):
         return entry
     out = replace(entry.outcome, plan=kept)
-    _check(sub, out)
+    check_plan(sub, out)
     return FleetSizeResult(len(busy), sub, out)
 
 
-def _explain_and_best_efforts(result: MissionResult, sizing: _Sizing, options: SolverOptions, deadline: float,
+def _explain_and_best_efforts(result: MissionResult, sizing: Sizing, options: SolverOptions, deadline: float,
                               solver=solve) -> None:
     """Why no fleet size met the goal, and what all TFS robots can do instead."""
     mission, last = sizing.mission, result.tried[-1]
@@ -373,7 +373,7 @@ def _explain_and_best_efforts(result: MissionResult, sizing: _Sizing, options: S
     problem = sizing.problem(tfs, horizon)
     left = max(MIN_SOLVE_S, 0.5 * (deadline - time.perf_counter()))
     out = solver(problem, replace(options, time_limit_s=left, energy_tiebreak=False))
-    _check(problem, out)
+    check_plan(problem, out)
     if out.plan is not None:
         result.best_effort = FleetSizeResult(tfs, problem, out)
         if out.plan.done_by(trt):  # the sizing loop ran out of time; this plan answers
@@ -405,7 +405,7 @@ def most_coverage(problem: Problem, options: SolverOptions, deadline: float,
         ask = replace(problem, required_cells=mid)
         out = solver(ask, replace(options, time_limit_s=max(MIN_SOLVE_S, left / 3), energy_tiebreak=False))
         if out.plan is not None:
-            _check(ask, out)
+            check_plan(ask, out)
             best_plan, lo = out.plan, int(out.plan.coverage[-1])
         elif out.status is Status.INFEASIBLE:
             hi = mid - 1
@@ -417,7 +417,7 @@ def most_coverage(problem: Problem, options: SolverOptions, deadline: float,
     reason = f"at most {hi} cells can be explored by {problem.span(horizon)} (bound)"
     info = SolveInfo(Status.INFEASIBLE, "most coverage", None, 0.0, reason, best_plan.info.energy_status)
     out = SolveOutcome(Status.INFEASIBLE, replace(best_plan, info=info), None, 0.0, reason, "most coverage")
-    _check(capped, out)
+    check_plan(capped, out)
     return FleetSizeResult(len(problem.robots), capped, out), hi
 
 
@@ -443,7 +443,8 @@ def _greedy_coverage(problem: Problem, target: int, seed: int) -> tuple[Plan | N
     return best, best_n
 
 
-def _check(problem: Problem, out: SolveOutcome) -> None:
+def check_plan(problem: Problem, out: SolveOutcome) -> None:
+    """Raise PlanInvalidError when the outcome's plan fails the independent validator."""
     if out.plan is None:
         return
     rep = validate_plan(problem, out.plan)
@@ -451,5 +452,5 @@ def _check(problem: Problem, out: SolveOutcome) -> None:
         raise PlanInvalidError("solver produced an invalid plan:\n" + "\n".join(rep.errors[:10]))
 
 
-__all__ = ["plan_mission", "MissionResult", "FleetSizeResult", "PlanInvalidError", "options_of", "sizing_order",
-           "screen_by_bound", "most_coverage"]
+__all__ = ["plan_mission", "MissionResult", "FleetSizeResult", "PlanInvalidError", "Sizing", "check_plan", "options_of",
+           "sizing_order", "screen_by_bound", "most_coverage"]

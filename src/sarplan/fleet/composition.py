@@ -34,7 +34,7 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
-from sarplan.problem import free_from_steps, member_charge_J, member_cost_keys
+from sarplan.problem import free_from_steps, member_cost_keys
 from sarplan.solvers import SolveOutcome, SolverOptions
 from sarplan.solvers.bounds import BoundResult
 from sarplan.types import Problem, Status
@@ -146,6 +146,12 @@ class CompositionSearch:
 
         return {c for c in key if not beaten(c)}
 
+    def forget_unsolved_problems(self) -> None:
+        """Drop the problems built only for a bound (a composition never solved keeps none)."""
+        for r in self.records.values():
+            if r.outcome is None:
+                r.problem = None
+
 
 def robot_classes(mission) -> tuple[RobotClass, ...]:
     """The pool's classes, in an order that does not depend on how the fleet is listed."""
@@ -156,8 +162,7 @@ def robot_classes(mission) -> tuple[RobotClass, ...]:
         groups.setdefault(sig, []).append(i)
     out = []
     for sig in sorted(groups):
-        members = sorted(groups[sig], key=lambda i: (-member_charge_J(mission, mission.fleet[i]),
-                                                     mission.fleet[i].robot_id))
+        members = sorted(groups[sig], key=lambda i: (-mission.fleet[i].charge_J, mission.fleet[i].robot_id))
         out.append(RobotClass(sig[0], tuple(members)))
     return tuple(out)
 
@@ -194,7 +199,7 @@ def search_compositions(mission, ctx: SearchContext) -> CompositionSearch:
             robots = tuple(i for i in order if i in chosen)
             s.records[counts] = CompositionRecord(counts, robots, cost=sum(mission.fleet[i].cost for i in robots))
     full = tuple(len(c.members) for c in classes)
-    s.waitable = _waitable(classes, s.records[full].robots, ctx.problem_of(s.records[full].robots), ctx.trt)
+    s.waitable = _waitable(classes, s.records[full].robots, record_problem(s.records[full], ctx.problem_of), ctx.trt)
     t0 = time.perf_counter()
     _bound_phase(s, ctx, full)
     s.bound_time_s = time.perf_counter() - t0
@@ -216,13 +221,26 @@ def _joining_order(classes: tuple[RobotClass, ...], capacity) -> list[int]:
     return [next(slots[key[i][1]]) for i in order]
 
 
-def _bound(s: CompositionSearch, ctx: SearchContext, counts: tuple[int, ...]) -> bool:
+def record_problem(r: CompositionRecord, problem_of: Callable[[tuple[int, ...]], Problem]) -> Problem:
+    """The composition's problem within TRT, built once for its bound and its solve."""
+    if r.problem is None:
+        r.problem = problem_of(r.robots)
+    return r.problem
+
+
+def rules_out(s: CompositionSearch, counts: tuple[int, ...], problem_of: Callable[[tuple[int, ...]], Problem],
+              bound_of: Callable[[Problem], BoundResult]) -> bool:
     """Bound one composition (once); True when the bound rules it out."""
     if counts not in s.bounds:
-        s.bounds[counts] = ctx.bound_of(ctx.problem_of(s.records[counts].robots))
+        s.bounds[counts] = bound_of(record_problem(s.records[counts], problem_of))
         if s.bounds[counts].lower_bound_epochs is None:
             s.tops.append(counts)
     return s.bounds[counts].lower_bound_epochs is None
+
+
+def _bound(s: CompositionSearch, ctx: SearchContext, counts: tuple[int, ...]) -> bool:
+    """``rules_out`` with the search context's problems and bound."""
+    return rules_out(s, counts, ctx.problem_of, ctx.bound_of)
 
 
 def _bound_phase(s: CompositionSearch, ctx: SearchContext, full: tuple[int, ...]) -> None:
@@ -293,7 +311,7 @@ def _preference(names: tuple[str, ...], r: CompositionRecord, prefer: str) -> tu
 
 def _solve_one(s: CompositionSearch, ctx: SearchContext, r: CompositionRecord, limit: float) -> None:
     """Solve one composition within ``limit`` seconds and record how it ended."""
-    r.problem = ctx.problem_of(r.robots)
+    record_problem(r, ctx.problem_of)
     out = ctx.solver(r.problem, replace(ctx.options, time_limit_s=limit))
     ctx.check(r.problem, out)
     r.outcome = out
@@ -312,10 +330,14 @@ def _solve_one(s: CompositionSearch, ctx: SearchContext, r: CompositionRecord, l
 def _waitable(classes: tuple[RobotClass, ...], robots: tuple[int, ...], full: Problem, trt: int) -> tuple[int, ...]:
     """Per class, how many of its most charged robots can stay powered at their start through
     TRT above their reserve (``full``: the problem of the whole pool, its robots ``robots``)."""
-    spec = dict(zip(robots, full.robots))
-    can = {i: r.battery_J - r.reserve_J >= trt * full.costs[r.profile].base_epoch_J for i, r in spec.items()}
+    can = dict(zip(robots, can_wait(full, trt)))
     return tuple(next((p for p, i in enumerate(c.members) if not can[i]), len(c.members)) for c in classes)
 
 
+def can_wait(problem: Problem, trt: int) -> tuple[bool, ...]:
+    """Per robot of ``problem``: True when it can stay powered at its start for ``trt`` epochs above its reserve."""
+    return tuple(r.battery_J - r.reserve_J >= trt * problem.costs[r.profile].base_epoch_J for r in problem.robots)
+
+
 __all__ = ["RobotClass", "CompositionRecord", "CompositionSearch", "SearchContext", "robot_classes",
-           "search_compositions", "composition_count", "MAX_COMPOSITIONS"]
+           "search_compositions", "composition_count", "record_problem", "rules_out", "can_wait", "MAX_COMPOSITIONS"]
