@@ -40,6 +40,7 @@ from sarplan.validate import validate_plan
 
 SIZE_SHARE = 0.5  # share of the time left that one fleet size may use
 LAST_SIZE_SHARE = 0.75  # ... the whole fleet (the rest is for the best efforts)
+BEST_EFFORT_SHARE = 0.5  # share of the time left that the most-coverage best effort's solve may use
 COVERAGE_RUNS = 64  # greedy runs for the most-coverage best effort
 COVERAGE_PROBES = 6  # solves that try to explore more than the greedy runs did
 
@@ -320,7 +321,7 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
             rec.status, rec.reason = "bound", b.reason
             rec.outcome = SolveOutcome(Status.SKIPPED, None, None, 0.0, "bound: " + b.reason, "bound")
         elif rec.outcome is None:
-            limit = max(MIN_SOLVE_S, 0.5 * (deadline - time.perf_counter()))
+            limit = max(MIN_SOLVE_S, SIZE_SHARE * (deadline - time.perf_counter()))
             rec.outcome = solver(problem, replace(options, time_limit_s=limit))
             check_plan(problem, rec.outcome)
         out.append(FleetSizeResult(rec.size, problem, rec.outcome))
@@ -371,7 +372,7 @@ def _explain_and_best_efforts(result: MissionResult, sizing: Sizing, options: So
                          f"proven impossible ({last.outcome.reason})")
     horizon = mission.best_effort_horizon_epochs
     problem = sizing.problem(tfs, horizon)
-    left = max(MIN_SOLVE_S, 0.5 * (deadline - time.perf_counter()))
+    left = max(MIN_SOLVE_S, BEST_EFFORT_SHARE * (deadline - time.perf_counter()))
     out = solver(problem, replace(options, time_limit_s=left, energy_tiebreak=False))
     check_plan(problem, out)
     if out.plan is not None:
