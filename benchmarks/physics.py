@@ -45,8 +45,8 @@ def mission(site: str, profile: str = "wheeled", speed: float = 0.4, single: boo
     path = ROOT / "examples" / f"paper-terrain-{site}-wheeled.yaml"
     data = yaml.safe_load(path.read_text())
     member = {"profile": profile, "speed_mps": speed}
-    if site == "montserrat":  # a calibrated profile keeps its measured climbing limit
-        member["overrides"] = {k: v for k, v in STEEP_SITE.items() if k == "max_tilt_deg" or profile != CALIBRATED}
+    if site == "montserrat" and profile != CALIBRATED:  # the calibrated profile keeps its measured limits
+        member["overrides"] = dict(STEEP_SITE)
     data["fleet"] = [member]
     data["speed_mps"] = speed
     if single:  # one robot exploring 75 %, no TRT cap (the paper's one-robot runs)

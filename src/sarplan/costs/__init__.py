@@ -114,6 +114,7 @@ class _EdgeTerrain:
     length: float  # horizontal length of each arc (m)
     dz: np.ndarray  # (e, n_sub) rise of each sub-segment (m), forward
     ground_rad: np.ndarray  # (e,) steepest full-gradient slope under the robot along the arc
+    cross_rad: np.ndarray  # (e, n_sub) roll of the ground under each sub-segment (side slope), unsigned
 
 
 def _gradient(grid: Grid) -> tuple[np.ndarray, np.ndarray, float] | None:
@@ -130,23 +131,38 @@ def _gradient(grid: Grid) -> tuple[np.ndarray, np.ndarray, float] | None:
     return gy, gx, spacing
 
 
+def _gradient_at(grad, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(dz/dx, dz/dy) of the fine raster, bilinear at local points ``xy[..., 2]`` (shape ``xy[..., 0]``)."""
+    gy, gx, spacing = grad
+    coords = [(xy[..., 1] / spacing - 0.5).ravel(), (xy[..., 0] / spacing - 0.5).ravel()]
+    sy = ndimage.map_coordinates(gy, coords, order=1, mode="nearest")
+    sx = ndimage.map_coordinates(gx, coords, order=1, mode="nearest")
+    return sx.reshape(xy.shape[:-1]), sy.reshape(xy.shape[:-1])
+
+
 def ground_slope(grid: Grid, xy: np.ndarray, grad=None) -> np.ndarray:
     """Full-gradient slope ``arctan(|grad z|)`` (rad) at local points ``xy[..., 2]``."""
     grad = _gradient(grid) if grad is None else grad
     if grad is None:
         return np.zeros(xy.shape[:-1])
-    gy, gx, spacing = grad
-    coords = [(xy[..., 1] / spacing - 0.5).ravel(), (xy[..., 0] / spacing - 0.5).ravel()]
-    sy = ndimage.map_coordinates(gy, coords, order=1, mode="nearest")
-    sx = ndimage.map_coordinates(gx, coords, order=1, mode="nearest")
-    return np.arctan(np.hypot(sx, sy)).reshape(xy.shape[:-1])
+    return np.arctan(np.hypot(*_gradient_at(grad, xy)))
+
+
+def roll_angle(gx: np.ndarray, gy: np.ndarray, heading_xy) -> np.ndarray:
+    """Roll (rad, unsigned) of a body on ground of gradient (gx, gy) heading along the unit
+    vector ``heading_xy``: ``sin(roll) = g_across / (sqrt(1 + |g|^2) sqrt(1 + g_along^2))``."""
+    ux, uy = heading_xy
+    across, along = uy * gx - ux * gy, ux * gx + uy * gy
+    s = np.abs(across) / np.sqrt((1.0 + gx * gx + gy * gy) * (1.0 + along * along))
+    return np.arcsin(np.minimum(s, 1.0))
 
 
 def _edge_terrain(grid: Grid, dr: int, dc: int, grad) -> list[_EdgeTerrain]:
     """The arcs of direction (dr, dc), in chunks of at most ``EDGE_CHUNK`` arcs.
 
     Each arc is sampled at ``n_sub + 1`` points (both cell centres included): the rise of
-    every sub-segment, and the steepest full-gradient slope at any sample point.
+    every sub-segment, the steepest full-gradient slope at any sample point, and the roll of
+    the ground under every sub-segment (the mean of its two ends).
     """
     a_all, b_all = _edges(grid, dr, dc)
     diag = bool(dr and dc)
@@ -154,13 +170,20 @@ def _edge_terrain(grid: Grid, dr: int, dc: int, grad) -> list[_EdgeTerrain]:
     n_sub = int(np.ceil(max(SUBSTEPS_PER_CELL, grid.samples_per_cell) * (np.sqrt(2.0) if diag else 1.0)))
     frac = np.linspace(0.0, 1.0, n_sub + 1)
     centres = grid.centres_xy()
+    heading = np.array([dc, dr], float) / np.hypot(dc, dr)
     out = []
     for i in range(0, a_all.size, EDGE_CHUNK):
         a, b = a_all[i:i + EDGE_CHUNK], b_all[i:i + EDGE_CHUNK]
         pts = centres[a][:, None, :] + (centres[b] - centres[a])[:, None, :] * frac[None, :, None]
         dz = np.diff(sample_elevation(grid, pts), axis=1)  # (edges, n_sub)
-        ground = ground_slope(grid, pts, grad).max(axis=1)
-        out.append(_EdgeTerrain(a, b, length, dz, ground))
+        if grad is None:
+            ground, cross = np.zeros(a.size), np.zeros(dz.shape)
+        else:
+            gx, gy = _gradient_at(grad, pts)
+            ground = np.arctan(np.hypot(gx, gy)).max(axis=1)
+            roll = roll_angle(gx, gy, heading)
+            cross = (roll[:, 1:] + roll[:, :-1]) / 2
+        out.append(_EdgeTerrain(a, b, length, dz, ground, cross))
     return out
 
 
@@ -199,8 +222,8 @@ def arc_costs(
                 theta = sign * np.arctan2(et.dz, dh)
                 along, stands = _passable(et, theta, profile)
                 ok = along & stands
-                speed = profile.speed_on_grade(theta[ok], speed_mps)
-                energy = profile.motion_energy_J(seg[ok], theta[ok], speed).sum(axis=1)
+                speed = profile.speed_on_grade(theta[ok], speed_mps, et.cross_rad[ok])
+                energy = profile.motion_energy_J(seg[ok], theta[ok], speed, et.cross_rad[ok]).sum(axis=1)
                 travel_s = (seg[ok] / speed).sum(axis=1)
                 parts.append((s_[ok], d_[ok], travel_s, energy, np.full(int(ok.sum()), et.length)))
     cat = lambda i, dt: np.concatenate([p[i] for p in parts]).astype(dt) if parts else np.zeros(0, dt)  # noqa: E731
@@ -209,7 +232,8 @@ def arc_costs(
         np.full(grid.n_cells, float(epoch_s))
     if continuous:
         travel = travel + profile.dwell_s
-    epochs, bound = _durations(travel, epoch_s, "physical" if continuous else moves, continuous)
+    bound_travel, travel = travel, travel + profile.move_overhead_s  # the bound never assumes the overhead
+    epochs, bound = _durations(travel, epoch_s, "physical" if continuous else moves, continuous, bound_travel)
 
     waits = np.flatnonzero(~grid.blocked.reshape(-1))
     p = profile.power_W
@@ -230,10 +254,12 @@ def arc_costs(
     )
 
 
-def _durations(travel_s: np.ndarray, step_s: float, moves: str, continuous: bool) -> tuple[np.ndarray, np.ndarray]:
+def _durations(travel_s: np.ndarray, step_s: float, moves: str, continuous: bool,
+               bound_travel_s: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(steps each move takes, steps the bound may assume): ``paper`` one each; ``physical`` the
-    travel time rounded up; in continuous timing the bound's rounded down (at least one
-    step; see ``limits``), in epoch timing the rounded-up epochs are the model itself."""
+    travel time rounded up; in continuous timing the bound's (``bound_travel_s``, default the
+    travel time) rounded down (at least one step; see ``limits``), in epoch timing the
+    rounded-up epochs are the model itself."""
     if moves == "paper":
         one = np.ones(travel_s.size, dtype=np.int64)
         return one, one
@@ -243,7 +269,8 @@ def _durations(travel_s: np.ndarray, step_s: float, moves: str, continuous: bool
     up = np.clip(np.ceil(ratio - 1e-9), 1, cap).astype(np.int64)
     if not continuous:
         return up, up
-    down = np.clip(np.floor(ratio + 1e-9), 1, cap).astype(np.int64)
+    low = ratio if bound_travel_s is None else bound_travel_s / step_s
+    down = np.clip(np.floor(low + 1e-9), 1, cap).astype(np.int64)
     return up, np.minimum(up, down)
 
 

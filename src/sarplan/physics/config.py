@@ -63,6 +63,10 @@ class ControllerConfig:
     speed_kp: float = 0.5  # wheel torque per rad/s of wheel speed error (N m s)
     speed_ki: float = 2.5  # integral gain (N m per rad of accumulated wheel angle error)
     slow_down_m: float = 0.3  # approach: speed ramps down over this distance to the centre
+    # wheeled: the commanded forward speed and yaw rate change at most this fast (a step from
+    # rest saturates the wheel torque, and on a side slope the unloaded uphill wheel spins)
+    max_accel_mps2: float = 0.5
+    max_yaw_accel_radps2: float = 2.0
     min_approach_mps: float = 0.08
     leg_timeout_factor: float = 6.0  # a leg taking this times its predicted time (+30 s) fails
     leg_timeout_extra_s: float = 30.0

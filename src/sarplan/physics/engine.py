@@ -105,12 +105,12 @@ class RobotOutcome:
 class _Robot:
     """Controller state and bookkeeping of one robot in the engine."""
 
-    def __init__(self, run: RobotRun, model, grid: Grid, engine: EngineConfig, ctl: ControllerConfig):
+    def __init__(self, run: RobotRun, model, centres: np.ndarray, engine: EngineConfig, ctl: ControllerConfig):
         self.run, self.engine, self.ctl = run, engine, ctl
         self.wheeled = isinstance(run.profile.motion, WheeledPhysics)
         self.body = model.body(run.robot_id).id
         self.root = model.joint(f"{run.robot_id}_root").dofadr[0]
-        self.centres = grid.centres_xy()
+        self.centres = centres
         name = run.robot_id
         if self.wheeled:
             self.wq = [model.joint(f"{name}_wheel{i}").qposadr[0] for i in (0, 1)]
@@ -118,6 +118,7 @@ class _Robot:
             self.cv = [model.joint(f"{name}_caster{i}").dofadr[0] for i in (0, 1)]
             self.act = [model.actuator(f"{name}_m{i}").id for i in (0, 1)]
             self.integral = np.zeros(2)
+            self.cmd = [0.0, 0.0]  # forward speed and yaw rate the wheels are driven at (ramped)
         else:
             self.act = [model.actuator(f"{name}_{a}").id for a in ("fx", "fy", "tz")]
             self.integral = np.zeros(2)
@@ -156,6 +157,13 @@ class _Robot:
         return self.centres[leg.dst]
 
 
+def _ramp(cmd: list, v: float, w: float, dv: float, dw: float) -> tuple[float, float]:
+    """Move ``cmd`` (forward speed, yaw rate) towards (v, w) by at most (dv, dw); the new command."""
+    cmd[0] += max(-dv, min(dv, v - cmd[0]))
+    cmd[1] += max(-dw, min(dw, w - cmd[1]))
+    return cmd[0], cmd[1]
+
+
 class Engine:
     """A MuJoCo world of one grid and the robots to drive on it."""
 
@@ -164,11 +172,12 @@ class Engine:
         self.cfg = engine or EngineConfig()
         self.ctl = controller or ControllerConfig()
         self.grid = grid
+        self.centres = grid.centres_xy()  # once: the control path reads it every step
         self.terrain = terrain or terrain_of(grid, self.cfg, seed)
         parts = []
         for run in runs:
-            xy = grid.centres_xy()[run.start_cell]
-            yaw = self._first_heading(grid, run)
+            xy = self.centres[run.start_cell]
+            yaw = self._first_heading(run)
             if isinstance(run.profile.motion, WheeledPhysics):
                 frame = ground_frame(self.terrain, xy, yaw, wheeled_footprint(self.cfg))
                 parts.append(wheeled_xml(run.robot_id, run.profile, self.cfg, xy, frame))
@@ -178,14 +187,14 @@ class Engine:
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         set_heights(self.model, self.terrain)
         self.data = mujoco.MjData(self.model)
-        self.robots = [_Robot(r, self.model, grid, self.cfg, self.ctl) for r in runs]
+        self.robots = [_Robot(r, self.model, self.centres, self.cfg, self.ctl) for r in runs]
         self._wheel_of_geom = self._contact_map()
         mujoco.mj_forward(self.model, self.data)
         self.settle()
 
-    def _first_heading(self, grid: Grid, run: RobotRun) -> float:
+    def _first_heading(self, run: RobotRun) -> float:
         """Start facing the first move."""
-        c = grid.centres_xy()
+        c = self.centres
         for leg in run.legs:
             if leg.dst != leg.src:
                 d = c[leg.dst] - c[leg.src]
@@ -279,8 +288,8 @@ class Engine:
         if nxt.src == nxt.dst or nxt.depart_s > t + self.ctl.slow_down_m / max(rb.run.speed_mps, 1e-3) \
                 or rb.run.profile.dwell_s > 0:
             return False
-        a, b = self.grid.centres_xy()[[cur.src, cur.dst, nxt.dst]][:2], self.grid.centres_xy()[[cur.dst, nxt.dst]]
-        u, w = a[1] - a[0], b[1] - b[0]
+        c = self.centres
+        u, w = c[cur.dst] - c[cur.src], c[nxt.dst] - c[cur.dst]
         turn = math.atan2(u[0] * w[1] - u[1] * w[0], float(u @ w))
         return abs(turn) < self.ctl.turn_in_place_rad
 
@@ -294,6 +303,7 @@ class Engine:
 
         Plain floats (two wheels): small numpy arrays cost more than the arithmetic here."""
         d, e, c = self.data, self.cfg, self.ctl
+        v, yaw_rate = _ramp(rb.cmd, v, yaw_rate, c.max_accel_mps2 * dt, c.max_yaw_accel_radps2 * dt)
         r, lim, half = e.wheel_radius_m, e.torque_limit_Nm, yaw_rate * e.track_m / 2
         # wheel0 is the left one (+y): a positive (counter-clockwise) yaw rate slows it
         have = (float(d.qvel[rb.wv[0]]), float(d.qvel[rb.wv[1]]))
@@ -464,10 +474,10 @@ class Engine:
         tilt = rb.tilt_deg(self.data)
         rb.cur.max_tilt_deg = max(rb.cur.max_tilt_deg, tilt)
         rb.cur.max_speed_mps = max(rb.cur.max_speed_mps, rb.speed(self.data))
-        if tilt > p.tilt_limit_deg:
+        if tilt > p.attitude_limit_deg:
             rb.tilt_since = self.data.time if rb.tilt_since is None else rb.tilt_since
             if self.data.time - rb.tilt_since >= self.cfg.tilt_check_s:
-                self._finish(rb, f"stopped: tilt {tilt:.1f} deg > limit {p.tilt_limit_deg:g} deg")
+                self._finish(rb, f"stopped: tilt {tilt:.1f} deg > limit {p.attitude_limit_deg:g} deg")
         else:
             rb.tilt_since = None
 

@@ -50,6 +50,11 @@ class WheeledPhysics(_Strict):
     # share of the battery's power that reaches the wheels (motors, gears, drivers); 1: the
     # paper's equation as it stands (its mu 0.1 is already the battery's 7.4 J/m on flat)
     efficiency: Real(ge=L.MIN_EFFICIENCY, le=1) = Field(default=1.0, description="motor efficiency")
+    # side slopes (roll phi of the ground under the track): None, the paper's equation, which
+    # sees only the grade along the track; a number k, the side slope is modelled: rolling
+    # resistance on the normal load m g cos(theta) cos(phi), and lateral-slip drag k m g sin^2(phi)
+    # (the tyres carry the side force m g sin(phi) at a slip angle proportional to it)
+    side_slip: Real(ge=0, le=L.MAX_MU) | None = Field(default=None, description="side-slope drag coefficient")
 
 
 class SlopeRegression(_Strict):
@@ -100,10 +105,17 @@ class RobotProfile(_Strict):
     max_climb_deg: Real(gt=0, le=60) = 20.0
     # steepest ground it can stand on in any heading (side slope / stand-on limit); None: max_climb_deg
     max_tilt_deg: Real(gt=0, le=60) | None = None
+    # steepest the robot's body may tilt (from level, any direction) while it drives or turns:
+    # its tipping/attitude limit, which the physics engine enforces; None: the tilt limit
+    max_attitude_deg: Real(gt=0, le=90) | None = None
     # mechanical/electrical power available for motion: caps the speed uphill (None: no cap)
     motor_power_W: Real(ge=L.MIN_POWER_W, le=L.MAX_POWER_W) | None = None
     # continuous timing: a scan stop at every cell centre reached (s), sensors on (docs/timing.md)
     dwell_s: Real(ge=0, le=L.MAX_DWELL_S) = 0.0
+    # time (s) a move from rest to rest takes beyond its travel at speed (speeding up, slowing
+    # down to the cell centre): added to every move's duration, not to the bound's (a move
+    # that goes straight on without stopping does not pay it); 0: none
+    move_overhead_s: Real(ge=0, le=L.MAX_DWELL_S) = 0.0
     components_W: dict[StrictStr, Power] = Field(default_factory=dict, max_length=L.MAX_TABLE_ROWS)
     # time (s) to lie down or to stand up (legged robots; execution: break-even of lying down when idle)
     pose_transition_s: Real(ge=0, le=60) | None = None
@@ -127,6 +139,11 @@ class RobotProfile(_Strict):
         return self.max_climb_deg if self.max_tilt_deg is None else self.max_tilt_deg
 
     @property
+    def attitude_limit_deg(self) -> float:
+        """Steepest body tilt (deg) allowed while driving: ``max_attitude_deg`` or the tilt limit."""
+        return self.tilt_limit_deg if self.max_attitude_deg is None else self.max_attitude_deg
+
+    @property
     def total_mass_kg(self) -> float:
         """Robot plus payload mass (kg)."""
         return self.mass_kg + self.payload_kg
@@ -137,31 +154,40 @@ class RobotProfile(_Strict):
             raise TypeError(f"profile {self.name!r} has no slope table")
         return _line_fit(tuple(map(tuple, self.motion.slope_table_deg_W)))
 
-    def motion_energy_J(self, length_m, grade_rad, speed_mps) -> np.ndarray:
-        """Motion energy (J) to travel ``length_m`` on a constant ``grade_rad`` at ``speed_mps``.
+    def motion_energy_J(self, length_m, grade_rad, speed_mps, cross_rad=0.0) -> np.ndarray:
+        """Motion energy (J) to travel ``length_m`` on a constant ``grade_rad`` at ``speed_mps``,
+        across a side slope of ``cross_rad`` (the ground's roll under the track).
 
-        Wheeled: (mu m g cos + m g sin) * length / efficiency, recovered downhill only with
-        ``regen_efficiency`` (a share of the mechanical work gravity gives back). Slope regression: P(theta) * f(v) * length / v.
+        Wheeled: (mu m g cos + m g sin) * length / efficiency (with ``side_slip`` k set:
+        mu m g cos cos(cross) + m g sin + k m g sin^2(cross)), recovered downhill only with
+        ``regen_efficiency`` (a share of the mechanical work gravity gives back). Slope
+        regression: P(theta) * f(v) * length / v.
         Vectorised over all arguments.
         """
         length = np.asarray(length_m, dtype=float)
         v = np.asarray(speed_mps, dtype=float)
-        work = self.motion_power_W(grade_rad, v) * length / v
+        work = self.motion_power_W(grade_rad, v, cross_rad) * length / v
         if isinstance(self.motion, WheeledPhysics):
             return np.where(work >= 0, work, self.motion.regen_efficiency * work)
         return work
 
-    def motion_power_W(self, grade_rad, speed_mps) -> np.ndarray:
-        """Motion power (W) at ``speed_mps`` on ``grade_rad`` (vectorised).
+    def motion_power_W(self, grade_rad, speed_mps, cross_rad=0.0) -> np.ndarray:
+        """Motion power (W) at ``speed_mps`` on ``grade_rad`` across a side slope of ``cross_rad`` (vectorised).
 
         Wheeled: the battery's power, wheel power / ``efficiency``, where the wheels must push;
         negative where gravity outweighs rolling resistance: the mechanical power gravity gives
-        back (``regen_efficiency`` says what share of it reaches the battery)."""
+        back (``regen_efficiency`` says what share of it reaches the battery). With ``side_slip``
+        set, the side slope ``cross_rad`` enters (``motion_energy_J``); otherwise, and for a
+        slope-regression profile, it is ignored."""
         theta = np.asarray(grade_rad, dtype=float)
         v = np.asarray(speed_mps, dtype=float)
         m = self.motion
         if isinstance(m, WheeledPhysics):
-            wheel = self.total_mass_kg * G * (m.mu * np.cos(theta) + np.sin(theta)) * v
+            force = m.mu * np.cos(theta) + np.sin(theta)
+            if m.side_slip is not None:
+                phi = np.asarray(cross_rad, dtype=float)
+                force = m.mu * np.cos(theta) * np.cos(phi) + np.sin(theta) + m.side_slip * np.sin(phi) ** 2
+            wheel = self.total_mass_kg * G * force * v
             return np.where(wheel > 0, wheel / m.efficiency, wheel)
         return self._slope_power(theta) * self._speed_factor(v)
 
@@ -174,18 +200,18 @@ class RobotProfile(_Strict):
         deg = np.maximum(np.degrees(theta), lowest)
         return np.maximum(intercept + per_deg * deg, 0.0)
 
-    def speed_on_grade(self, grade_rad, speed_mps: float) -> np.ndarray:
-        """Speed (m/s) the motors allow on ``grade_rad``: the nominal speed, or less uphill.
+    def speed_on_grade(self, grade_rad, speed_mps: float, cross_rad=0.0) -> np.ndarray:
+        """Speed (m/s) the motors allow on ``grade_rad`` (across ``cross_rad``): the nominal speed, or less uphill.
 
         With ``motor_power_W`` set, the speed is the largest v <= ``speed_mps`` whose motion
         power fits in it (the paper's Gazebo runs show this slow-down on slopes), and at
         least ``limits.MIN_SPEED_MPS`` (so that every travel time is finite).
         """
         theta = np.asarray(grade_rad, dtype=float)
-        v = np.full(theta.shape, float(speed_mps))
+        v = np.full(np.broadcast_shapes(theta.shape, np.shape(cross_rad)), float(speed_mps))
         if self.motor_power_W is None:
             return v
-        need = self.motion_power_W(theta, v)
+        need = self.motion_power_W(theta, v, cross_rad)
         over = need > self.motor_power_W
         if not over.any():
             return v
