@@ -830,7 +830,10 @@ def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: b
     if as_json:
         sys.stdout.write(json.dumps({"profile": str(path), "mu": fit.mu, "efficiency": fit.efficiency,
                                      "flat_J_per_m": fit.rolling_J_per_m, "motor_power_W": fit.motor_power_W,
-                                     "max_error": fit.max_error, "climb_limit_deg": fit.climb_limit_deg}) + "\n")
+                                     "max_error": fit.max_error, "climb_limit_deg": fit.climb_limit_deg,
+                                     "side_slip": fit.side_slip, "tilt_limit_deg": fit.tilt_limit_deg,
+                                     "attitude_limit_deg": fit.attitude_limit_deg,
+                                     "move_overhead_s": fit.move_overhead_s}) + "\n")
         return
     for r in fit.runs:
         out.print(f"{r.slope_deg:5.1f} deg: {r.speed_mps:.3f} m/s, {r.energy_per_m:.2f} J/m, {r.power_W:.2f} W")
@@ -839,6 +842,11 @@ def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: b
               f"{100 * fit.max_error:.2f} %")
     out.print("steepest climb from rest: " + ("beyond the search" if fit.climb_limit_deg is None
                                                else f"{fit.climb_limit_deg:.1f} deg"))
+    for r in fit.side_runs:
+        out.print(f"{r.slope_deg:5.1f} deg side slope: {r.speed_mps:.3f} m/s, {r.energy_per_m:.2f} J/m")
+    out.print(f"side slip {fit.side_slip:.4f}; steepest side slope driven and turned on: "
+              + ("beyond the search" if fit.tilt_limit_deg is None else f"{fit.tilt_limit_deg:.1f} deg")
+              + f" (body within {fit.attitude_limit_deg:g} deg); start-stop overhead {fit.move_overhead_s:.2f} s per move")
     out.print(f"wrote {_u(path)}")
 def _simulate_in_engine(engine: str, mission_file: Path, plan_file, events_file, runs: int, seed: int, out_dir,
                         as_json: bool, scheduler, nominal: bool, quiet: bool = False) -> None:
