@@ -21,12 +21,13 @@ the side force at a slip angle proportional to it, and holding the line costs it
 
 Tilt limit: the steepest side slope on which the robot drives along the contour and turns
 on the spot to drive back (both ways), its body never past its attitude limit and no leg
-stalled (bisection to ``TILT_TOL_DEG``). Turning on the spot, the robot faces up and down
+stalled (a scan in steps of ``TILT_TOL_DEG``). Turning on the spot, the robot faces up and down
 the slope: beyond its climbing traction its driven wheels slip and it slides.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -45,10 +46,10 @@ STEADY_SKIP_M = 4.0  # left out at either end of the leg (start-up, approach)
 SLOW_SHARE = 0.97  # a run slower than this share of the nominal speed is power limited
 CLIMB_LEG_CELLS = 4  # the climbing test: an 8 m leg from rest
 CLIMB_TIMEOUT_FACTOR = 3.0  # a climb taking 3x its nominal time (+30 s) fails
-CLIMB_SEARCH_DEG = (15.0, 45.0)  # bisection bounds of the steepest climb
+CLIMB_SEARCH_DEG = (15.0, 45.0)  # scan bounds of the steepest climb
 CLIMB_TOL_DEG = 0.5
 SIDE_DEG = (10.0, 15.0, 20.0, 25.0)  # side slopes of the side-slip reference runs
-TILT_SEARCH_DEG = (10.0, 40.0)  # bisection bounds of the tilt limit
+TILT_SEARCH_DEG = (10.0, 40.0)  # scan bounds of the tilt limit
 TILT_TOL_DEG = 0.5
 TURN_CELLS = (1, 2, 3, 2, 1, 2)  # the turning test: columns driven along the contour, reversing twice
 TURN_EVERY_S = 8.0  # the turning test: a leg departs every 8 s (2 m at 0.4 m/s and a turn)
@@ -163,16 +164,24 @@ def climbs(profile: RobotProfile, speed_mps: float, slope_deg: float, engine: En
 
 def climb_limit(profile: RobotProfile, speed_mps: float, engine: EngineConfig | None = None,
                 lo: float = CLIMB_SEARCH_DEG[0], hi: float = CLIMB_SEARCH_DEG[1]) -> float | None:
-    """Steepest incline (deg, to ``CLIMB_TOL_DEG``) the robot climbs in the engine (bisection);
-    None when it climbs ``hi``. ``lo`` must be climbable (else ValueError)."""
-    if not climbs(profile, speed_mps, lo, engine):
+    """Steepest incline (deg) up to which the robot climbs every one of ``lo``, ``lo +
+    CLIMB_TOL_DEG``, ... in the engine; None when it climbs them all up to ``hi``. ``lo`` must
+    be climbable (else ValueError)."""
+    limit = _last_passing(lambda d: climbs(profile, speed_mps, d, engine), lo, hi, CLIMB_TOL_DEG)
+    if limit is not None and limit < lo:
         raise ValueError(f"profile {profile.name!r}: the engine's robot does not climb {lo:g} deg")
-    if climbs(profile, speed_mps, hi, engine):
-        return None
-    while hi - lo > CLIMB_TOL_DEG:
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if climbs(profile, speed_mps, mid, engine) else (lo, mid)
-    return lo
+    return limit
+
+
+def _last_passing(passes, lo: float, hi: float, step: float) -> float | None:
+    """The last of ``lo, lo + step, ... <= hi`` before the first that fails ``passes`` (``lo -
+    step`` when ``lo`` fails); None when none fails. A scan, not a bisection: near the limit
+    the outcome is not monotone (wheel slip), and the scan gives the same answer for any
+    ``lo`` on the same grid."""
+    for k in range(int(math.floor((hi - lo) / step + 1e-9)) + 1):
+        if not passes(lo + k * step):
+            return lo + (k - 1) * step
+    return None
 
 
 def turns(profile: RobotProfile, speed_mps: float, slope_deg: float, engine: EngineConfig | None = None) -> bool:
@@ -192,17 +201,14 @@ def turns(profile: RobotProfile, speed_mps: float, slope_deg: float, engine: Eng
 
 def tilt_limit(profile: RobotProfile, speed_mps: float, engine: EngineConfig | None = None,
                lo: float = TILT_SEARCH_DEG[0], hi: float = TILT_SEARCH_DEG[1]) -> float | None:
-    """Steepest side slope (deg, to ``TILT_TOL_DEG``) the robot drives and turns on in the engine
-    (``turns``, bisection); None when it manages ``hi``. ``lo`` must pass (else ValueError)."""
-    if not turns(profile, speed_mps, lo, engine):
+    """Steepest side slope (deg) up to which the robot drives and turns on every one of ``lo``,
+    ``lo + TILT_TOL_DEG``, ... in the engine (``turns``); None when it manages them all up to
+    ``hi``. ``lo`` must pass (else ValueError)."""
+    limit = _last_passing(lambda d: turns(profile, speed_mps, d, engine), lo, hi, TILT_TOL_DEG)
+    if limit is not None and limit < lo:
         raise ValueError(f"profile {profile.name!r}: the engine's robot cannot drive and turn on a {lo:g} deg "
                          "side slope")
-    if turns(profile, speed_mps, hi, engine):
-        return None
-    while hi - lo > TILT_TOL_DEG:
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if turns(profile, speed_mps, mid, engine) else (lo, mid)
-    return lo
+    return limit
 
 
 def calibrate(profile: RobotProfile, speed_mps: float | None = None, engine: EngineConfig | None = None,
@@ -277,8 +283,8 @@ def _climb_note(profile: RobotProfile, f: Fit) -> str:
         return f"the engine's robot climbs {CLIMB_SEARCH_DEG[1]:g} deg: kept from the profile"
     if f.climb_limit_deg >= profile.max_climb_deg:
         return f"the engine's robot climbs {f.climb_limit_deg:.1f} deg from rest: the profile's figure is kept"
-    return (f"the steepest incline the engine's robot climbs from rest ({f.climb_limit_deg:.1f} deg, "
-            f"measured to {CLIMB_TOL_DEG:g} deg;\n# steeper, its driven wheels slip: traction, not torque or power)")
+    return (f"the steepest incline up to which the engine's robot climbs every one from rest ({f.climb_limit_deg:.1f} "
+            f"deg,\n# in steps of {CLIMB_TOL_DEG:g} deg; steeper, its driven wheels slip: traction, not torque or power)")
 
 
 def _tilt_note(profile: RobotProfile, f: Fit) -> str:
@@ -288,7 +294,7 @@ def _tilt_note(profile: RobotProfile, f: Fit) -> str:
         return (f"the engine's robot drives and turns on {f.tilt_limit_deg:.1f} deg side slopes: the profile's "
                 "figure is kept")
     return (f"the steepest side slope on which the engine's robot drives along the contour and turns on\n# the "
-            f"spot to reverse ({f.tilt_limit_deg:.1f} deg, to {TILT_TOL_DEG:g} deg), its body within max_attitude_deg "
+            f"spot to reverse ({f.tilt_limit_deg:.1f} deg, every one up to it in steps of {TILT_TOL_DEG:g} deg), its body within max_attitude_deg "
             f"{f.attitude_limit_deg:g}\n# (the profile's tilt limit); steeper, facing up or down the slope its driven "
             "wheels slip and it slides")
 

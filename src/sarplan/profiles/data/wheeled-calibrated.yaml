@@ -15,8 +15,8 @@
 # planner's E = (mu m g cos + m g sin) d / efficiency is then the engine's e(theta) exactly.
 # motor_power_W: mean electrical motion power of the runs the power limit slowed
 # (measured).
-# max_climb_deg: the steepest incline the engine's robot climbs from rest (23.9 deg, measured to 0.5 deg;
-# steeper, its driven wheels slip: traction, not torque or power)
+# max_climb_deg: the steepest incline up to which the engine's robot climbs every one from rest (24.0 deg,
+# in steps of 0.5 deg; steeper, its driven wheels slip: traction, not torque or power)
 # Along the contour of side slopes (speed, electrical motion energy per metre):
 #   10.0 deg: 0.399 m/s, 7.410 J/m
 #   15.0 deg: 0.399 m/s, 7.366 J/m
@@ -25,7 +25,7 @@
 # motion.side_slip: what they cost beyond rolling resistance on the normal load (m g cos(phi)),
 # fitted as side_slip m g sin^2(phi) / efficiency (lateral tyre slip; least squares).
 # max_tilt_deg: the steepest side slope on which the engine's robot drives along the contour and turns on
-# the spot to reverse (24.5 deg, to 0.5 deg), its body within max_attitude_deg 30
+# the spot to reverse (24.5 deg, every one up to it in steps of 0.5 deg), its body within max_attitude_deg 30
 # (the profile's tilt limit); steeper, facing up or down the slope its driven wheels slip and it slides
 # move_overhead_s: the flat 20 m leg from rest to rest took 0.34 s more than its
 # length at 0.4 m/s (speeding up, slowing down to the centre); turning on the spot is not in it.
@@ -48,7 +48,7 @@ motion:
   regen_efficiency: 0.0
   efficiency: 0.7853
   side_slip: 0.0315
-max_climb_deg: 23.9
+max_climb_deg: 24.0
 max_tilt_deg: 24.5
 motor_power_W: 8.0
 dwell_s: 0.0
