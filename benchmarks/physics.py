@@ -10,10 +10,10 @@
   redraw:    the box plots again from that JSON file (no engine runs)
   rtf:       the engine's real-time factor for 5 wheeled robots on a 50 m site
 
-Montserrat is not reachable for the wheeled fleet at its 30 deg tilt limit: its runs use
-``max_tilt_deg: 35`` and, for the bundled profiles, ``max_climb_deg: 35``
-(docs/terrain-experiment.md); the calibrated profile keeps the climbing limit measured in
-the engine (23.9 deg).
+Montserrat is not reachable for the wheeled fleet at its 30 deg tilt limit: the bundled
+profiles' runs there use ``max_tilt_deg: 35`` and ``max_climb_deg: 35``
+(docs/terrain-experiment.md); the calibrated profile keeps the limits measured in the
+engine (climb 24.0 deg, tilt 24.5 deg), and its planner keeps it off what is steeper.
 
 Run:  .venv/bin/python benchmarks/physics.py [table] [figures] [one_robot] [boxplots] [redraw] [rtf] [--tiny]
 (--tiny: one seed, one lap: a smoke run, not a measurement)

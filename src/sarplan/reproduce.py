@@ -371,12 +371,11 @@ STEEP_SITE_TILT_DEG = 35.0  # site B is reachable only with this tilt limit (doc
 
 
 def _physics_member(profile: str, speed: float, site: str, calibrated: bool) -> dict:
-    """One robot of the physics check; on site B the tilt limit (and, uncalibrated, the climb) raised."""
+    """One robot of the physics check; on site B an uncalibrated robot's tilt limit raised (a
+    calibrated one keeps the limits measured in the engine)."""
     member = {"profile": profile, "speed_mps": speed}
-    if site == "montserrat":
-        member["overrides"] = {"max_tilt_deg": STEEP_SITE_TILT_DEG}
-        if not calibrated:
-            member["overrides"]["max_climb_deg"] = STEEP_SITE_TILT_DEG
+    if site == "montserrat" and not calibrated:
+        member["overrides"] = {"max_tilt_deg": STEEP_SITE_TILT_DEG, "max_climb_deg": STEEP_SITE_TILT_DEG}
     return member
 
 
@@ -398,12 +397,15 @@ def physics_check(figs: Figures = Figures()) -> list[Row]:
             t = run_mission(m.source, mission=m).result.totals()
             if t["refused"]:
                 cells.append(f"{site}: stopped after {t['moves']} moves ({t['refused'][0]})")
+            elif not t["moves"]:
+                cells.append(f"{site}: no move within the robot's limits (the planner keeps it off)")
             else:
                 cells.append(f"{site}: time {pct(t['moving_time_error'])}, energy {pct(t['motion_energy_error'])}")
         rows.append(Row(f"planner against physics (MuJoCo), {label}", "- (Gazebo; per-move errors not reported)",
                         "; ".join(cells), "not run (the engine drives the epoch plans)",
                         "error = (engine - planner) / planner, moving legs only; docs/physics.md",
-                        "goal within 5 %; turning on the spot and starting and stopping are not charged by the planner"))
+                        "goal within 5 %; the calibrated wheeled profile charges starting and stopping, "
+                        "not turning on the spot"))
     return rows
 
 

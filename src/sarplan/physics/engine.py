@@ -442,15 +442,16 @@ class Engine:
         if rb.leg >= len(rb.run.legs):
             rb.done = True
 
-    def _finish(self, rb: _Robot, status: str) -> None:
-        """Mark every leg not yet driven (the robot stops where it is)."""
+    def _finish(self, rb: _Robot, status: str, rest: str | None = None) -> None:
+        """Mark the leg being driven ``status`` and every leg after it ``rest`` (default the same):
+        the robot stops where it is."""
         if rb.cur is not None:
             rb.cur.end_s, rb.cur.status = self.data.time, status
             rb.results.append(rb.cur)
             rb.cur = None
             rb.leg += 1
         for i in range(rb.leg, len(rb.run.legs)):
-            rb.results.append(LegResult(i, self.data.time, self.data.time, 0.0, status))
+            rb.results.append(LegResult(i, self.data.time, self.data.time, 0.0, rest or status))
         rb.leg = len(rb.run.legs)
         rb.done = True
 
@@ -477,7 +478,8 @@ class Engine:
         if tilt > p.attitude_limit_deg:
             rb.tilt_since = self.data.time if rb.tilt_since is None else rb.tilt_since
             if self.data.time - rb.tilt_since >= self.cfg.tilt_check_s:
-                self._finish(rb, f"stopped: tilt {tilt:.1f} deg > limit {p.attitude_limit_deg:g} deg")
+                self._finish(rb, f"stopped: tilt {tilt:.1f} deg > limit {p.attitude_limit_deg:g} deg",
+                             "not driven (a leg before stopped)")
         else:
             rb.tilt_since = None
 
