@@ -12,6 +12,9 @@ centres included, so a move along the contour of a steep side slope is refused a
 its grade along the track is zero. An arc into a blocked cell, or a diagonal that cuts
 the corner of a blocked cell, is absent too; so is one into (or cutting the corner of) a
 cell of a zone the profile's type may not enter (``Grid.closed_to``, docs/zones.md).
+Every sub-segment's side slope (the ground's roll under the track, from the same full
+gradient) feeds the energy model too; only a wheeled profile with ``motion.side_slip``
+set uses it (docs/profiles.md).
 
 Timing (docs/timing.md). Durations are counted in steps of ``epoch_s`` seconds: the
 epoch in ``timing: epochs``, the planning step in ``timing: continuous``.
@@ -20,6 +23,10 @@ epoch in ``timing: epochs``, the planning step in ``timing: continuous``.
   1 m/s with 10 s epochs takes two); in continuous timing the step is a small fraction of
   the quickest move, so the rounding is small, and the bound uses the travel time rounded
   down (``bound_epochs``), which keeps it valid for the unrounded times.
+- A profile's ``move_overhead_s`` (starting and stopping) is added to every move's travel
+  time in either timing. In continuous timing the bound does not assume it: a move that
+  goes straight on does not stop, so the bound stays a lower bound. In epoch timing every
+  move starts and ends at rest on an epoch boundary, so the epochs (the model itself) hold it.
 
 Every step a robot pays ``(reception + idle) * step`` (it stays powered for the whole
 mission); moving adds the arc's motion energy; exploring a cell adds ``(sensing +

@@ -250,6 +250,7 @@ def calibrated_yaml(profile: RobotProfile, f: Fit, engine: EngineConfig, source:
     if f.tilt_limit_deg is not None and f.tilt_limit_deg < profile.tilt_limit_deg:
         data["max_tilt_deg"] = round(f.tilt_limit_deg, 1)
         data["max_attitude_deg"] = round(f.attitude_limit_deg, 1)
+    data = {k: data[k] for k in RobotProfile.model_fields if k in data}  # in the schema's order
     runs = "\n".join(f"#   {r.slope_deg:4.1f} deg: {r.speed_mps:.3f} m/s, {r.energy_per_m:.3f} J/m, {r.power_W:.2f} W"
                      for r in f.runs)
     side = "\n".join(f"#   {r.slope_deg:4.1f} deg: {r.speed_mps:.3f} m/s, {r.energy_per_m:.3f} J/m" for r in f.side_runs)

@@ -113,8 +113,8 @@ class RobotProfile(_Strict):
     # continuous timing: a scan stop at every cell centre reached (s), sensors on (docs/timing.md)
     dwell_s: Real(ge=0, le=L.MAX_DWELL_S) = 0.0
     # time (s) a move from rest to rest takes beyond its travel at speed (speeding up, slowing
-    # down to the cell centre): added to every move's duration, not to the bound's (a move
-    # that goes straight on without stopping does not pay it); 0: none
+    # down to the cell centre): added to every move's duration; the continuous-timing bound
+    # does not assume it (a move that goes straight on without stopping does not pay it); 0: none
     move_overhead_s: Real(ge=0, le=L.MAX_DWELL_S) = 0.0
     components_W: dict[StrictStr, Power] = Field(default_factory=dict, max_length=L.MAX_TABLE_ROWS)
     # time (s) to lie down or to stand up (legged robots; execution: break-even of lying down when idle)
