@@ -161,3 +161,19 @@ def test_bad_new_field_is_exit_2_naming_file_and_field(tmp_path, field, value):
                        cwd=ROOT)
     assert r.returncode == 2, r.stdout + r.stderr
     assert str(path) in r.stderr and field in r.stderr and "Traceback" not in r.stderr
+
+
+def test_engine_stops_a_robot_at_its_body_limit_not_its_ground_limit():
+    """Turning round on a 27 deg side slope tilts the body past 30 deg: a robot whose ground
+    limit is 60 but whose body limit is 30 is stopped there, once, and its later legs are
+    reported as not driven."""
+    grid = side_slope_grid(27.0, cells=6)
+    cells = [grid.cell_of(1, c) for c in (1, 2, 3, 2, 1)]
+    legs = tuple(DriveLeg(a, b, 8.0 * i, 5.0, False) for i, (a, b) in enumerate(zip(cells, cells[1:])))
+    robot = WHEELED.model_copy(update={"max_climb_deg": 60.0, "max_tilt_deg": 60.0, "max_attitude_deg": 30.0})
+    out = Engine(grid, [RobotRun("r", robot, 0.4, cells[0], legs, 1e9)]).run()[0]
+    status = [leg.status for leg in out.legs]
+    stopped = [i for i, s in enumerate(status) if s.startswith("stopped: tilt")]
+    assert len(stopped) == 1 and "limit 30 deg" in status[stopped[0]], status
+    assert all(s == "done" for s in status[:stopped[0]])
+    assert all(s.startswith("not driven") for s in status[stopped[0] + 1:]) and stopped[0] < len(status) - 1
