@@ -132,9 +132,10 @@ def boxplot_data(tiny: bool) -> dict:
             m = mission(site, profile, speed, single=True)
             runs, refused = [], []
             for seed in range(1 if tiny else SEEDS):
-                res = run_mission(m.source, mission=m, seed=seed, engine=EngineConfig(roughness_m=ROUGHNESS_M)).result
-                runs.append([list(map(float, p)) for p in motion_by_explored(res, res.required_cells / 0.75)])
-                refused += res.refused[:1]
+                done = run_mission(m.source, mission=m, seed=seed, engine=EngineConfig(roughness_m=ROUGHNESS_M))
+                area = int((~done.problem.grid.blocked).sum())  # explored % of the site, not of a best effort's goal
+                runs.append([list(map(float, p)) for p in motion_by_explored(done.result, area)])
+                refused += done.result.refused[:1]
             data[label][site_label] = {"runs": runs, "refused": refused}
     return data
 
@@ -176,7 +177,8 @@ def draw_boxplots(data: dict, path: Path) -> None:
             for i in keep:
                 ax.plot(pos[i] + rng.uniform(-0.25, 0.25, len(per_bin[i])), per_bin[i], ".", color=c, ms=4)
             reached = max((r[-1][0] for r in d["runs"] if r), default=0.0)
-            note = f"{site_label}" + (f" (stopped at {reached:.0f} %: {_why(d['refused'][0])})" if d["refused"] else "")
+            note = f"{site_label}" + (f" (stopped at {reached:.0f} %: {_why(d['refused'][0])})" if d["refused"] else
+                                      " (not driven: no move within its limits)" if not reached else "")
             ax.plot([], [], color=c, lw=2, marker=".", label=note)
         ax.set_xticks(np.arange(len(BINS)) * 4 + 1, [f"{b}" for b in BINS])
         ax.set_xlabel("explored area (%)")
