@@ -178,7 +178,8 @@ def draw_boxplots(data: dict, path: Path) -> None:
                 ax.plot(pos[i] + rng.uniform(-0.25, 0.25, len(per_bin[i])), per_bin[i], ".", color=c, ms=4)
             reached = max((r[-1][0] for r in d["runs"] if r), default=0.0)
             note = f"{site_label}" + (f" (stopped at {reached:.0f} %: {_why(d['refused'][0])})" if d["refused"] else
-                                      " (not driven: no move within its limits)" if not reached else "")
+                                      f" (no move within its limits: {reached:.0f} %, its start cell)"
+                                      if reached < BINS[0] else "")
             ax.plot([], [], color=c, lw=2, marker=".", label=note)
         ax.set_xticks(np.arange(len(BINS)) * 4 + 1, [f"{b}" for b in BINS])
         ax.set_xlabel("explored area (%)")
