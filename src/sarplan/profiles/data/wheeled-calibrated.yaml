@@ -50,9 +50,9 @@ motion:
   side_slip: 0.0315
 max_climb_deg: 24.0
 max_tilt_deg: 24.5
+max_attitude_deg: 30.0
 motor_power_W: 8.0
 dwell_s: 0.0
 move_overhead_s: 0.34
 components_W:
   motion_1_mps: 7.4
-max_attitude_deg: 30.0
