@@ -10,10 +10,10 @@
   redraw:    the box plots again from that JSON file (no engine runs)
   rtf:       the engine's real-time factor for 5 wheeled robots on a 50 m site
 
-Montserrat is not reachable for the wheeled fleet at its 30 deg tilt limit: its runs use
-``max_tilt_deg: 35`` and, for the bundled profiles, ``max_climb_deg: 35``
-(docs/terrain-experiment.md); the calibrated profile keeps the climbing limit measured in
-the engine (23.9 deg).
+Montserrat is not reachable for the wheeled fleet at its 30 deg tilt limit: the bundled
+profiles' runs there use ``max_tilt_deg: 35`` and ``max_climb_deg: 35``
+(docs/terrain-experiment.md); the calibrated profile keeps the limits measured in the
+engine (climb 24.0 deg, tilt 24.5 deg), and its planner keeps it off what is steeper.
 
 Run:  .venv/bin/python benchmarks/physics.py [table] [figures] [one_robot] [boxplots] [redraw] [rtf] [--tiny]
 (--tiny: one seed, one lap: a smoke run, not a measurement)
@@ -45,8 +45,8 @@ def mission(site: str, profile: str = "wheeled", speed: float = 0.4, single: boo
     path = ROOT / "examples" / f"paper-terrain-{site}-wheeled.yaml"
     data = yaml.safe_load(path.read_text())
     member = {"profile": profile, "speed_mps": speed}
-    if site == "montserrat":  # a calibrated profile keeps its measured climbing limit
-        member["overrides"] = {k: v for k, v in STEEP_SITE.items() if k == "max_tilt_deg" or profile != CALIBRATED}
+    if site == "montserrat" and profile != CALIBRATED:  # the calibrated profile keeps its measured limits
+        member["overrides"] = dict(STEEP_SITE)
     data["fleet"] = [member]
     data["speed_mps"] = speed
     if single:  # one robot exploring 75 %, no TRT cap (the paper's one-robot runs)
@@ -132,9 +132,10 @@ def boxplot_data(tiny: bool) -> dict:
             m = mission(site, profile, speed, single=True)
             runs, refused = [], []
             for seed in range(1 if tiny else SEEDS):
-                res = run_mission(m.source, mission=m, seed=seed, engine=EngineConfig(roughness_m=ROUGHNESS_M)).result
-                runs.append([list(map(float, p)) for p in motion_by_explored(res, res.required_cells / 0.75)])
-                refused += res.refused[:1]
+                done = run_mission(m.source, mission=m, seed=seed, engine=EngineConfig(roughness_m=ROUGHNESS_M))
+                area = int((~done.problem.grid.blocked).sum())  # explored % of the site, not of a best effort's goal
+                runs.append([list(map(float, p)) for p in motion_by_explored(done.result, area)])
+                refused += done.result.refused[:1]
             data[label][site_label] = {"runs": runs, "refused": refused}
     return data
 
@@ -176,7 +177,9 @@ def draw_boxplots(data: dict, path: Path) -> None:
             for i in keep:
                 ax.plot(pos[i] + rng.uniform(-0.25, 0.25, len(per_bin[i])), per_bin[i], ".", color=c, ms=4)
             reached = max((r[-1][0] for r in d["runs"] if r), default=0.0)
-            note = f"{site_label}" + (f" (stopped at {reached:.0f} %: {_why(d['refused'][0])})" if d["refused"] else "")
+            note = f"{site_label}" + (f" (stopped at {reached:.0f} %: {_why(d['refused'][0])})" if d["refused"] else
+                                      f" (no move within its limits: {reached:.0f} %, its start cell)"
+                                      if reached < BINS[0] else "")
             ax.plot([], [], color=c, lw=2, marker=".", label=note)
         ax.set_xticks(np.arange(len(BINS)) * 4 + 1, [f"{b}" for b in BINS])
         ax.set_xlabel("explored area (%)")
