@@ -608,7 +608,8 @@ def profiles(
         m = p.motion
         if m.model == "wheeled_physics":
             model = f"wheeled physics, mu {m.mu:g}" + (f", efficiency {m.efficiency:g}" if m.efficiency != 1 else "") \
-                + (f", regen {m.regen_efficiency:g}" if m.regen_efficiency else "")
+                + (f", regen {m.regen_efficiency:g}" if m.regen_efficiency else "") \
+                + (f", side slip {m.side_slip:g}" if m.side_slip is not None else "")
         else:
             a, b = p.slope_fit()
             model = f"slope regression {a:.1f} + {b:.2f}/deg W"

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from sarplan.costs import sample_elevation, transmit_factor
+from sarplan.costs import roll_angle, sample_elevation, transmit_factor
 from sarplan.execution import model as M
 from sarplan.execution.events import Event
 from sarplan.problem import base_station_xy, member_cost_keys
@@ -250,7 +250,7 @@ class Executor:
                 if r.swap_end_s >= 0 and self._resting(r, dt):
                     return
         self._pose(r, dt)
-        grade = self._move(r, dt) if r.leg is not None and r.leg.src != r.leg.dst else 0.0
+        grade, cross = self._move(r, dt) if r.leg is not None and r.leg.src != r.leg.dst else (0.0, 0.0)
         p = r.model.power_factor * r.drain
         prof = r.model.profile.power_W
         sensing = r.sensing >= 0 and (r.leg is None or r.leg.src == r.leg.dst or self._in_window(r))
@@ -260,7 +260,7 @@ class Executor:
         tx = prof.transmission * float(self.tx[here]) * p * (r.sense_scale if sensing else 1.0) if uploading else 0.0
         sense = prof.sensing * p * r.sense_scale if sensing else 0.0
         idle = self._idle_W(r) * p
-        motion = r.model.motion_W(grade, r.v) * r.drain
+        motion = r.model.motion_W(grade, r.v, cross) * r.drain
         total = rx + tx + sense + idle + motion
         if self.record:
             self._rows.append((self.t, r.rid, r.x, r.y, r.v, r.cell, self._state_name(r), rx, tx, sense, idle, motion,
@@ -384,14 +384,14 @@ class Executor:
         """Moving into a cell it explores: sensors on for the last ``sense_s`` of the move at cruise speed."""
         return (r.length_m - r.along_m) / max(r.v_cmd, EPS) <= r.sense_left_s + EPS
 
-    def _move(self, r: Robot, dt: float) -> float:
-        """Advance along the leg; returns the grade (rad) under the robot."""
+    def _move(self, r: Robot, dt: float) -> tuple[float, float]:
+        """Advance along the leg; returns the grade and the side slope (rad) under the robot."""
         leg = r.leg
-        grade = 0.0 if self._level else self._grade(r)
+        grade, cross = (0.0, 0.0) if self._level else self._slope(r)
         left = r.length_m - r.along_m
         due = leg.depart_s + leg.planned_s - self.t  # time left to arrive as planned
         v_want = min(max(r.v_cmd, left / due) if due > EPS else math.inf, M.CATCH_UP_LIMIT * r.v_cmd)
-        v_max = r.model.speed_limit(grade, v_want)
+        v_max = r.model.speed_limit(grade, v_want, cross)
         nxt = r.tasks[0] if r.tasks else None
         arrive = self.t + left / max(r.v, r.v_cmd)
         goes_on = nxt is not None and nxt.src != nxt.dst and nxt.depart_s <= arrive + r.v_cmd / M.ACCEL_MPS2 + EPS
@@ -408,13 +408,24 @@ class Executor:
         else:
             sx, sy = self.centres[leg.src]
             r.x, r.y = float(sx + r.ux * r.along_m), float(sy + r.uy * r.along_m)
-        return grade
+        return grade, cross
 
-    def _grade(self, r: Robot) -> float:
-        """Grade (rad) under the robot: the DEM's rise over ``GRADE_LOOKAHEAD_M`` ahead along its move."""
-        ahead = M.GRADE_LOOKAHEAD_M
-        z = sample_elevation(self.grid, np.array([[r.x, r.y], [r.x + r.ux * ahead, r.y + r.uy * ahead]]))
-        return math.atan2(float(z[1] - z[0]), ahead)
+    def _slope(self, r: Robot) -> tuple[float, float]:
+        """Grade (rad) under the robot, the DEM's rise over ``GRADE_LOOKAHEAD_M`` ahead along its
+        move, and, for a profile that models side slopes (``motion.side_slip``), the ground's roll
+        under it (``costs.roll_angle`` of the rise across the move over the same distance)."""
+        h = M.GRADE_LOOKAHEAD_M
+        pts = [[r.x, r.y], [r.x + r.ux * h, r.y + r.uy * h]]
+        sided = getattr(r.model.profile.motion, "side_slip", None) is not None
+        if sided:  # a point either side of the robot, h apart, across its heading
+            pts += [[r.x + r.uy * h / 2, r.y - r.ux * h / 2], [r.x - r.uy * h / 2, r.y + r.ux * h / 2]]
+        z = sample_elevation(self.grid, np.array(pts))
+        grade = math.atan2(float(z[1] - z[0]), h)
+        if not sided:
+            return grade, 0.0
+        along, across = float(z[1] - z[0]) / h, float(z[2] - z[3]) / h
+        gx, gy = along * r.ux + across * r.uy, along * r.uy - across * r.ux
+        return grade, float(roll_angle(np.array(gx), np.array(gy), (r.ux, r.uy)))
 
     def _sense(self, r: Robot, dt: float) -> None:
         r.sense_left_s -= dt

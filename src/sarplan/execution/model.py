@@ -92,23 +92,25 @@ class RobotModel:
             memo[key] = compute()
         return memo[key]
 
-    def speed_limit(self, grade_rad: float, v_cmd: float) -> float:
-        """Highest speed on ``grade_rad``: motor-limited uphill, faster downhill up to the safety limit."""
-        return self._remember(("v", grade_rad, v_cmd), lambda: self._speed_limit(grade_rad, v_cmd))
+    def speed_limit(self, grade_rad: float, v_cmd: float, cross_rad: float = 0.0) -> float:
+        """Highest speed on ``grade_rad`` across a side slope of ``cross_rad``: motor-limited
+        uphill, faster downhill up to the safety limit."""
+        return self._remember(("v", grade_rad, v_cmd, cross_rad), lambda: self._speed_limit(grade_rad, v_cmd, cross_rad))
 
-    def _speed_limit(self, grade_rad: float, v_cmd: float) -> float:
+    def _speed_limit(self, grade_rad: float, v_cmd: float, cross_rad: float) -> float:
         if grade_rad >= 0:
-            return float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd)[0])
+            return float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd, np.array([cross_rad]))[0])
         return min(v_cmd * (1.0 + DOWNHILL_GAIN * np.sin(-grade_rad)), DOWNHILL_SPEED_LIMIT * v_cmd)
 
-    def motion_W(self, grade_rad: float, v: float) -> float:
-        """Motion power at speed ``v`` on ``grade_rad`` (no regeneration unless the profile has it)."""
-        return self._remember(("P", grade_rad, v), lambda: self._motion_W(grade_rad, v))
+    def motion_W(self, grade_rad: float, v: float, cross_rad: float = 0.0) -> float:
+        """Motion power at speed ``v`` on ``grade_rad`` across a side slope of ``cross_rad`` (no
+        regeneration unless the profile has it)."""
+        return self._remember(("P", grade_rad, v, cross_rad), lambda: self._motion_W(grade_rad, v, cross_rad))
 
-    def _motion_W(self, grade_rad: float, v: float) -> float:
+    def _motion_W(self, grade_rad: float, v: float, cross_rad: float) -> float:
         if v <= 0:
             return 0.0
-        p = float(self.profile.motion_power_W(np.array([grade_rad]), np.array([v]))[0])
+        p = float(self.profile.motion_power_W(np.array([grade_rad]), np.array([v]), np.array([cross_rad]))[0])
         if p < 0:
             m = self.profile.motion
             p = m.regen_efficiency * p if isinstance(m, WheeledPhysics) else 0.0
