@@ -30,6 +30,9 @@ MAX_INPUT_FILE_BYTES = 32 * 1024 * 1024  # mission, profile and plan files
 MAX_POLYGON_VERTICES = 100_000
 MAX_SIM_RUNS = 100_000  # seeded runs of one simulate or plan --robust call (per fleet size)
 MAX_ZONES = 1_000  # zones.areas entries (a GeoJSON file may hold more features)
+# areas explored from their edge (docs/zones.md): a camera or thermal sensor's useful range
+MAX_SENSING_RANGE_M = 100.0
+MAX_SENSING_CELLS = 8  # the range in cells: each open cell then senses at most ~(2 x 8 + 1)^2 cells
 MAX_TABLE_ROWS = 1_000  # rows of a profile's slope or speed table
 MIN_TABLE_SPACING = 0.01  # least gap between two slopes (deg) or speeds (m/s) of a profile table
 MAX_NAME_CHARS = 200  # mission and profile names

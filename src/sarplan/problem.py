@@ -13,7 +13,9 @@ from sarplan.errors import InputError
 from sarplan.grid import blocked_why, nearest_free
 from sarplan.mission import Mission
 from sarplan.mission.schema import Point
-from sarplan.types import ArcCosts, Grid, Problem, RobotSpec
+from sarplan.types import ArcCosts, Grid, Problem, RobotSpec, Sight
+
+SIGHT_TOL_M = 1e-9  # a cell centre exactly at the sensing range senses the cell
 
 
 def point_rc(mission: Mission, grid: Grid, point: Point, field: str) -> tuple[int, int]:
@@ -53,6 +55,10 @@ def resolve_cell(mission: Mission, grid: Grid, point: Point, field: str) -> int:
     if grid.blocked[row, col]:
         raise InputError(f"{mission.source}: field '{field}': cell [{row}, {col}] is blocked: "
                          f"{blocked_why(grid, (row, col))}; {nearest_free(grid, (row, col))}")
+    edge = next((z for z in grid.zones if z.from_edge and z.cells[row, col]), None)
+    if edge is not None:
+        raise InputError(f"{mission.source}: field '{field}': cell [{row}, {col}] is inside zone {edge.name!r} "
+                         f"({edge.reason}), an area explored from its edge, which no robot enters")
     return grid.cell_of(row, col)
 
 
@@ -126,11 +132,87 @@ def reachable_by_table(mission: Mission, grid: Grid, costs: dict[str, ArcCosts])
 
 
 def reachable_cells(mission: Mission, grid: Grid, costs: dict[str, ArcCosts]) -> np.ndarray:
-    """Flat bool mask of explorable cells some robot of the fleet can reach from its start."""
+    """Flat bool mask of explorable cells some robot of the fleet can explore: those it can reach
+    from its start, and the cells of areas explored from their edge that those sense."""
     reach = np.zeros(grid.n_cells, dtype=bool)
     for mask, _ in reachable_by_table(mission, grid, costs).values():
         reach |= mask
-    return reach & grid.explorable
+    return observed_by(edge_sight(grid), reach) & grid.explorable
+
+
+# ---------------------------------------------------------------- what a visit explores (docs/zones.md)
+
+def edge_sight(grid: Grid) -> Sight | None:
+    """The cells of areas explored from their edge that each open cell senses (None: no such area).
+
+    Open cell ``s`` senses edge cell ``e`` when the centre of ``s`` lies within the zone's
+    ``sensing_range_m`` of the nearest point of ``e`` (the square); no line of sight is asked.
+    """
+    zones = [z for z in grid.zones if z.from_edge]
+    if not zones:
+        return None
+    closed = np.zeros(grid.n_cells, dtype=bool)
+    for z in zones:
+        closed |= z.cells.reshape(-1)
+    open_ = ~grid.blocked.reshape(-1) & ~closed
+    pairs = [_sight_pairs(grid, z, open_) for z in zones]
+    pairs = np.unique(np.concatenate(pairs), axis=0) if pairs else np.zeros((0, 2), np.int64)
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(pairs[:, 0], minlength=grid.n_cells))]).astype(np.int64)
+    return Sight(indptr, pairs[:, 1].astype(np.int64))  # np.unique sorts by seer, then by cell
+
+
+def _sight_pairs(grid: Grid, zone, open_: np.ndarray) -> np.ndarray:
+    """(seer, edge cell) pairs of one zone: open seers within its range of the explorable cells it closes."""
+    size, rng = grid.cell_size_m, zone.sensing_range_m
+    reach = int(np.ceil(rng / size + 0.5))
+    edge = np.flatnonzero(zone.cells.reshape(-1) & grid.explorable)
+    er, ec = np.divmod(edge, grid.cols)
+    out = []
+    for dr in range(-reach, reach + 1):
+        for dc in range(-reach, reach + 1):
+            gap = np.hypot(max(abs(dr) - 0.5, 0.0), max(abs(dc) - 0.5, 0.0)) * size  # centre to square
+            if gap > rng + SIGHT_TOL_M:
+                continue
+            r, c = er + dr, ec + dc
+            ok = (r >= 0) & (r < grid.rows) & (c >= 0) & (c < grid.cols)
+            seer = r[ok] * grid.cols + c[ok]
+            keep = open_[seer]
+            out.append(np.column_stack([seer[keep], edge[ok][keep]]))
+    return np.concatenate(out) if out else np.zeros((0, 2), np.int64)
+
+
+def observed_by(sight: Sight | None, visited: np.ndarray) -> np.ndarray:
+    """Flat bool mask: the visited cells and every edge cell one of them senses."""
+    out = np.asarray(visited, dtype=bool).copy()
+    if sight is not None and out.any():
+        rows = np.repeat(np.arange(out.size), np.diff(sight.indptr))
+        out[sight.indices[out[rows]]] = True
+    return out
+
+
+def arrival_explores(sight: Sight | None, explorable, explored, cell: int) -> tuple[bool, tuple[int, ...]]:
+    """What an arrival in ``cell`` explores, given ``explored`` (per cell, truthy when explored):
+    (``cell`` itself, when explorable and unexplored; the unexplored edge cells it senses).
+
+    The one rule every planner, the timeline and the validator apply (docs/zones.md)."""
+    own = bool(explorable[cell]) and not explored[cell]
+    if sight is None:
+        return own, ()
+    return own, tuple(int(e) for e in sight.of(cell) if not explored[e])
+
+
+def sensed_cells(sight: Sight | None, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For arrivals in ``cells``: (index of the arrival, cell it may explore) pairs, the arrival
+    cell itself and each edge cell it senses (the covering models' view of a visit)."""
+    cells = np.asarray(cells, dtype=np.int64)
+    own = np.arange(cells.size)
+    if sight is None or sight.indices.size == 0:
+        return own, cells
+    count = np.diff(sight.indptr)[cells]
+    idx = np.repeat(own, count)
+    starts = np.repeat(sight.indptr[cells], count)
+    offs = np.arange(idx.size) - np.repeat(np.cumsum(count) - count, count)
+    return np.concatenate([own, idx]), np.concatenate([cells, sight.indices[starts + offs]])
 
 
 def err_basis_cells(mission: Mission, grid: Grid, costs: dict[str, ArcCosts]) -> int:
@@ -202,6 +284,7 @@ def build_problem(
         return_J=return_J,
         err_basis_cells=basis,
         continuous=mission.continuous,
+        sight=edge_sight(grid),
         **finish,
     )
 
@@ -214,6 +297,10 @@ def _check_start_zone(mission: Mission, grid: Grid, member, start: int) -> None:
 
     rc = grid.row_col(start)
     z = zone_at(grid, rc, member.profile.name, member.profile.kind)
+    if z is not None and z.from_edge:
+        raise InputError(f"{mission.source}: field '{_start_field(mission, member)}': robot {member.robot_id} "
+                         f"starts in cell [{rc[0]}, {rc[1]}], inside zone {z.name!r} ({z.reason}), an area "
+                         "explored from its edge, which no robot enters")
     if z is not None:
         raise InputError(f"{mission.source}: field '{_start_field(mission, member)}': robot {member.robot_id} "
                          f"({member.profile.kind}) starts in cell [{rc[0]}, {rc[1]}], inside zone {z.name!r} "

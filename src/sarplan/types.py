@@ -51,10 +51,18 @@ class Zone:
     cells: np.ndarray  # (rows, cols) bool
     geometry_wkb: bytes  # the zone, margin included, in local metres (m from the SW corner)
     source: str = ""  # where it was given, for messages: "zones.areas.0", "terrain.osm highway=steps"
+    # explored from its edge (docs/zones.md): no robot enters, its cells stay explorable and are
+    # sensed from open cells whose centre lies within this range of the cell; None: not such a zone
+    sensing_range_m: float | None = None
+
+    @property
+    def from_edge(self) -> bool:
+        """True for an area explored from its edge (closed to every robot, explorable)."""
+        return self.sensing_range_m is not None
 
     @property
     def no_go(self) -> bool:
-        return not self.passable_to
+        return not self.passable_to and not self.from_edge
 
     def admits(self, profile: str, kind: str) -> bool:
         """True when a robot of this profile name and kind may enter the zone."""
@@ -182,6 +190,27 @@ class RobotSpec:
 
 
 @dataclass(frozen=True)
+class Sight:
+    """Which cells of areas explored from their edge each cell senses (docs/zones.md).
+
+    A sparse relation in CSR form: cell ``s`` senses ``indices[indptr[s]:indptr[s + 1]]``
+    (sorted), besides itself; a plain cell senses only itself (an empty row).
+    """
+
+    indptr: np.ndarray  # (n_cells + 1,) int64
+    indices: np.ndarray  # int64 edge cells
+
+    def of(self, cell: int) -> np.ndarray:
+        """The edge cells an arrival in ``cell`` senses (besides ``cell``)."""
+        return self.indices[self.indptr[cell]: self.indptr[cell + 1]]
+
+    @property
+    def widest(self) -> int:
+        """The most edge cells one cell senses (``k`` of the bound)."""
+        return int(np.diff(self.indptr).max(initial=0))
+
+
+@dataclass(frozen=True)
 class Problem:
     """Everything a solver needs: grid, costs, fleet, goal and horizon."""
 
@@ -207,6 +236,8 @@ class Problem:
     depots: tuple[int, ...] = ()  # cells every robot must end in by TRT (empty: it stays where it finishes)
     swap_steps: int | None = None  # steps a battery swap / recharge at a depot takes (None: no swaps)
     full_J: dict[str, float] = field(default_factory=dict)  # per cost table: charge after a swap
+    # areas explored from their edge: the edge cells each cell senses (None: none; docs/zones.md)
+    sight: Sight | None = None
 
     @property
     def returns(self) -> bool:
@@ -252,6 +283,14 @@ class Leg:
     epochs: int
     explores: bool  # the robot senses ``dst`` on arrival (it must still be unexplored)
     swap: bool = False  # a battery swap / recharge (a wait at a depot): full charge at its end
+    # cells of areas explored from their edge that this arrival senses from ``dst`` (all still
+    # unexplored; ``Problem.sight``, docs/zones.md); each costs its exploring energy on arrival
+    sensed: tuple[int, ...] = ()
+
+    @property
+    def senses(self) -> bool:
+        """True when the robot's sensors work on this arrival (``dst`` or edge cells)."""
+        return self.explores or bool(self.sensed)
 
 
 @dataclass(frozen=True)

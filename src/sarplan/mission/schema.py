@@ -111,6 +111,18 @@ class ZoneArea(_Strict):
     # robot types that may enter: profile kinds (wheeled, quadruped, other) or profile names; absent: none
     passable_to: Annotated[list[ZoneText], Field(min_length=1, max_length=L.MAX_TFS)] | None = None
     margin_m: Real(ge=0, le=L.MAX_LENGTH_M) = 0.0  # widen the polygon by this much before rasterising
+    # --- areas explored from their edge (no robot enters; sensed from open cells nearby) ---
+    explore_from_edge: StrictBool = False
+    sensing_range_m: Real(gt=0, le=L.MAX_SENSING_RANGE_M) | None = None  # default: one cell
+
+    @model_validator(mode="after")
+    def _edge(self) -> "ZoneArea":
+        if self.sensing_range_m is not None and not self.explore_from_edge:
+            raise ValueError("sensing_range_m is for an area explored from its edge: add explore_from_edge: true")
+        if self.explore_from_edge and self.passable_to is not None:
+            raise ValueError("an area explored from its edge is entered by no robot: drop passable_to "
+                             "(or explore_from_edge)")
+        return self
 
     @model_validator(mode="after")
     def _one_shape(self) -> "ZoneArea":
@@ -130,8 +142,8 @@ class Zones(_Strict):
 
     areas: Annotated[list[ZoneArea], Field(max_length=L.MAX_ZONES)] = Field(default_factory=list)
     # "key=value" -> no_go | ignore | [types that may pass]; replaces the default rule of that tag
-    osm_tags: dict[StrictStr, Literal["no_go", "ignore"] | Annotated[list[ZoneText], Field(min_length=1)]] = \
-        Field(default_factory=dict)
+    osm_tags: dict[StrictStr, Literal["no_go", "ignore", "explore_from_edge"]
+                   | Annotated[list[ZoneText], Field(min_length=1)]] = Field(default_factory=dict)
 
 
 # --- fleet composition: each robot's name, charge, start and availability (docs/fleet.md) ---

@@ -271,11 +271,18 @@ def plan_to_dict(plan: Plan, problem) -> dict:
                 "legs": [[g.start_epoch, g.src, g.dst, g.epochs, g.explores] for g in r.legs],
                 "battery_J": r.battery_J.tolist(),
                 **_finish_of_route(r),
+                **_sensed_of_route(r),
             }
             for r, robot in zip(plan.routes, problem.robots)
         ],
         **({} if plan.end_epochs is None else {"end_epochs": plan.end_epochs}),
     }
+
+
+def _sensed_of_route(r) -> dict:
+    """The edge cells each leg's arrival senses (docs/zones.md), written only where there are some."""
+    sensed = [[i, [int(c) for c in g.sensed]] for i, g in enumerate(r.legs) if g.sensed]
+    return {"sensed_legs": sensed} if sensed else {}
 
 
 def _finish_of_route(r) -> dict:
@@ -302,7 +309,8 @@ def plan_from_document(doc: PlanDocument, which: str = "plan") -> Plan | None:
             robot_id=r.robot_id,
             profile=r.profile,
             start_cell=r.start_cell,
-            legs=tuple(Leg(*leg, swap=i in set(r.swap_legs)) for i, leg in enumerate(r.legs)),
+            legs=tuple(Leg(*leg, swap=i in set(r.swap_legs), sensed=tuple(dict(r.sensed_legs).get(i, ())))
+                       for i, leg in enumerate(r.legs)),
             battery_J=np.asarray(r.battery_J, dtype=float),
             energy_J=float(r.energy_J),
             off_epoch=r.off_epoch,

@@ -198,6 +198,8 @@ class RobotDoc(_Doc):
     off_epoch: Optional[Int] = None  # step from which the robot is powered down
     swap_legs: list[Int] = []  # indices of the legs that are battery swaps at a depot
     no_return: list[tuple[Int, Int, Annotated[StrictInt, Field(ge=-1, le=2**63 - 1)]]] = []  # step, cell, latest step
+    # areas explored from their edge (docs/zones.md): [leg index, [edge cells its arrival senses]]
+    sensed_legs: list[tuple[Int, Annotated[list[Int], Field(min_length=1)]]] = []
 
 
 class PlanDoc(_Doc):

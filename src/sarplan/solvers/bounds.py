@@ -33,6 +33,16 @@ moves). A battery swap refills a battery, so with swaps only the time terms boun
 With a return to depots, a cell no robot can explore on a round trip back to a depot (in time
 and on one battery) is left out of the reachable cells (``round_trip_cells``).
 
+**Areas explored from their edge** (``Problem.sight``, docs/zones.md). A cell of such an
+area is explored without being entered, by an arrival in a cell that senses it, and one
+arrival may explore several. The bound splits the coverage: ``UB = UB_plain + UB_edge``.
+``UB_plain`` is the bound above on the problem with the edge cells taken out of the
+explorable cells: the other cells are still explored one per arrival, by entering them, and
+sensing edge cells only spends more of a battery, so every term holds for them.
+``UB_edge(T)`` counts the edge cells explored at 0 plus those sensed from a cell some robot
+can arrive in by ``T`` (earliest arrivals, as in ``fan``): no edge cell is priced as a visit
+to itself, and no energy is assumed for it (a weaker, valid term).
+
 **Potentials.** The energy terms price a cell by its exploring energy plus the cheapest
 *reduced* motion energy of an arc into it. A potential ``P`` (J per cell) is *feasible*
 when ``e(u, v) - P(v) + P(u) >= 0`` for every moving arc; then the motion energy of any
@@ -51,11 +61,12 @@ over a few candidates (each is valid).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from sarplan.costs import epochs_from, sample_elevation
+from sarplan.problem import observed_by
 from sarplan.types import ArcCosts, Problem
 
 _EPS_J = 1e-6  # slack against rounding in the reduced costs (J)
@@ -137,6 +148,11 @@ def _feasible(P0: np.ndarray, src: np.ndarray, dst: np.ndarray, e: np.ndarray) -
 
 def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -> np.ndarray:
     """UB on explored cells at each epoch 0..horizon."""
+    edge = edge_cells(problem)
+    if edge.any():  # module docstring: UB_plain + UB_edge
+        plain = replace(problem, grid=replace(problem.grid, blocked=problem.grid.blocked | edge.reshape(
+            problem.grid.rows, problem.grid.cols)), sight=None)
+        return coverage_upper_bound(plain, horizon, battery) + _edge_capacity(problem, edge, horizon)
     grid = problem.grid
     explorable = grid.explorable
     T = np.arange(horizon + 1)
@@ -179,6 +195,34 @@ def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -
 
 
 FAN_POINTS = 2_000  # most t tried in the fan-out bound's min-plus (see coverage_upper_bound)
+
+
+def edge_cells(problem: Problem) -> np.ndarray:
+    """Flat bool mask of the explorable cells no robot enters and some cell senses (docs/zones.md)."""
+    mask = np.zeros(problem.grid.n_cells, dtype=bool)
+    if problem.sight is not None:
+        mask[problem.sight.indices] = True
+    return mask & problem.grid.explorable
+
+
+def _edge_capacity(problem: Problem, edge: np.ndarray, horizon: int) -> np.ndarray:
+    """Most edge cells explored by each epoch 0..horizon: those explored at 0, then each one at the
+    earliest arrival of any robot in a cell that senses it (a robot in its start cell senses
+    nothing before its first arrival, a wait, at step 1; a busy one not before it is free)."""
+    n = problem.grid.n_cells
+    first = np.full(n, np.inf)
+    for r in problem.robots:
+        d = epochs_from(problem.costs[r.profile], n, r.start_cell, bound=True)
+        d[r.start_cell] = 1
+        first = np.minimum(first, d + _lag(r))
+    sight = problem.sight
+    seer = np.repeat(np.arange(n), np.diff(sight.indptr))
+    when = np.full(n, np.inf)
+    np.minimum.at(when, sight.indices, first[seer])
+    done = problem.explored_at_start & edge
+    when[done] = 0
+    when = when[edge]
+    return np.searchsorted(np.sort(when[np.isfinite(when)]), np.arange(horizon + 1), side="right")
 
 
 def round_trip_cells(problem: Problem, horizon: int) -> np.ndarray:
@@ -477,6 +521,7 @@ def explain_unreachable(problem: Problem, horizon: int) -> str:
     reachable = np.zeros(grid.n_cells, dtype=bool)
     for r in problem.robots:
         reachable |= _reachable(problem.costs[r.profile], grid.n_cells, r.start_cell)
+    reachable = observed_by(problem.sight, reachable)  # and the edge cells those sense
     n_reach = int(((reachable & grid.explorable) | problem.explored_at_start).sum())
     if n_reach < need:
         return (
@@ -484,7 +529,8 @@ def explain_unreachable(problem: Problem, horizon: int) -> str:
             f"reached from the start (ERR needs {need})"
         )
     if problem.returns:
-        trip = int((round_trip_cells(problem, horizon) & grid.explorable & ~problem.explored_at_start).sum())
+        trip = observed_by(problem.sight, round_trip_cells(problem, horizon))
+        trip = int((trip & grid.explorable & ~problem.explored_at_start).sum())
         if trip + int(problem.explored_at_start.sum()) < need:
             return (f"return: only {trip} cells can be explored on a round trip back to a depot within "
                     f"{problem.span(horizon)} and a battery (ERR needs {need})")

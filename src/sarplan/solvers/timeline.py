@@ -3,6 +3,9 @@
 Shared by every solver so that all of them report the same thing for the same routes.
 Rules (the paper's): a robot explores a cell when it arrives in a cell nobody explored
 before (sensors on only then); arrivals in the same epoch go to the robot listed first.
+An arrival also explores the cells of areas explored from their edge that its cell senses
+and nobody explored before (``problem.arrival_explores``, docs/zones.md), paying each one's
+exploring energy on arrival.
 The battery is recomputed from the route: every epoch pays the base energy, a move's
 motion energy is spread evenly over its epochs, exploring pays its energy in the epoch
 of arrival. With a ``return`` section (docs/return.md) a robot that is done powers down (no
@@ -12,10 +15,11 @@ return plans append each robot's way back to a depot after its last useful explo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from sarplan.problem import arrival_explores
 from sarplan.types import Leg, Plan, Problem, RobotRoute, SolveInfo
 
 RawLeg = tuple[int, int, int]  # (src, dst, epochs), consecutive from epoch 0
@@ -67,7 +71,7 @@ def assemble_plan(problem: Problem, raw_routes: list[list[RawLeg]], info: SolveI
     coverage = np.cumsum(counts)[: mission + 1]
     routes = []
     for ri, robot in enumerate(problem.robots):
-        legs = tuple(Leg(t0, src, dst, ep, final.explores.get((ri, li), mission + 1) <= mission, (ri, li) in swaps)
+        legs = tuple(_leg(final, ri, li, t0, src, dst, ep, mission, (ri, li) in swaps)
                      for li, (t0, src, dst, ep) in enumerate(final.timed[ri]))
         routes.append(_route(problem, robot, legs, end))
     return Plan(
@@ -80,6 +84,13 @@ def assemble_plan(problem: Problem, raw_routes: list[list[RawLeg]], info: SolveI
         meets_err=final.meets,
         end_epochs=end if problem.returns else None,
     )
+
+
+def _leg(done: "_Pass", ri: int, li: int, t0: int, src: int, dst: int, ep: int, mission: int, swap: bool) -> Leg:
+    """One leg of the plan: what its arrival explores, when that is by the mission end."""
+    senses = done.explores.get((ri, li), mission + 1) <= mission
+    own = senses and (ri, li) in done.entered
+    return Leg(t0, src, dst, ep, own, swap, done.sensed.get((ri, li), ()) if senses else ())
 
 
 def _route(problem: Problem, robot, legs: tuple[Leg, ...], end: int) -> RobotRoute:
@@ -98,7 +109,7 @@ def off_epoch(problem: Problem, robot, legs) -> int | None:
         return None
     last = robot.free_from
     for leg in legs:
-        if leg.src != leg.dst or leg.explores or leg.swap:
+        if leg.src != leg.dst or leg.senses or leg.swap:
             last = max(last, leg.start_epoch + leg.epochs)
     return last
 
@@ -117,7 +128,7 @@ def points_of_no_return(problem: Problem, robot, legs, battery: np.ndarray) -> t
         if leg.swap:
             out.append(turn)
             turn = (end, leg.dst)
-        elif leg.explores:
+        elif leg.senses:
             turn = (end, leg.dst)
     out.append(turn)
     return tuple((t, c, latest_departure(table, c, t, float(battery[t]), robot.reserve_J, problem.trt_epochs))
@@ -190,6 +201,8 @@ def _battery(costs, start_J: float, legs: tuple[Leg, ...], mission: int, off: in
         spend[leg.start_epoch : leg.start_epoch + leg.epochs] += costs.energy_J[a] / leg.epochs
         if leg.explores:
             spend[leg.start_epoch + leg.epochs - 1] += costs.explore_J[leg.dst]
+        if leg.sensed:  # edge cells sensed from ``dst``: each its own exploring energy
+            spend[leg.start_epoch + leg.epochs - 1] += float(costs.explore_J[list(leg.sensed)].sum())
     battery = np.empty(mission + 1)
     battery[0] = start_J
     battery[1:] = start_J - np.cumsum(spend)
@@ -277,11 +290,17 @@ def battery_ok(problem: Problem, plan: Plan) -> bool:
 class _Pass:
     """Result of one exploring pass over a set of routes."""
 
-    explores: dict[tuple[int, int], int]  # (robot, leg) -> epoch it explores its arrival cell
+    explores: dict[tuple[int, int], int]  # (robot, leg) -> epoch its arrival explores something
     explored_epoch: np.ndarray  # (n_cells,) epoch explored, -1 if never (or after the mission)
     timed: list[list[tuple[int, int, int, int]]]  # per robot: (start epoch, src, dst, epochs)
     mission: int  # first epoch ERR is met, or the longest route when it is never met
     meets: bool
+    entered: frozenset = frozenset()  # (robot, leg) whose arrival explores its own cell
+    sensed: dict = field(default_factory=dict)  # (robot, leg) -> edge cells its arrival explores (docs/zones.md)
+
+    def cells_of(self, key: tuple[int, int]) -> int:
+        """How many cells the arrival of leg ``key`` explores."""
+        return int(key in self.entered) + len(self.sensed.get(key, ()))
 
 
 def _explore_pass(problem: Problem, raw_routes: list[list[RawLeg]]) -> _Pass:
@@ -305,10 +324,19 @@ def _explore_pass(problem: Problem, raw_routes: list[list[RawLeg]]) -> _Pass:
         timed.append(row)
     arrivals.sort()
     explores: dict[tuple[int, int], int] = {}
+    entered, sensed = set(), {}
+    explored = explored_epoch >= 0
     for t, ri, li, dst in arrivals:
-        if explorable[dst] and explored_epoch[dst] < 0:
-            explored_epoch[dst] = t
+        own, edge = arrival_explores(problem.sight, explorable, explored, dst)
+        if own or edge:
+            cells = ([dst] if own else []) + list(edge)
+            explored_epoch[cells] = t
+            explored[cells] = True
             explores[(ri, li)] = t
+            if own:
+                entered.add((ri, li))
+            if edge:
+                sensed[(ri, li)] = edge
     horizon = max((sum(leg[2] for leg in legs) for legs in raw_routes), default=0)
     counts = np.bincount(explored_epoch[explored_epoch >= 0], minlength=horizon + 1)
     coverage = np.cumsum(counts)[: horizon + 1]
@@ -316,7 +344,7 @@ def _explore_pass(problem: Problem, raw_routes: list[list[RawLeg]]) -> _Pass:
     meets = reached.size > 0
     mission = int(reached[0]) if meets else horizon
     explored_epoch[explored_epoch > mission] = -1
-    return _Pass(explores, explored_epoch, timed, mission, meets)
+    return _Pass(explores, explored_epoch, timed, mission, meets, frozenset(entered), sensed)
 
 
 def _trim(problem: Problem, raw_routes: list[list[RawLeg]], done: _Pass) -> list[list[RawLeg]]:
@@ -328,6 +356,6 @@ def _trim(problem: Problem, raw_routes: list[list[RawLeg]], done: _Pass) -> list
     kept_last = 0
     for (ri, li), t in sorted(done.explores.items(), key=lambda kv: (kv[1], kv[0])):
         if t < mission or (t == mission and kept_last < needed_last):
-            kept_last += t == mission
+            kept_last += done.cells_of((ri, li)) if t == mission else 0
             last_useful[ri] = max(last_useful.get(ri, -1), li)
     return [list(legs[: last_useful.get(ri, -1) + 1]) for ri, legs in enumerate(raw_routes)]

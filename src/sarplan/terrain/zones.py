@@ -16,6 +16,10 @@ floating-point slivers (1e-9 of a 10 m cell is 1e-7 m^2) of a zone drawn along c
 A no-go zone (no ``passable_to``) blocks its cells for every robot (``BLOCK_ZONE``): they
 are not explorable and ERR is a share of the other cells. A per-type zone leaves its cells
 explorable; they leave the cost tables of the types it does not admit (``Grid.closed_to``).
+An area explored from its edge (``explore_from_edge``: a collapsed footprint) is closed to
+every robot and stays explorable: its cells are sensed from open cells nearby
+(``problem.edge_sight``). A cell of it that the terrain stage blocked as an obstacle (the
+footprint itself) is reopened as explorable when its centre lies inside the zone.
 """
 
 from __future__ import annotations
@@ -30,21 +34,27 @@ import shapely
 from shapely.geometry import LineString, Polygon
 from shapely.validation import explain_validity
 
+from sarplan import limits as L
 from sarplan.errors import InputError
 from sarplan.io import read_text_file, unique_pairs
 from sarplan.terrain.area import Frame, _ring
 from sarplan.terrain.cover import covered_fraction
 from sarplan.terrain.geo import WGS84, transformer
 from sarplan.terrain.osm import _half_width
-from sarplan.types import BLOCK_FREE, BLOCK_OUTSIDE, BLOCK_ZONE, Grid, TerrainReport, Zone
+from sarplan.types import BLOCK_FREE, BLOCK_OBSTACLE, BLOCK_OUTSIDE, BLOCK_ZONE, Grid, TerrainReport, Zone
 
 ZONE_OVERLAP_TOL = 1e-9  # share of a cell's area: a smaller overlap is rounding, not ground
 KINDS = ("wheeled", "quadruped", "other")  # profile kinds (profiles.RobotProfile.kind)
-# OpenStreetMap "key=value" -> "no_go" or the robot types that may pass (docs/zones.md)
+EDGE = "explore_from_edge"  # the rule of an area explored from its edge
+# OpenStreetMap "key=value" ("key=*": any value) -> "no_go", EDGE or the robot types that may pass
+# (docs/zones.md)
 DEFAULT_OSM_RULES: dict[str, str | tuple[str, ...]] = {
     "highway=steps": ("quadruped",),  # stairs: legged robots only
     "landuse=construction": "no_go",  # construction sites: open trenches, machinery
     "highway=construction": "no_go",  # a road being built
+    "building=collapsed": EDGE,  # collapsed building: searched from its edge
+    "ruins=yes": EDGE,  # ruins: unsafe to enter, searched from the edge
+    "damage=*": EDGE,  # a damage assessment tag (damage=destroyed, partial, ...)
 }
 
 
@@ -59,6 +69,7 @@ class _Shape:
     field: str  # mission field, e.g. "zones.areas.2"
     where: str  # file holding it (the mission, or the GeoJSON file)
     from_osm: bool = False  # an OSM tag rule: no zone (rather than an error) where the area has none
+    sensing_range_m: float | None = None  # an area explored from its edge (None: not one)
 
 
 def apply_zones(mission, grid: Grid, report: TerrainReport | None) -> tuple[Grid, TerrainReport | None]:
@@ -73,23 +84,67 @@ def apply_zones(mission, grid: Grid, report: TerrainReport | None) -> tuple[Grid
     zones = [z for z in zones if z is not None]
     if not zones:
         return grid, _with_notes(report, notes)
-    no_go = np.zeros_like(grid.blocked)
-    for z in zones:
-        if z.no_go:
-            no_go |= z.cells
     reason = grid.block_reason.copy() if grid.block_reason is not None else \
         np.where(grid.blocked, 1, BLOCK_FREE).astype(np.uint8)
+    reopened = _reopen_footprints(zones, grid, reason)
+    no_go = _union(zones, lambda z: z.no_go, grid)
     newly = no_go & (reason == BLOCK_FREE)
     reason[newly] = BLOCK_ZONE
-    typed = np.zeros_like(no_go)
-    for z in zones:
-        if not z.no_go:
-            typed |= z.cells
-    typed &= reason == BLOCK_FREE
+    edge = _union(zones, lambda z: z.from_edge, grid) & (reason == BLOCK_FREE)
+    typed = _union(zones, lambda z: not z.no_go and not z.from_edge, grid) & (reason == BLOCK_FREE) & ~edge
     notes.append(f"zones: {len(zones)} zone(s); {int(newly.sum())} cell(s) blocked by no-go zones, "
-                 f"{int(typed.sum())} open cell(s) passable only to some robot types (docs/zones.md)")
+                 f"{int(typed.sum())} open cell(s) passable only to some robot types"
+                 + (f", {int(edge.sum())} cell(s) explored from their edge ({reopened} of them footprint cells "
+                    "the buildings had blocked)" if edge.any() else "") + " (docs/zones.md)")
     grid = replace(grid, blocked=reason != BLOCK_FREE, block_reason=reason, zones=tuple(zones))
+    _check_edge_points(mission, grid)
     return grid, _with_notes(report, notes)
+
+
+def _union(zones, pick, grid: Grid) -> np.ndarray:
+    out = np.zeros((grid.rows, grid.cols), dtype=bool)
+    for z in zones:
+        if pick(z):
+            out |= z.cells
+    return out
+
+
+def _reopen_footprints(zones, grid: Grid, reason: np.ndarray) -> int:
+    """Cells of areas explored from their edge that the terrain blocked as obstacles (the footprint
+    itself) become explorable when their centre lies inside the zone; returns how many."""
+    edge = [z for z in zones if z.from_edge]
+    if not edge:
+        return 0
+    centres = shapely.points(grid.centres_xy())
+    inside = np.zeros(grid.n_cells, dtype=bool)
+    for z in edge:
+        inside |= shapely.contains(shapely.from_wkb(z.geometry_wkb), centres)
+    reopen = inside.reshape(grid.rows, grid.cols) & (reason == BLOCK_OBSTACLE)
+    reason[reopen] = BLOCK_FREE
+    return int(reopen.sum())
+
+
+def _check_edge_points(mission, grid: Grid) -> None:
+    """InputError when the base station, or a depot, lies in an area explored from its edge
+    (robots' starts are checked with the robots, ``problem._check_start_zone``)."""
+    from sarplan.problem import inside, point_rc
+
+    spec = mission.spec
+    points = [("base_station", spec.base_station)] if spec.base_station is not None else []
+    to = spec.finish.to if spec.finish is not None else None
+    if isinstance(to, list):
+        points += [(f"return.to.{i}", p) for i, p in enumerate(to)]
+    for field, point in points:
+        rc = point_rc(mission, grid, point, field)
+        z = inside(grid, rc) and edge_zone_at(grid, rc)
+        if z:
+            raise InputError(f"{mission.source}: field '{field}': cell [{rc[0]}, {rc[1]}] is inside zone {z.name!r} "
+                             f"({z.reason}), an area explored from its edge, which no robot enters")
+
+
+def edge_zone_at(grid: Grid, rc: tuple[int, int]) -> Zone | None:
+    """The first area explored from its edge whose cells include ``rc``, or None."""
+    return next((z for z in grid.zones if z.from_edge and z.cells[rc]), None)
 
 
 def _with_notes(report: TerrainReport | None, notes: list[str]) -> TerrainReport | None:
@@ -127,7 +182,14 @@ def _rasterise(shape: _Shape, grid: Grid, known: set[str]) -> Zone | None:
                          f"x {x0:.1f} .. {x1:.1f} m, y {y0:.1f} .. {y1:.1f} m from the grid's south-west corner; "
                          f"the grid is {grid.cols * grid.cell_size_m:g} m x {grid.rows * grid.cell_size_m:g} m)")
     return Zone(shape.name, shape.reason, shape.passable_to, cells, shapely.to_wkb(shape.geometry),
-                shape.field)
+                shape.field, _sensing_range(shape, grid))
+
+
+def _sensing_range(shape: _Shape, grid: Grid) -> float | None:
+    """The sensing range of an area explored from its edge (0 given: the default, one cell)."""
+    if shape.sensing_range_m is None:
+        return None
+    return float(shape.sensing_range_m if shape.sensing_range_m > 0 else grid.cell_size_m)
 
 
 def _polygon(rings: list[np.ndarray], field: str, where: str) -> Polygon:
@@ -170,8 +232,26 @@ def _mission_shapes(mission, grid: Grid, notes: list[str]) -> list[_Shape]:
             fld = f"{field}.lonlat"
             ring = _to_local(grid, np.asarray(a.lonlat, dtype=float), fld, mission.source)
         geom = _widen(_polygon([ring], fld, mission.source), a.margin_m)
-        out.append(_Shape(name, a.reason, types, geom, field, mission.source))
+        out.append(_Shape(name, a.reason, types, geom, field, mission.source,
+                          sensing_range_m=_range_of(a, grid, field, mission.source)))
     return out
+
+
+def _range_of(a, grid: Grid, field: str, where: str) -> float | None:
+    """A zone entry's sensing range: None unless explored from its edge, 0 for the default (one cell).
+    InputError if it senses no cell (under half a cell) or spans more than ``MAX_SENSING_CELLS``."""
+    if not a.explore_from_edge:
+        return None
+    if a.sensing_range_m is None:
+        return 0.0
+    rng, cell, fld = a.sensing_range_m, grid.cell_size_m, f"{field}.sensing_range_m"
+    if rng < 0.5 * cell:
+        raise InputError(f"{where}: field '{fld}': {rng:g} m senses no cell: a robot in the next cell is "
+                         f"{0.5 * cell:g} m from the zone's cell; give at least half a cell ({0.5 * cell:g} m)")
+    if rng > L.MAX_SENSING_CELLS * cell:
+        raise InputError(f"{where}: field '{fld}': {rng:g} m is more than {L.MAX_SENSING_CELLS} cells of {cell:g} m; "
+                         f"give at most {L.MAX_SENSING_CELLS * cell:g} m")
+    return float(rng)
 
 
 def _widen(geom, margin_m: float):
@@ -202,7 +282,11 @@ def _geojson_shapes(mission, grid, a, field: str, name: str, types: tuple, notes
         fname = props.get("name")
         fname = fname if isinstance(fname, str) and fname else (name if len(features) == 1 else f"{name}-{j + 1}")
         geom = _widen(shapely.union_all(polys), a.margin_m)
-        out.append(_Shape(fname, reason, tuple(ptypes), geom, f"{at}.properties", where))
+        edge = _range_of(a, grid, field, mission.source)
+        if edge is not None and ptypes:
+            raise InputError(f"{where}: field '{at}.properties.passable_to': the zone is explored from its edge "
+                             f"({field}.explore_from_edge): no robot enters it")
+        out.append(_Shape(fname, reason, tuple(ptypes), geom, f"{at}.properties", where, sensing_range_m=edge))
     return _drop_far_features(out, grid, field, path, notes)
 
 
@@ -306,34 +390,47 @@ def _osm_shapes(mission, grid: Grid, notes: list[str]) -> list[_Shape]:
                          "(give them in zones.areas)")
         if not geoms:
             continue
-        types = () if rule == "no_go" else tuple(rule)
-        what = "no robot" if not types else "only " + ", ".join(types)
+        types = () if rule in ("no_go", EDGE) else tuple(rule)
+        what = "explored from its edge" if rule == EDGE else "no robot" if not types else "only " + ", ".join(types)
         given = tag in spec.zones.osm_tags  # the user's rule: its errors name the mission field
         field, where = (f"zones.osm_tags.{tag}", mission.source) if given else (f"terrain.osm {tag}", str(path))
         out.append(_Shape(f"osm {tag}", f"OpenStreetMap {tag} ({len(geoms)} way(s)): {what}", types,
-                          shapely.union_all(geoms), field, where, from_osm=True))
+                          shapely.union_all(geoms), field, where, from_osm=True,
+                          sensing_range_m=0.0 if rule == EDGE else None))
     return out
+
+
+def _matches(tags, tag: str) -> bool:
+    """True when OSM ``tags`` carry ``tag`` ("key=value", or "key=*" for any value)."""
+    key, _, value = tag.partition("=")
+    have = tags.get(key)
+    return have is not None and (value == "*" or have == value)
 
 
 def _read_tagged(path: Path, tags: set[str]) -> tuple[list, dict, dict]:
     """(tag, tags, node refs) of the ways carrying one of ``tags``, their nodes' lon/lat, and
-    per tag the number of multipolygon relations carrying it."""
-    ways, rels = [], {}
+    per tag the number of multipolygon relations carrying it, in one read of the file (nodes
+    come before ways in an OSM file, so each way's node locations are known when it is read)."""
+    ways, rels, nodes = [], {}, {}
     try:
-        for w in osmium.FileProcessor(str(path), osmium.osm.WAY):
-            wt = dict(w.tags)
-            for tag in sorted(t for t in tags if wt.get(t.partition("=")[0]) == t.partition("=")[2]):
-                ways.append((tag, wt, [n.ref for n in w.nodes]))
-        for r in osmium.FileProcessor(str(path), osmium.osm.RELATION):
-            rt = dict(r.tags)
-            for tag in (t for t in tags if rt.get(t.partition("=")[0]) == t.partition("=")[2]):
-                rels[tag] = rels.get(tag, 0) + 1
-        need = {n for _, _, refs in ways for n in refs}
-        nodes = {}
-        if need:
-            for n in osmium.FileProcessor(str(path), osmium.osm.NODE):
-                if n.id in need and n.location.valid():
-                    nodes[n.id] = (n.location.lon, n.location.lat)
+        keys = sorted({t.partition("=")[0] for t in tags})
+        reader = osmium.FileProcessor(str(path), osmium.osm.NODE | osmium.osm.WAY | osmium.osm.RELATION)
+        # node locations are stored before the key filter drops untagged objects (pyosmium applies
+        # the location handler first), so the ways that pass it carry their nodes' lon/lat
+        for obj in reader.with_locations().with_filter(osmium.filter.KeyFilter(*keys)):
+            if obj.is_node():
+                continue
+            ot = dict(obj.tags)
+            hit = sorted(t for t in tags if _matches(ot, t))
+            if not hit:
+                continue
+            if obj.is_relation():
+                for tag in hit:
+                    rels[tag] = rels.get(tag, 0) + 1
+                continue
+            refs = [n.ref for n in obj.nodes]
+            nodes.update((n.ref, (n.location.lon, n.location.lat)) for n in obj.nodes if n.location.valid())
+            ways.extend((tag, ot, refs) for tag in hit)
     except RuntimeError as exc:
         raise InputError(f"{path}: field 'terrain.osm': cannot read the OSM file: {exc}") from None
     return ways, nodes, rels

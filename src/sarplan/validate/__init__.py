@@ -29,7 +29,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sarplan.problem import arrival_explores
 from sarplan.types import Plan, Problem
+from sarplan.validate.edges import check_edge_claim, check_sensed_fields, geometric_sight
 
 TOL_J = 1e-3
 
@@ -76,6 +78,7 @@ def validate_plan(problem: Problem, plan: Plan) -> ValidationReport:
         return rep
     arrivals = _check_routes(problem, plan, err)
     _check_zones(problem, plan, err)
+    check_sensed_fields(problem, plan, err)
     if rep.errors:
         return rep
     _check_exploration(problem, plan, arrivals, rep)
@@ -118,9 +121,9 @@ def _check_leg_finish(problem: Problem, robot, route, leg, where: str, err) -> N
             err(f"{where}: the swap takes {_span(problem, leg.epochs)}, the mission's swap time is "
                 f"{_span(problem, problem.swap_steps)}")
     off = route.off_epoch
-    if off is not None and leg.start_epoch + leg.epochs > off and (leg.src != leg.dst or leg.explores or leg.swap):
+    if off is not None and leg.start_epoch + leg.epochs > off and (leg.src != leg.dst or leg.senses or leg.swap):
         err(f"{where}: {robot.robot_id} is powered down from step {off}, but this leg "
-            f"{'explores' if leg.explores else 'swaps its battery' if leg.swap else 'moves'} until step "
+            f"{'explores' if leg.senses else 'swaps its battery' if leg.swap else 'moves'} until step "
             f"{leg.start_epoch + leg.epochs}")
 
 
@@ -142,7 +145,7 @@ def _check_return(problem: Problem, plan: Plan, rep: ValidationReport) -> None:
             if leg.swap:
                 turns.append(turn)
                 turn = (leg.start_epoch + leg.epochs, leg.dst)
-            elif leg.explores:
+            elif leg.senses:
                 turn = (leg.start_epoch + leg.epochs, leg.dst)
         turns.append(turn)
         battery = np.asarray(route.battery_J, dtype=float)
@@ -200,7 +203,7 @@ def _check_routes(problem: Problem, plan: Plan, err) -> list:
             t, here = leg.start_epoch + leg.epochs, leg.dst
             if t >= robot.free_from or leg.src != leg.dst:  # a robot still busy explores nothing
                 arrivals.append((t, ri, li, leg.dst, leg.explores))
-            elif leg.explores:
+            elif leg.senses:
                 err(f"{where}: explores, but the robot is busy until step {robot.free_from}")
         if t != plan.end:
             what = "plan.end_epochs" if plan.end_epochs is not None else "plan.mission_epochs"
@@ -265,15 +268,19 @@ def _rounds_up(leg, costs, a: int, step_s: float) -> bool:
 
 
 def _check_exploration(problem: Problem, plan: Plan, arrivals: list, rep: ValidationReport) -> None:
-    """2. exploration: first arrival in a never-explored cell explores it, nothing else does."""
+    """2. exploration: first arrival in a never-explored cell explores it, nothing else does; an
+    arrival also explores the unexplored edge cells its cell senses (``validate.edges``: the
+    relation recomputed from the zones' geometry)."""
     err = rep.errors.append
     n, M = problem.grid.n_cells, plan.mission_epochs
     explorable = problem.grid.explorable
+    sight, _ = geometric_sight(problem)
     when = np.full(n, -1, dtype=np.int64)
     when[problem.explored_at_start] = 0  # explored before the plan starts (and starts under start_explored)
     for t, ri, li, cell, flagged in sorted(arrivals):
-        fresh = explorable[cell] and when[cell] < 0
+        fresh, edge = arrival_explores(sight, explorable, when >= 0, cell)
         where = f"plan.robots.{ri}.legs.{li}.4: {problem.robots[ri].robot_id} leg {li}"
+        check_edge_claim(plan.routes[ri].legs[li], edge, where.replace(f"legs.{li}.4", "sensed_legs"), t > M, err)
         if t > M:  # on the way back after the mission end: sensors off
             if flagged:
                 err(f"{where}: explores cell {cell} at step {t}, after the mission end at {M}")
@@ -285,6 +292,7 @@ def _check_exploration(problem: Problem, plan: Plan, arrivals: list, rep: Valida
             err(f"{where}: enters unexplored cell {cell} without exploring it")
         if fresh:
             when[cell] = t
+        when[list(edge)] = t
     done = when[(when >= 0) & (when <= M)]
     coverage = np.cumsum(np.bincount(done, minlength=M + 1))[: M + 1].astype(np.int64)
     rep.explored_cells = int(coverage[-1])
@@ -335,6 +343,8 @@ def _check_batteries(problem: Problem, plan: Plan, err) -> None:
             spend[leg.start_epoch : leg.start_epoch + leg.epochs] += per
             if leg.explores:
                 spend[leg.start_epoch + leg.epochs - 1] += costs.explore_J[leg.dst]
+            if leg.sensed:  # edge cells sensed on arrival: each its own exploring energy (docs/zones.md)
+                spend[leg.start_epoch + leg.epochs - 1] += float(costs.explore_J[list(leg.sensed)].sum())
         battery = robot.battery_J - np.concatenate([[0.0], np.cumsum(spend)])
         for leg in route.legs:  # a swap ends with a full battery (only there: checked in the routes)
             if leg.swap:

@@ -35,6 +35,16 @@ FRACTION_TOL = 1e-6  # fractions are written rounded to 6 decimals
 MAX_ERRORS = 20  # more than this are counted, not listed
 
 
+def _check_sensed_legs(pd, err) -> None:
+    """``sensed_legs`` (docs/zones.md) name legs of the route, each once, in order; the cells are
+    checked against the route by the validator (``validate.edges``)."""
+    for ri, r in enumerate(pd.robots):
+        idx = [i for i, _ in r.sensed_legs]
+        if idx != sorted(set(idx)) or any(i >= len(r.legs) for i in idx):
+            err(f"plan.robots.{ri}.sensed_legs: legs {idx[:6]} are not distinct leg indices in order "
+                f"(the route has {len(r.legs)} legs)")
+
+
 def problem_fingerprint(problem: Problem) -> str:
     """``sha256:...`` over everything that determines the problem a plan answers.
 
@@ -197,6 +207,7 @@ def _check_plan(pd, plan: Plan, problem: Problem, mission_required: int, feasibl
         if list(r.swap_legs) != sorted(set(r.swap_legs)) or any(i >= len(r.legs) for i in r.swap_legs):
             err(f"plan.robots.{ri}.swap_legs: {list(r.swap_legs)[:6]} are not distinct leg indices in order "
                 f"(the route has {len(r.legs)} legs)")
+    _check_sensed_legs(pd, err)
     rep = validate_plan(replace(problem, required_cells=min(target, mission_required)), plan)
     if rep.shortfalls:  # the plan's own target is not met by its routes: a false claim
         rep.errors.remove(rep.shortfalls[0])
