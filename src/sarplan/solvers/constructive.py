@@ -8,7 +8,9 @@ only taken if the battery can pay it, its base energy and an estimate of the bas
 of the rest of the mission while staying above the reserve (and the return energy, when
 the mission asks; in a return plan, the way back to a depot by the horizon, and with swaps a
 robot short of battery flies home, swaps and comes back out: docs/return.md). Randomised
-tie-breaking and robot orders give many different walks; the best (earliest ERR, then least energy) is kept. Its plans are incumbents and warm
+tie-breaking and robot orders give many different walks; a cell's value is what its arrival
+explores (itself and the cells of areas explored from their edge it senses, docs/zones.md),
+and among equally quick moves the one exploring more is taken; the best (earliest ERR, then least energy) is kept. Its plans are incumbents and warm
 starts for the exact solvers.
 """
 
@@ -20,7 +22,7 @@ import random
 import time
 
 
-from sarplan.problem import return_energy
+from sarplan.problem import arrival_explores, return_energy
 from sarplan.solvers.homing import WayHome
 from sarplan.solvers.timeline import RawLeg, assemble_plan, battery_ok, explored_at_start, leading_wait, plan_energy
 from sarplan.types import Plan, Problem, SolveInfo, Status
@@ -52,27 +54,33 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
     free_at = [r.free_from for r in problem.robots]  # a busy robot departs when it is free
     battery = [r.battery_J - r.free_from * graphs[r.profile].base for r in problem.robots]
     legs: list[list[RawLeg]] = [leading_wait(r) for r in problem.robots]
-    pending: list[int | None] = [None] * k  # cell being explored on arrival
+    pending: list[list[int]] = [[] for _ in range(k)]  # cells explored on arrival
     paths: list[list[int]] = [[] for _ in range(k)]
     backs = [return_energy(problem, r) for r in problem.robots]
+
+    def gain(c) -> list[int]:
+        """The cells an arrival in ``c`` would explore that nobody explored or claimed."""
+        own, edge = arrival_explores(problem.sight, explorable, explored, c)
+        return [x for x in ([c] if own else []) + list(edge) if x not in claimed]
+
     for i, r in enumerate(problem.robots):  # a busy robot's leading wait explores an unexplored start
-        if r.free_from > 0 and explorable[r.start_cell] and not explored[r.start_cell]:
-            pending[i] = r.start_cell
-            claimed.add(r.start_cell)
-            battery[i] -= graphs[r.profile].explore[r.start_cell]
+        if r.free_from > 0:
+            pending[i] = gain(r.start_cell)
+            claimed.update(pending[i])
+            battery[i] -= sum(graphs[r.profile].explore[x] for x in pending[i])
     homes = [WayHome(problem, r, horizon) for r in problem.robots] if problem.returns else None
     need = problem.required_cells
     order = list(range(k))
     t = min(free_at, default=0)
     while t < horizon and n_explored < need:
         for i in range(k):  # arrivals
-            if free_at[i] == t and pending[i] is not None:
-                c = pending[i]
-                claimed.discard(c)
-                if not explored[c]:
-                    explored[c] = True
-                    n_explored += 1
-                pending[i] = None
+            if free_at[i] == t and pending[i]:
+                for c in pending[i]:
+                    claimed.discard(c)
+                    if not explored[c]:
+                        explored[c] = True
+                        n_explored += 1
+                pending[i] = []
         if n_explored >= need:
             break
         rng.shuffle(order)
@@ -88,7 +96,7 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
             short = []  # a move refused for its battery (a return plan may swap and come back)
 
             def affordable(dst, ep, en, new):
-                cost = en + ep * g.base + (g.explore[dst] if new else 0.0)
+                cost = en + ep * g.base + (sum(g.explore[x] for x in gain(dst)) if new else 0.0)
                 if homes is not None:
                     ok_t, ok_b = homes[i].can(dst, t + ep, battery[i] - cost)
                     if ok_t and not ok_b:
@@ -98,13 +106,13 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
                 return battery[i] - cost >= keep
 
             def fresh(c):
-                return explorable[c] and not explored[c] and c not in claimed
+                return bool(gain(c))
 
             best = None
             for dst, ep, en in g.out[here]:
                 if fresh(dst) and affordable(dst, ep, en, True):
                     deg = sum(1 for n in g.nbrs[dst] if fresh(n))
-                    key = (ep, deg, en * (1.0 + noise * rng.random()))
+                    key = (ep, -len(gain(dst)), deg, en * (1.0 + noise * rng.random()))
                     if best is None or key < best[0]:
                         best = (key, dst, ep, en)
             if best is None:
@@ -135,11 +143,11 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
                 move = (d, ep, en)
                 paths[i] = []
             dst, ep, en = move
-            new = fresh(dst)
-            battery[i] -= en + ep * g.base + (g.explore[dst] if new else 0.0)
+            new = gain(dst)
+            battery[i] -= en + ep * g.base + sum(g.explore[x] for x in new)
             if new:
-                claimed.add(dst)
-                pending[i] = dst
+                claimed.update(new)
+                pending[i] = new
             legs[i].append((here, dst, ep))
             cell[i] = dst
             free_at[i] = t + ep

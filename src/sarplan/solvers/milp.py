@@ -16,6 +16,11 @@ energy of its final cell. Reality is stricter (the first visitor pays; the batte
 hold at every epoch), so this per-robot model is a relaxation: an infeasible T is a
 proof, and a solution is only a candidate until its routes pass the re-check.
 
+An arrival explores its cell and the cells of areas explored from their edge that the cell
+senses (``Problem.sight``, docs/zones.md): every row that reads "arrivals at c" reads the
+arrivals at the cells that explore c (``sensed_cells``), so a footprint cell is covered,
+and paid for, without being entered.
+
 Minimum mission time comes from solving this for T = lower bound, +1, ... (each T
 infeasible raises the proven bound); least energy at that T is the second objective.
 """
@@ -27,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sarplan.costs import epochs_from
-from sarplan.problem import return_energy
+from sarplan.problem import return_energy, sensed_cells
 from sarplan.solvers.backend import MilpModel
 from sarplan.solvers.timeline import RawLeg
 from sarplan.types import ArcCosts, Problem
@@ -98,9 +103,10 @@ class CoverModel:
                     if a is None or t + ep > self.T or not (0 <= off < u.count[a]):
                         return None
                     x[u.var[u.first_var[a] + off]] += 1
-                    if u.v is not None and u.v[dst] >= 0:
-                        x[u.v[dst]] = 1
-                    visited[dst] = True
+                    seen = sensed_cells(problem.sight, [dst])[1]
+                    if u.v is not None:
+                        x[u.v[seen[u.v[seen] >= 0]]] = 1
+                    visited[seen] = True
                     t, cell = t + ep, dst
         has_z = self.z >= 0
         x[self.z[has_z]] = visited[has_z]
@@ -185,11 +191,14 @@ def build_cover_model(problem: Problem, T: int, minimise_energy: bool, strict: b
     at0 = int(problem.explored_at_start.sum())
 
     units: list[_Unit] = []
-    arr_blocks = []  # (unit, var idx, arrival cell, arrival epoch)
+    arr_blocks = []  # (unit, var idx, cell explored, arrival epoch): one per cell an arrival explores
+    moves = []  # (var idx, arrival cell, arrival epoch) per unit: the arcs themselves (battery rows)
     for members in groups.values():
         u, arr_cell, arr_t = add_flow_unit(m, problem, members, T, minimise_energy)
         units.append(u)
-        arr_blocks.append((u, u.var, arr_cell, arr_t))
+        moves.append((u.var, arr_cell, arr_t))
+        idx, seen = sensed_cells(problem.sight, arr_cell)
+        arr_blocks.append((u, u.var[idx], seen, arr_t[idx]))
 
     # z: explored by T
     reach = np.zeros(n, dtype=bool)
@@ -234,7 +243,7 @@ def build_cover_model(problem: Problem, T: int, minimise_energy: bool, strict: b
         zrows, zcols, zvals = [np.arange(zc.size)], [z[zc]], [np.ones(zc.size)]
         pos = np.full(n, -1)
         pos[zc] = np.arange(zc.size)
-        for u, var, dst, arr_t in arr_blocks:
+        for (u, var, dst, arr_t), (arc_var, arc_dst, arc_t) in zip(arr_blocks, moves):
             ok = pos[dst] >= 0
             cells = np.unique(dst[ok])
             ecost = u.costs.explore_J[cells] if minimise_energy else 0.0
@@ -271,12 +280,12 @@ def build_cover_model(problem: Problem, T: int, minimise_energy: bool, strict: b
                 if strict:
                     coef = np.maximum(coef, 0.0)  # no credit for regeneration
                 if back is not None:
-                    ret = np.where(np.isfinite(back[dst]), back[dst], 1e12)
-                    coef = coef + np.where(arr_t == T, ret, 0.0)
+                    ret = np.where(np.isfinite(back[arc_dst]), back[arc_dst], 1e12)
+                    coef = coef + np.where(arc_t == T, ret, 0.0)
                 cap = robot.battery_J - robot.reserve_J - T * u.costs.base_epoch_J
                 m.add_rows(
-                    np.zeros(var.size + cells.size),
-                    np.concatenate([var, u.v[cells]]),
+                    np.zeros(arc_var.size + cells.size),
+                    np.concatenate([arc_var, u.v[cells]]),
                     np.concatenate([coef, u.costs.explore_J[cells]]),
                     -np.inf, cap, 1,
                 )

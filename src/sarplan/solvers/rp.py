@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+from sarplan.problem import sensed_cells
 from sarplan.solvers.backend import MilpModel, solve_milp
 from sarplan.solvers.milp import CoverModel, add_flow_unit
 from sarplan.solvers.timeline import assemble_plan, battery_ok
@@ -46,7 +47,10 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
     for i in range(R):
         u, arr_cell, arr_t = add_flow_unit(m, problem, [i], H, energy_cost=False)
         units.append(u)
-        arrivals.append((arr_cell, arr_t))
+        # an arrival explores its cell and the edge cells it senses (docs/zones.md): l[r, t, c]
+        # below reads the arrivals at every cell that explores c
+        idx, seen = sensed_cells(problem.sight, arr_cell)
+        arrivals.append((seen, arr_t[idx], u.var[idx], arr_cell, arr_t))
     # e[t, c] for t = 0..H over explorable cells, laid out t-major
     e = m.add_vars((H + 1) * nc, 0, 1, 0.0, True).reshape(H + 1, nc)
     # explored at epoch 0: cells explored before (mid-mission) and, by convention, start cells
@@ -54,10 +58,10 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
     m.add_rows(np.arange(nc), e[0], np.ones(nc), at0, at0, nc)
     # visits: sum_r l[r, t, c] as triplets (row = (t-1)*nc + pos[c])
     vis_rows, vis_cols = [], []
-    for u, (arr_cell, arr_t) in zip(units, arrivals):
+    for arr_cell, arr_t, arr_var, _, _ in arrivals:
         ok = pos[arr_cell] >= 0
         vis_rows.append((arr_t[ok] - 1) * nc + pos[arr_cell][ok])
-        vis_cols.append(u.var[ok])
+        vis_cols.append(arr_var[ok])
     vis_rows = np.concatenate(vis_rows)
     vis_cols = np.concatenate(vis_cols)
     nrow = H * nc
@@ -95,7 +99,7 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
     # free, so a long horizon does not drain batteries that the mission itself does not.
     from sarplan.problem import return_energy
 
-    for u, (arr_cell, arr_t), robot in zip(units, arrivals, problem.robots):
+    for u, (arr_cell, arr_t, arr_var, arc_dst, arc_t), robot in zip(units, arrivals, problem.robots):
         costs = u.costs
         b = m.add_vars(H + 1, robot.reserve_J, np.inf, 0.0, False)
         ok = pos[arr_cell] >= 0
@@ -103,7 +107,7 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
         # w >= l - e_{t-1}: w - x + e[t-1, c] >= 0 (one w per arrival arc-time variable)
         k = w.size
         m.add_rows(np.concatenate([np.arange(k)] * 3),
-                   np.concatenate([w, u.var[ok], e[arr_t[ok] - 1, pos[arr_cell][ok]]]),
+                   np.concatenate([w, arr_var[ok], e[arr_t[ok] - 1, pos[arr_cell][ok]]]),
                    np.concatenate([np.ones(k), -np.ones(k), np.ones(k)]), 0.0, np.inf, k)
         m.add_rows(np.zeros(1), b[:1], np.ones(1), robot.battery_J, robot.battery_J, 1)
         # a move's motion energy is spread evenly over the epochs it takes (as the validator does)
@@ -121,8 +125,8 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
         )
         back = return_energy(problem, robot)
         if back is not None:  # keep the energy back to the start from where the robot ends
-            final = arr_t == H
-            ret = np.where(np.isfinite(back[arr_cell[final]]), back[arr_cell[final]], 1e12)
+            final = arc_t == H
+            ret = np.where(np.isfinite(back[arc_dst[final]]), back[arc_dst[final]], 1e12)
             m.add_rows(np.zeros(1 + int(final.sum())), np.concatenate([b[H:], u.var[final]]),
                        np.concatenate([np.ones(1), -ret]), robot.reserve_J, np.inf, 1)
     cover = CoverModel(m, units, np.full(n, -1), H, aggregated=False)
