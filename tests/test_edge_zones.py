@@ -107,11 +107,13 @@ def test_footprint_cells_explored_from_the_edge_count(method):
     leg = next(leg for leg in route.legs if 12 in leg.sensed)
     assert leg.dst in {6, 7, 8, 11, 13, 16, 17, 18}
     assert leg.start_epoch + leg.epochs == plan.explored_epoch[12]
-    # the robot that senses it pays its exploring energy on that arrival
-    spent = np.diff(route.battery_J)
+    # the robot that senses it pays its exploring energy on that arrival: the step's spending is its
+    # base energy, its share of the move and the exploring energy of the cells the arrival explores
     t = leg.start_epoch + leg.epochs - 1
     costs = p.costs[route.profile]
-    assert -spent[t] >= costs.explore_J[12] - 1e-9
+    move = costs.energy_J[costs.index[(leg.src, leg.dst)]] / leg.epochs
+    want = costs.base_epoch_J + move + costs.explore_J[leg.dst] * leg.explores + costs.explore_J[12]
+    assert -np.diff(route.battery_J)[t] == pytest.approx(want, abs=1e-6)
 
 
 def test_the_papers_rp_explores_the_footprint_from_its_edge():
@@ -126,43 +128,54 @@ def test_the_papers_rp_explores_the_footprint_from_its_edge():
     assert milp.plan.mission_epochs == out.plan.mission_epochs
 
 
-def _optimum(d, k=1):
+def _optimum(d, k=1, monkeypatch=None):
+    """The MILP's proven optimum (the constructive planner switched off, so the MILP finds it)."""
     m, g, p = problem_of(d, k)
+    monkeypatch.setattr("sarplan.solvers.constructive_plan", lambda *a, **kw: None)
     out = solve(p, options_of(m))
     assert out.plan is not None and out.plan.info.status.value == "optimal", out
     assert validate_plan(p, out.plan).ok
     return p, out.plan
 
 
-def test_err_is_met_sooner_than_with_the_footprint_as_no_go():
+def test_err_is_met_sooner_than_with_the_footprint_as_no_go(monkeypatch):
     """A 2 x 2 footprint in a 6 x 6 area, ERR 50 %: from its edge, its four cells come with the
     arrivals round it (18 of 36 cells); as a no-go zone, 16 of the other 32 must each be entered."""
     ring = [[20, 20], [40, 20], [40, 40], [20, 40]]
     base = dict(area={"width_m": 60, "height_m": 60}, err_percent=50, trt_s=600,
                 solver={"method": "milp", "time_limit_s": 60})
-    edge_p, edge = _optimum(mission(footprint(ring), **base))
+    edge_p, edge = _optimum(mission(footprint(ring), **base), monkeypatch=monkeypatch)
     nogo = {"name": "collapsed", "reason": "collapsed house", "xy_m": ring}
-    nogo_p, blocked = _optimum(mission(nogo, **base))
+    nogo_p, blocked = _optimum(mission(nogo, **base), monkeypatch=monkeypatch)
     assert edge_p.required_cells == 18 and nogo_p.required_cells == 16
     assert edge.mission_epochs < blocked.mission_epochs
     assert int(sum(bool(leg.explores) for leg in edge.routes[0].legs)) < 16  # fewer cells entered
 
 
-@pytest.mark.parametrize("changes", [
-    {},
-    {"err_percent": 60},
-    {"tfs": 2, "fleet": [dict(WHEELED, count=2)]},
-    {"area": {"width_m": 60, "height_m": 40}, "err_percent": 80},
+STRIP = [[20, 10], [40, 10], [40, 20], [20, 20]]
+
+
+@pytest.mark.parametrize("changes,ring", [
+    ({}, STRIP),
+    ({"err_percent": 60}, STRIP),
+    ({"tfs": 2, "fleet": [dict(WHEELED, count=2)]}, STRIP),
+    ({"area": {"width_m": 60, "height_m": 40}, "err_percent": 80}, STRIP),
+    # a corridor with the footprint at its far end: the bound is tight only if the edge term is
+    ({"area": {"width_m": 60, "height_m": 10}}, [[50, 0], [60, 0], [60, 10], [50, 10]]),
 ])
 @pytest.mark.parametrize("rng", [10.0, 15.0])
-def test_the_bound_stays_below_the_milp_optimum(changes, rng):
-    ring = [[20, 10], [40, 10], [40, 20], [20, 20]]
+def test_the_bound_stays_below_the_milp_optimum(changes, ring, rng, monkeypatch):
     d = mission(footprint(ring, sensing_range_m=rng), trt_s=400, solver={"method": "milp", "time_limit_s": 60},
                 **changes)
-    k = d["tfs"]
-    p, plan = _optimum(d, k)
+    p, plan = _optimum(d, d["tfs"], monkeypatch)
     lb = lower_bound(p).lower_bound_epochs
     assert lb is not None and lb <= plan.mission_epochs
+
+
+def test_err_of_reachable_counts_the_footprint_cells_a_reachable_cell_senses():
+    conv = {"moves": "paper", "start_explored": False, "err_of": "reachable"}
+    m, g, p = problem_of(mission(footprint(), conventions=conv))
+    assert p.basis_cells == 25 and p.required_cells == 25
 
 
 def test_a_footprint_only_sensed_is_never_bounded_as_unreachable():
@@ -171,6 +184,18 @@ def test_a_footprint_only_sensed_is_never_bounded_as_unreachable():
     assert lower_bound(p).lower_bound_epochs is not None
     plan = constructive_plan(p, p.horizon_epochs)
     assert plan is not None and validate_plan(p, plan).ok and plan.coverage[-1] == 25
+
+
+def test_the_constructive_planner_goes_where_only_edge_cells_are_left():
+    """Mid-mission, every open cell explored already: what is left is the footprint, which only an
+    arrival in a cell next to it explores (a cell already explored, worth its edge cells alone)."""
+    m, g, p = problem_of(mission(footprint(), start={"cell": [0, 0]}))
+    before = g.explorable.copy()
+    before[12] = False
+    p = replace(p, explored_before=before)
+    plan = constructive_plan(p, p.horizon_epochs)
+    assert plan is not None and validate_plan(p, plan).ok and plan.coverage[-1] == 25
+    assert plan.routes[0].cells[-1] in {6, 7, 8, 11, 13, 16, 17, 18}
 
 
 # ---------------------------------------------------------------- the validator
