@@ -345,7 +345,7 @@ def _proven_too_small(out: SolveOutcome, trt: int) -> bool:
 def _without_idle(entry: FleetSizeResult) -> FleetSizeResult:
     """The answer without the robots that explore nothing (they stay at base)."""
     plan, problem = entry.outcome.plan, entry.problem
-    busy = [i for i, r in enumerate(plan.routes) if any(leg.explores for leg in r.legs)]
+    busy = [i for i, r in enumerate(plan.routes) if any(leg.senses for leg in r.legs)]
     if len(busy) in (0, len(plan.routes)):
         return entry
     sub = replace(problem, robots=tuple(problem.robots[i] for i in busy))

@@ -79,6 +79,7 @@ def check_edge_claim(leg, edge: tuple[int, ...], where: str, late: bool, err) ->
     if claimed != edge:
         extra = sorted(set(claimed) - set(edge))
         missed = sorted(set(edge) - set(claimed))
-        err(f"{where}: claims to sense cells {list(claimed)[:6]} from cell {leg.dst}, but its arrival senses "
-            f"{list(edge)[:6]}" + (f" (no robot in range of {extra[:6]}, or explored before)" if extra else "")
+        said = f"claims to sense cells {list(claimed)[:6]}" if claimed else "claims to sense no cell"
+        err(f"{where}: {said} from cell {leg.dst}, but its arrival senses {list(edge)[:6] or 'none'}"
+            + (f" (no robot in range of {extra[:6]}, or explored before)" if extra else "")
             + (f" (misses {missed[:6]})" if missed else ""))
