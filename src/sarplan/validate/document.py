@@ -30,6 +30,9 @@ from sarplan.validate import TOL_J, ValidationReport, validate_plan
 
 ROUND = 6  # floats enter the fingerprint rounded to 1e-6 of their unit (m, s, J)
 NOT_IN_FINGERPRINT = ("horizon_epochs", "required_cells")  # differ between the runs of one mission
+# fields added later that enter the fingerprint only when set, so that the plan files of problems
+# without them keep their fingerprint (areas explored from their edge, docs/zones.md)
+ONLY_WHEN_SET = ("sight", "sensing_range_m")
 ENERGY_TOL_J = 2 * TOL_J  # summary energies are written rounded to 1 mJ
 FRACTION_TOL = 1e-6  # fractions are written rounded to 6 decimals
 MAX_ERRORS = 20  # more than this are counted, not listed
@@ -55,17 +58,22 @@ def problem_fingerprint(problem: Problem) -> str:
     """
     h = hashlib.sha256()
     for f in fields(problem):
-        if f.name not in NOT_IN_FINGERPRINT:
+        if f.name not in NOT_IN_FINGERPRINT and not _unset(f.name, getattr(problem, f.name)):
             h.update(f.name.encode())
             _feed(h, getattr(problem, f.name))
     return "sha256:" + h.hexdigest()
 
 
+def _unset(name: str, value) -> bool:
+    return value is None and name in ONLY_WHEN_SET
+
+
 def _feed(h, value) -> None:
     if is_dataclass(value):
         for f in fields(value):
-            h.update(f.name.encode())
-            _feed(h, getattr(value, f.name))
+            if not _unset(f.name, getattr(value, f.name)):
+                h.update(f.name.encode())
+                _feed(h, getattr(value, f.name))
     elif isinstance(value, np.ndarray):
         a = np.round(value, ROUND) + 0.0 if value.dtype.kind == "f" else value  # + 0.0: no -0.0
         h.update(f"{a.dtype.str}{a.shape}".encode())
