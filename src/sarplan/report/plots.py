@@ -206,6 +206,8 @@ def _zones(ax, grid) -> None:
     for z in grid.zones:
         kind = "no-go zone" if z.no_go else "zone passable to " + ", ".join(z.passable_to)
         colour, style = ("red", "-") if z.no_go else ("darkorange", "--")
+        if z.from_edge:  # closed to all, explored from its edge
+            kind, colour, style = "explored from its edge", "purple", ":"
         parts = [p for p in shapely.get_parts(shapely.from_wkb(z.geometry_wkb)) if p.geom_type == "Polygon"]
         for poly in parts:
             xy = np.asarray(poly.exterior.coords)

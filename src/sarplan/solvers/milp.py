@@ -117,7 +117,8 @@ def battery_can_bind(problem: Problem, T: int) -> bool:
     """False when no robot could drain its battery below reserve within T epochs whatever it does."""
     for r in problem.robots:
         c = problem.costs[r.profile]
-        per_epoch = c.base_epoch_J + float((c.energy_J / c.epochs).max(initial=0.0)) + float(c.explore_J.max())
+        senses = 1 + (problem.sight.widest if problem.sight is not None else 0)  # cells one arrival explores
+        per_epoch = c.base_epoch_J + float((c.energy_J / c.epochs).max(initial=0.0)) + senses * float(c.explore_J.max())
         back = return_energy(problem, r)
         ret = float(np.nanmax(np.where(np.isfinite(back), back, np.nan))) if back is not None else 0.0
         if r.battery_J - r.reserve_J - ret < per_epoch * T:
