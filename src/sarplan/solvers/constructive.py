@@ -58,10 +58,18 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
     paths: list[list[int]] = [[] for _ in range(k)]
     backs = [return_energy(problem, r) for r in problem.robots]
 
+    sees = _sees_lists(problem)
+
     def gain(c) -> list[int]:
         """The cells an arrival in ``c`` would explore that nobody explored or claimed."""
         own, edge = arrival_explores(problem.sight, explorable, explored, c)
         return [x for x in ([c] if own else []) + list(edge) if x not in claimed]
+
+    def fresh(c) -> bool:
+        """``gain(c)`` is not empty (the walks' hot test, on plain lists)."""
+        if explorable[c] and not explored[c] and c not in claimed:
+            return True
+        return any(not explored[e] and e not in claimed for e in sees[c])
 
     for i, r in enumerate(problem.robots):  # a busy robot's leading wait explores an unexplored start
         if r.free_from > 0:
@@ -104,9 +112,6 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
                     return ok_t and ok_b
                 keep = reserve + (backs[i][dst] if backs[i] is not None else 0.0)
                 return battery[i] - cost >= keep
-
-            def fresh(c):
-                return bool(gain(c))
 
             best = None
             for dst, ep, en in g.out[here]:
@@ -153,6 +158,14 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
             free_at[i] = t + ep
         t = min(free_at)  # the next arrival: nothing happens in between
     return legs
+
+
+def _sees_lists(problem: Problem) -> list[tuple[int, ...]]:
+    """Per cell, the edge cells it senses (``Problem.sight``) as plain tuples; empty for plain cells."""
+    n = problem.grid.n_cells
+    if problem.sight is None:
+        return [()] * n
+    return [tuple(problem.sight.of(c).tolist()) for c in range(n)]
 
 
 def fresh_left(g: _Graph, here: int, fresh) -> bool:
