@@ -334,3 +334,44 @@ def test_eixample_collapsed_block_example():
     assert edge and all(z.cells.any() for z in edge)
     p = build_problem(m, len(m.fleet), g)
     assert p.sight is not None and p.sight.indices.size > 0
+
+
+# ---------------------------------------------------------------- execution
+
+@pytest.mark.parametrize("link_lost", [False, True])
+def test_the_executor_counts_the_footprint_sensed_from_its_edge(link_lost):
+    """Flying the plan: the footprint's data reaches the base with its arrival's, once, and ERR is met."""
+    from sarplan.execution import Executor, parse_events
+    from sarplan.solvers import SolverOptions
+
+    d = mission(footprint(), timing="continuous", conventions={"start_explored": False}, trt_s=600)
+    m, g, p = problem_of(d)
+    det = SolverOptions(work_limit=2000, energy_tiebreak=False)
+    plan = solve(p, det).plan
+    ex = Executor(p, plan, m, replan_options=det)
+    events = [{"time_s": 5, "kind": "link_lost", "robot": "wheeled-1", "until_s": 200}] if link_lost else []
+    ex.advance(600.0, parse_events({"events": events}).events)
+    assert ex.uploaded[12] >= 0 and ex.uploaded_by[12] == "wheeled-1"
+    assert (ex.uploaded >= 0).sum() == 25 and ex.completion_s() is not None
+    delivered = [c for c, _, _ in ex.deliveries]
+    assert len(delivered) == len(set(delivered)) == 25  # each cell once, the seer's own cell not again
+
+
+def test_the_executor_senses_from_a_cell_explored_before_without_sending_it_again():
+    """A corridor, the footprint at its west end, the robot starting beside it (start cells count as
+    explored): the footprint is sensed on an arrival in the start cell, whose own data is not sent again."""
+    from sarplan.execution import Executor, parse_events
+    from sarplan.solvers import SolverOptions
+
+    d = mission(footprint([[0, 0], [10, 0], [10, 10], [0, 10]]), area={"width_m": 50, "height_m": 10},
+                timing="continuous", conventions={"start_explored": True}, trt_s=600, start={"cell": [0, 1]})
+    m, g, p = problem_of(d)
+    assert sight_pairs(p) == {(1, 0)}
+    det = SolverOptions(work_limit=2000, energy_tiebreak=False)
+    plan = solve(p, det).plan
+    leg = next(leg for leg in plan.routes[0].legs if leg.sensed)
+    assert leg.dst == 1 and not leg.explores and leg.sensed == (0,)
+    ex = Executor(p, plan, m, replan_options=det)
+    ex.advance(600.0, parse_events({"events": []}).events)
+    delivered = [c for c, _, _ in ex.deliveries]
+    assert 0 in delivered and len(delivered) == len(set(delivered))

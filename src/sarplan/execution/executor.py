@@ -19,7 +19,7 @@ import numpy as np
 from sarplan.costs import sample_elevation, transmit_factor
 from sarplan.execution import model as M
 from sarplan.execution.events import Event
-from sarplan.problem import base_station_xy, member_cost_keys
+from sarplan.problem import arrival_explores, base_station_xy, member_cost_keys
 from sarplan.types import Plan, Problem
 
 DT_S = 0.25  # simulation tick (s)
@@ -72,6 +72,10 @@ class Robot:
     v_cmd: float = 0.0
     status: str = "available"  # available | lost | depleted
     sensing: int = -1  # cell being sensed (data on its way or held)
+    # what that sensing explores: the cell itself (``own``) and the cells of areas explored from
+    # their edge it senses from there (docs/zones.md); delivered with it
+    own: bool = True
+    with_edge: tuple[int, ...] = ()
     sense_left_s: float = 0.0
     offline_s: float = 0.0  # seconds of the current cell sensed with the link down (that data is held)
     held: list = field(default_factory=list)  # (cell, upload seconds) sensed with the link down
@@ -151,7 +155,7 @@ class Executor:
         """Plan legs as tasks: every move, and the waits that explore (sense in place)."""
         out = []
         for leg in legs:
-            if leg.src != leg.dst or leg.explores or leg.swap:
+            if leg.src != leg.dst or leg.senses or leg.swap:
                 depart = (offset_step + leg.start_epoch) * self.step_s
                 out.append(Task(leg.src, leg.dst, depart, leg.epochs * self.step_s, leg.swap))
         return out
@@ -351,10 +355,14 @@ class Executor:
         target = task.dst
         fresh = (self.grid.explorable[target] and not self.blocked[target] and self.uploaded[target] < 0
                  and target not in self.claimed and self.sensed_at[target] < 0)
+        edge = self._edge_cells(target)
         r.sense_scale = 1.0
-        if fresh:
-            self.claimed[target] = r.rid
-            r.sensing, r.sense_left_s, r.offline_s = target, self._sense_s(r, target), 0.0
+        if fresh or edge:
+            cells = ([target] if fresh else []) + list(edge)
+            self.claimed.update((c, r.rid) for c in cells)
+            r.own, r.with_edge = fresh, edge
+            r.sensing, r.sense_left_s, r.offline_s = target, sum(self._sense_s(r, c) for c in cells), 0.0
+            fresh = True  # the robot senses on this arrival
         if task.src == task.dst:
             if fresh and task.planned_s < r.sense_left_s:
                 # sensing in place (the start cell) takes the planned wait, as the planner models it,
@@ -374,6 +382,13 @@ class Executor:
     def _nominal_speed(self, r: Robot) -> float:
         member = next(m for m in self.mission.fleet if m.robot_id == r.rid)
         return member.speed_mps
+
+    def _edge_cells(self, cell: int) -> tuple[int, ...]:
+        """Cells of areas explored from their edge that an arrival in ``cell`` senses and nobody has
+        sensed, delivered or claimed (``problem.arrival_explores``, docs/zones.md)."""
+        _, edge = arrival_explores(self.problem.sight, self.grid.explorable,
+                                   (self.uploaded >= 0) | (self.sensed_at >= 0) | self.blocked, cell)
+        return tuple(e for e in edge if e not in self.claimed)
 
     def _sense_s(self, r: Robot, cell: int) -> float:
         """Sensing time of a cell: as planned (the planner's exploring energy over its powers)."""
@@ -420,18 +435,19 @@ class Executor:
         r.sense_left_s -= dt
         if r.sense_left_s > EPS:
             return
-        cell = r.sensing
-        r.sensing = -1
-        self.sensed_at[cell] = self.t + dt
+        cells = ([r.sensing] if r.own else []) + list(r.with_edge)
+        r.sensing, r.own, r.with_edge = -1, True, ()
+        self.sensed_at[cells] = self.t + dt
         if r.leg is not None and r.leg.src == r.leg.dst:
             r.leg = None
         offline, r.offline_s = r.offline_s, 0.0
-        if offline <= EPS:  # streamed to the base as it was sensed
-            self._count(r, cell, self.t + dt)
-        else:  # what was sensed with the link down is sent when the link is up (as long as it took, at TX power)
-            r.held.append((cell, offline * r.sense_scale))
-            if len(r.held) == 1:
-                r.upload_left_s = r.held[0][1]
+        for cell in cells:
+            if offline <= EPS:  # streamed to the base as it was sensed
+                self._count(r, cell, self.t + dt)
+            else:  # what was sensed with the link down is sent when the link is up (as long as it took, at TX power)
+                r.held.append((cell, offline * r.sense_scale / len(cells)))
+                if len(r.held) == 1:
+                    r.upload_left_s = r.held[0][1]
 
     def _upload(self, r: Robot, dt: float) -> None:
         r.upload_left_s -= dt
