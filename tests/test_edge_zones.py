@@ -359,7 +359,8 @@ def test_the_executor_counts_the_footprint_sensed_from_its_edge(link_lost):
 
 def test_the_executor_senses_from_a_cell_explored_before_without_sending_it_again():
     """A corridor, the footprint at its west end, the robot starting beside it (start cells count as
-    explored): the footprint is sensed on an arrival in the start cell, whose own data is not sent again."""
+    explored in the plan): the plan senses the footprint on an arrival in the start cell that explores
+    nothing else, and the executor delivers each cell once."""
     from sarplan.execution import Executor, parse_events
     from sarplan.solvers import SolverOptions
 
