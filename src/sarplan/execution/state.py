@@ -103,7 +103,7 @@ def apply_replan(ex, problem: Problem, plan, now_step: int, members: list[int]) 
         legs = list(route.legs)
         if spec.free_from > 0 and legs and legs[0].src == legs[0].dst and legs[0].start_epoch == 0:
             legs = legs[1:]  # the busy time: the robot finishes what it is doing
-        legs = [leg for leg in legs if not (leg.src == leg.dst and not leg.explores and not leg.swap)]
+        legs = [leg for leg in legs if not (leg.src == leg.dst and not leg.senses and not leg.swap)]
         r.tasks.clear()
         r.tasks.extend(ex._tasks(legs, now_step))
         r.off_s = (now_step + route.off_epoch) * ex.step_s if route.off_epoch is not None else math.inf
