@@ -33,6 +33,16 @@ moves). A battery swap refills a battery, so with swaps only the time terms boun
 With a return to depots, a cell no robot can explore on a round trip back to a depot (in time
 and on one battery) is left out of the reachable cells (``round_trip_cells``).
 
+**Areas explored from their edge** (``Problem.sight``, docs/zones.md). A cell of such an
+area is explored without being entered, by an arrival in a cell that senses it, and one
+arrival may explore several. The bound splits the coverage: ``UB = UB_plain + UB_edge``.
+``UB_plain`` is the bound above on the problem with the edge cells taken out of the
+explorable cells: the other cells are still explored one per arrival, by entering them, and
+sensing edge cells only spends more of a battery, so every term holds for them.
+``UB_edge(T)`` counts the edge cells explored at 0 plus those sensed from a cell some robot
+can arrive in by ``T`` (earliest arrivals, as in ``fan``): no edge cell is priced as a visit
+to itself, and no energy is assumed for it (a weaker, valid term).
+
 **Potentials.** The energy terms price a cell by its exploring energy plus the cheapest
 *reduced* motion energy of an arc into it. A potential ``P`` (J per cell) is *feasible*
 when ``e(u, v) - P(v) + P(u) >= 0`` for every moving arc; then the motion energy of any
@@ -51,13 +61,14 @@ over a few candidates (each is valid).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from scipy.sparse.csgraph import breadth_first_order, dijkstra
 
-from sarplan.costs import sample_elevation, step_graph
+from sarplan.costs import epochs_from, sample_elevation, step_graph
+from sarplan.problem import observed_by
 from sarplan.types import ArcCosts, Problem
 
 _EPS_J = 1e-6  # slack against rounding in the reduced costs (J)
@@ -139,11 +150,24 @@ def _feasible(P0: np.ndarray, src: np.ndarray, dst: np.ndarray, e: np.ndarray) -
 
 def coverage_upper_bound(problem: Problem, horizon: int, battery: bool = True) -> np.ndarray:
     """UB on explored cells at each epoch 0..horizon."""
-    caps = _RobotCaps(problem)
-    ub = _time_upper_bound(problem, horizon, caps)
-    if battery and problem.swap_steps is None:  # a swap refills it: only time bounds hold
-        _apply_battery(problem, ub, 0, horizon, caps)
-    return ub
+    plain, edge_ub = _without_edges(problem, horizon)
+    caps = _RobotCaps(plain)
+    ub = _time_upper_bound(plain, horizon, caps)
+    if battery and plain.swap_steps is None:  # a swap refills it: only time bounds hold
+        _apply_battery(plain, ub, 0, horizon, caps)
+    return ub + edge_ub
+
+
+def _without_edges(problem: Problem, horizon: int) -> tuple[Problem, np.ndarray | int]:
+    """(the problem with its edge-explored cells taken out, ``UB_edge`` per epoch 0..horizon):
+    the module docstring's split ``UB = UB_plain + UB_edge`` (0 and the problem itself when it
+    has no such cells)."""
+    edge = edge_cells(problem)
+    if not edge.any():
+        return problem, 0
+    blocked = problem.grid.blocked | edge.reshape(problem.grid.rows, problem.grid.cols)
+    plain = replace(problem, grid=replace(problem.grid, blocked=blocked), sight=None)
+    return plain, _edge_capacity(problem, edge, horizon)
 
 
 def _time_upper_bound(problem: Problem, horizon: int, caps: "_RobotCaps | None" = None) -> np.ndarray:
@@ -217,6 +241,34 @@ def _first_arrival(problem: Problem) -> np.ndarray:
 
 
 FAN_POINTS = 2_000  # most t tried in the fan-out bound's min-plus (see coverage_upper_bound)
+
+
+def edge_cells(problem: Problem) -> np.ndarray:
+    """Flat bool mask of the explorable cells no robot enters and some cell senses (docs/zones.md)."""
+    mask = np.zeros(problem.grid.n_cells, dtype=bool)
+    if problem.sight is not None:
+        mask[problem.sight.indices] = True
+    return mask & problem.grid.explorable
+
+
+def _edge_capacity(problem: Problem, edge: np.ndarray, horizon: int) -> np.ndarray:
+    """Most edge cells explored by each epoch 0..horizon: those explored at 0, then each one at the
+    earliest arrival of any robot in a cell that senses it (a robot in its start cell senses
+    nothing before its first arrival, a wait, at step 1; a busy one not before it is free)."""
+    n = problem.grid.n_cells
+    first = np.full(n, np.inf)
+    for r in problem.robots:
+        d = epochs_from(problem.costs[r.profile], n, r.start_cell, bound=True)
+        d[r.start_cell] = 1
+        first = np.minimum(first, d + _lag(r))
+    sight = problem.sight
+    seer = np.repeat(np.arange(n), np.diff(sight.indptr))
+    when = np.full(n, np.inf)
+    np.minimum.at(when, sight.indices, first[seer])
+    done = problem.explored_at_start & edge
+    when[done] = 0
+    when = when[edge]
+    return np.searchsorted(np.sort(when[np.isfinite(when)]), np.arange(horizon + 1), side="right")
 
 
 def round_trip_cells(problem: Problem, horizon: int) -> np.ndarray:
@@ -556,19 +608,20 @@ def lower_bound(problem: Problem, horizon: int | None = None) -> BoundResult:
     terms everywhere when ERR is out of reach, as the reason reads them)."""
     horizon = problem.horizon_epochs if horizon is None else horizon
     need = problem.required_cells
-    caps = _RobotCaps(problem)
-    ub = _time_upper_bound(problem, horizon, caps)
-    battery = problem.swap_steps is None
-    lo = _first_at_least(ub, need, 0)
+    plain, edge_ub = _without_edges(problem, horizon)
+    caps = _RobotCaps(plain)
+    ub = _time_upper_bound(plain, horizon, caps)
+    battery = plain.swap_steps is None
+    lo = _first_at_least(ub + edge_ub, need, 0)
     while battery and lo is not None:
         hi = min(horizon, lo + max(BOUND_WINDOW, lo // 4))
-        _apply_battery(problem, ub, lo, hi, caps)
-        hit = _first_at_least(ub[: hi + 1], need, lo)
+        _apply_battery(plain, ub, lo, hi, caps)
+        hit = _first_at_least((ub + edge_ub)[: hi + 1], need, lo)
         if hit is not None:
-            return BoundResult(hit, "", ub)
-        lo = _first_at_least(ub, need, hi + 1)
+            return BoundResult(hit, "", ub + edge_ub)
+        lo = _first_at_least(ub + edge_ub, need, hi + 1)
     if not battery and lo is not None:
-        return BoundResult(lo, "", ub)
+        return BoundResult(lo, "", ub + edge_ub)
     ub = coverage_upper_bound(problem, horizon)  # every term at every epoch, for the reason
     reason = explain_unreachable(problem, horizon, ub) or f"the bound rules out ERR within {problem.span(horizon)}"
     return BoundResult(None, reason, ub)
@@ -616,6 +669,7 @@ def explain_unreachable(problem: Problem, horizon: int, ub: np.ndarray | None = 
     reachable = np.zeros(grid.n_cells, dtype=bool)
     for r in problem.robots:
         reachable |= _reachable(problem.costs[r.profile], grid.n_cells, r.start_cell)
+    reachable = observed_by(problem.sight, reachable)  # and the edge cells those sense
     n_reach = int(((reachable & grid.explorable) | problem.explored_at_start).sum())
     if n_reach < need:
         return (
@@ -623,7 +677,8 @@ def explain_unreachable(problem: Problem, horizon: int, ub: np.ndarray | None = 
             f"reached from the start (ERR needs {need})"
         )
     if problem.returns:
-        trip = int((round_trip_cells(problem, horizon) & grid.explorable & ~problem.explored_at_start).sum())
+        trip = observed_by(problem.sight, round_trip_cells(problem, horizon))
+        trip = int((trip & grid.explorable & ~problem.explored_at_start).sum())
         if trip + int(problem.explored_at_start.sum()) < need:
             return (f"return: only {trip} cells can be explored on a round trip back to a depot within "
                     f"{problem.span(horizon)} and a battery (ERR needs {need})")
