@@ -376,3 +376,26 @@ def test_the_executor_senses_from_a_cell_explored_before_without_sending_it_agai
     ex.advance(600.0, parse_events({"events": []}).events)
     delivered = [c for c, _, _ in ex.deliveries]
     assert 0 in delivered and len(delivered) == len(set(delivered))
+
+
+def test_the_physics_engine_counts_and_charges_the_footprint_sensed_from_its_edge():
+    """Driving the plan in MuJoCo: the arrival that senses the footprint explores it there and pays
+    the planner's exploring energy for it (as the timeline charges it)."""
+    pytest.importorskip("mujoco")
+    from sarplan.physics import drive
+    from sarplan.physics.compare import runs_of
+
+    d = mission(footprint(), timing="continuous", conventions={"start_explored": False}, trt_s=600)
+    m, g, p = problem_of(d)
+    plan = solve(p, options_of(m)).plan
+    profiles = {f.robot_id: f.profile for f in m.fleet}
+    speeds = {f.robot_id: f.speed_mps for f in m.fleet}
+    (run,) = runs_of(p, plan, profiles, speeds)
+    (route,) = plan.routes
+    seer = next(i for i, leg in enumerate(route.legs) if 12 in leg.sensed)
+    costs = p.costs[p.robots[0].profile]
+    assert run.legs[seer].explore_J == pytest.approx(float(costs.explore_J[[route.legs[seer].dst, 12]].sum())
+                                                     if route.legs[seer].explores else float(costs.explore_J[12]))
+    result = drive(p, plan, profiles, speeds)
+    explored = {c for o in result.outcomes for _, c in o.trace.explored}
+    assert 12 in explored and len(explored) == 25

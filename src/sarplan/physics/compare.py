@@ -130,6 +130,12 @@ def steep_legs(grid: Grid, terrain: Terrain, run: RobotRun) -> dict[int, str]:
     return out
 
 
+def _explore_J(costs, leg) -> float:
+    """The planner's sensing + transmission energy of a leg's arrival: ``dst`` when it explores
+    it, and each edge-explored cell it senses."""
+    return float(sum(costs.explore_J[c] for c in ((leg.dst,) if leg.explores else ()) + leg.sensed))
+
+
 def runs_of(problem: Problem, plan: Plan, profiles: dict, speeds: dict) -> list[RobotRun]:
     """The plan's routes as engine runs: legs with their scheduled departure (s)."""
     step = problem.epoch_s
@@ -137,7 +143,7 @@ def runs_of(problem: Problem, plan: Plan, profiles: dict, speeds: dict) -> list[
     for robot, route in zip(problem.robots, plan.routes):
         costs = problem.costs[robot.profile]
         legs = tuple(DriveLeg(leg.src, leg.dst, leg.start_epoch * step, leg.epochs * step, leg.explores,
-                              float(costs.explore_J[leg.dst]) if leg.explores else 0.0) for leg in route.legs)
+                              _explore_J(costs, leg), leg.sensed) for leg in route.legs)
         out.append(RobotRun(robot.robot_id, profiles[robot.robot_id], speeds[robot.robot_id], robot.start_cell, legs,
                             robot.battery_J))
     return out

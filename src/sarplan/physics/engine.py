@@ -45,6 +45,12 @@ class DriveLeg:
     duration_s: float  # scheduled duration (a wait lasts this long)
     explores: bool
     explore_J: float = 0.0  # sensing + transmission energy paid on arrival (planner's figure)
+    sensed: tuple[int, ...] = ()  # edge-explored cells the arrival senses besides ``dst`` (docs/zones.md)
+
+    @property
+    def explored_cells(self) -> tuple[int, ...]:
+        """The cells this leg's arrival explores: ``dst`` when it explores it, then ``sensed``."""
+        return ((self.dst,) if self.explores else ()) + self.sensed
 
 
 @dataclass(frozen=True)
@@ -434,8 +440,8 @@ class Engine:
         leg = rb.run.legs[rb.leg]
         rb.cur.end_s, rb.cur.status = t, status
         rb.results.append(rb.cur)
-        if status == "done" and leg.explores:
-            rb.trace.explored.append((t, leg.dst))
+        if status == "done" and leg.explored_cells:
+            rb.trace.explored.extend((t, c) for c in leg.explored_cells)
             rb.battery_J -= leg.explore_J
         rb.leg += 1
         rb.leg_start, rb.cur, rb.arrived_at = None, None, None
