@@ -274,3 +274,16 @@ def test_a_crashed_run_is_reported_with_its_seed_and_loses_no_other(plan_json):
     assert "error" in out[1] and out[1]["seed"] == 6 and "error" not in out[0] and "error" not in out[2]
     agg = aggregate(out)
     assert agg["failed"] == [{"run": 1, "seed": 6, "error": out[1]["error"]}] and agg["p_meets_trt"] == 1.0
+
+
+def test_start_cells_explored_at_start_count_from_time_zero():
+    """With the convention ``start_explored: true`` the plan counts the start cells at 0; the
+    executor does too, so a plan that meets ERR exactly is flown to ERR."""
+    mission, problem = make_problem(3, timing="continuous", conventions={"start_explored": True})
+    plan = solve(problem, DET).plan
+    ex = Executor(problem, plan, mission, replan_options=DET)
+    ex.advance(300.0, ())
+    starts = np.flatnonzero(problem.explored_at_start)
+    assert starts.size and (ex.uploaded[starts] == 0.0).all()
+    assert plan.coverage[0] == starts.size == int((ex.coverage_times() == 0.0).sum())
+    assert ex.completion_s() is not None and int((ex.uploaded >= 0).sum()) >= problem.required_cells

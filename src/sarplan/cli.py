@@ -687,8 +687,8 @@ def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
         if "error" in s:
             out.print(f"run {s['run']} (seed {s['seed']}): failed: {_u(s['error'])}")
             continue
-        done = "not met" if s["completion_s"] is None else f"{s['completion_s']:.1f} s"
-        out.print(f"run {s['run']} (seed {s['seed']}): ERR met at {done} (planned {s['planned_completion_s']:.1f} s, "
+        done = "ERR not met" if s["completion_s"] is None else f"ERR met at {s['completion_s']:.1f} s"
+        out.print(f"run {s['run']} (seed {s['seed']}): {done} (planned {s['planned_completion_s']:.1f} s, "
                   f"TRT {s['trt_s']:.0f} s), {s['explored_cells']} cells explored ({s['required_cells']} required)")
         at = s["coverage_at_s"]
         every = f"every {at[1] - at[0]:g} s" if len(at) > 2 else "at the start and end"

@@ -122,6 +122,8 @@ class Executor:
         self.uploaded_by: dict[int, str] = {}
         self.deliveries: list[tuple[int, str, float]] = []
         self.sensed_at = np.full(self.grid.n_cells, -1.0)  # time it was sensed
+        at_start = problem.explored_at_start  # the mission's convention: start cells explored at 0
+        self.uploaded[at_start] = self.sensed_at[at_start] = 0.0
         self.required = problem.required_cells  # ERR's cells (fewer when obstacles block some)
         self.claimed: dict[int, str] = {}  # cell -> robot sensing (or about to) it
         self.events: list[dict] = []
