@@ -51,15 +51,11 @@ FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
 
 @dataclass
 class Regions:
-    """A DARP partition: fine-cell owners, the mega-cell layout and how it converged."""
+    """A DARP partition: fine-cell owners and the mega-cell layout they come from."""
 
     owner: np.ndarray  # (n_cells,) robot index of every target cell, -1 elsewhere
     unit_owner: np.ndarray  # (R, C) robot index of every mega-cell holding target cells, -1 elsewhere
     seeds: list[int]  # per robot: flat index of its seed mega-cell
-    shares: np.ndarray  # per robot: target cells it should hold
-    held: np.ndarray  # per robot: target cells it holds
-    converged: bool  # every region connected and within the (initial) tolerance
-    iterations: int
 
 
 def mega_layout(rows: int, cols: int) -> tuple[int, int, np.ndarray]:
@@ -95,7 +91,7 @@ def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.nda
     hi, hj = np.divmod(homes, C)
     tie = TIE * np.hypot(ui[None, :] - hi[:, None], uj[None, :] - hj[:, None])  # Euclidean tie-break
     g_share = np.array([shares[g].sum() for g in groups])
-    g_assign, it, worst = balance(dist[:, units] + tie, w_u, g_share, tolerance)
+    g_assign, _, _ = balance(dist[:, units] + tie, w_u, g_share, tolerance)
     assign = np.empty(units.size, dtype=np.int64)
     for gi, g in enumerate(groups):
         sel = np.flatnonzero(g_assign == gi)
@@ -107,16 +103,13 @@ def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.nda
     seeds = _seeds_of(assign, units, problem, unit_of, dist, groups, R, C)
     grid_assign = _absorb_cut_off(_to_grid(assign, units, R, C), seeds, weight.reshape(R, C), shares)
     held = np.bincount(grid_assign[grid_assign >= 0], weights=weight.reshape(R, C)[grid_assign >= 0], minlength=k)
-    converged = bool(np.abs(held - shares).max() <= tolerance + 1e-9)
-    if not converged:
+    if np.abs(held - shares).max() > tolerance + 1e-9:
         per_robot = np.stack([dist[next(gi for gi, g in enumerate(groups) if r in g)] for r in range(k)])
         grid_assign = rebalance(grid_assign, seeds, weight.reshape(R, C), shares, tolerance, per_robot.reshape(k, R, C))
     owner = np.full(grid.n_cells, -1, dtype=np.int64)
     owner[cells] = grid_assign.reshape(-1)[unit_of[cells]]
     owner = fine_connected(owner, grid.rows, grid.cols, [np.flatnonzero(unit_of == s) for s in seeds])
-    mine = owner[todo]
-    held = np.bincount(mine[mine >= 0], minlength=k).astype(float)
-    return Regions(owner, grid_assign, seeds, shares, held, converged, it)
+    return Regions(owner, grid_assign, seeds)
 
 
 def balance(cost: np.ndarray, w: np.ndarray, share: np.ndarray, tolerance: float) -> tuple[np.ndarray, int, float]:

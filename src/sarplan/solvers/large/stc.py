@@ -36,6 +36,7 @@ TRADE_CANDIDATES = 8  # cell groups tried per pair of neighbouring regions
 TAIL_PASSES = 8  # segments moved to the walk's end at most
 ROUTE_REACH = 2.0  # a jump's route is searched within this many slowest moves per grid step first
 SNAKE = 6  # longest run of leftover cells woven in between two neighbouring walk cells
+UNTANGLE_MOVES = 400  # 2-opt reversals at most when the walk's jumps are untangled
 
 
 def stc_cycle(rows: int, cols: int, full: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -357,7 +358,70 @@ class _Weaver:
             if moved is None:
                 break
             out = moved
-        return out
+        return self._untangle(out)
+
+    def _untangle(self, seq: list[int]) -> list[int]:
+        """The walk with its jumps removed by 2-opt reversals where that shortens it.
+
+        A jump ``a -> b`` (cells not neighbours) is one of the two steps a reversal replaces;
+        the other is chosen so that one new step joins neighbours: a grid neighbour of ``a``
+        or ``b`` elsewhere in the walk (or the walk's end: reversing the tail). Asymmetric
+        costs are paid both ways (the reversed part is walked backwards).
+        """
+        fixed = 1 + int(self.explore_start)  # the start (and its exploring wait) stay first
+        cells = [self.start] + seq
+        n = len(cells)
+        if n - fixed < 2:
+            return seq
+        pos = np.full(self.rows * self.cols, -1, dtype=np.int64)
+        pos[cells[fixed:]] = np.arange(fixed, n)
+        d = self._d
+        moves = 0
+        while moves < UNTANGLE_MOVES:
+            fwd = np.array([d(a, b) for a, b in zip(cells, cells[1:])])
+            bwd = np.array([d(b, a) for a, b in zip(cells, cells[1:])])
+            F, B = np.concatenate([[0.0], np.cumsum(fwd)]), np.concatenate([[0.0], np.cumsum(bwd)])
+            jumps = [e for e in range(fixed - 1, n - 1) if not self._adj(cells[e], cells[e + 1])]
+            best = self._best_reversal(cells, pos, jumps, fixed, F, B)
+            if best is None:
+                break
+            i, j = best
+            cells[i:j + 1] = cells[i:j + 1][::-1]
+            pos[cells[i:j + 1]] = np.arange(i, j + 1)
+            moves += 1
+        return cells[1:]
+
+    def _best_reversal(self, cells, pos, jumps, fixed, F, B) -> tuple[int, int] | None:
+        """(i, j) of the first reversal of ``cells[i..j]`` that shortens the walk (None: none does)."""
+        d, n = self._d, len(cells)
+
+        def gain(i: int, j: int) -> float:  # steps saved by reversing cells[i..j] (fixed <= i < j)
+            old = d(cells[i - 1], cells[i]) + (F[j] - F[i])
+            new = d(cells[i - 1], cells[j]) + (B[j] - B[i])
+            if j + 1 < n:
+                old += d(cells[j], cells[j + 1])
+                new += d(cells[i], cells[j + 1])
+            return old - new
+
+        for e in jumps:  # the jump cells[e] -> cells[e + 1]
+            a, b = cells[e], cells[e + 1]
+            cand = [(e + 1, n - 1)]  # the tail reversed: a -> the walk's end
+            for x in self._nbrs(a):
+                p = int(pos[x])
+                if p > e + 1:
+                    cand.append((e + 1, p))  # a -> x, ..., b -> after x
+                elif fixed <= p < e:
+                    cand.append((p + 1, e))  # x -> a, ..., (after x) -> b
+            for y in self._nbrs(b):
+                p = int(pos[y])
+                if p > e + 1:
+                    cand.append((e + 1, p - 1))  # a -> (before y), ..., b -> y
+                elif fixed <= p <= e:
+                    cand.append((p, e))  # (before y) -> a, ..., y -> b
+            for i, j in cand:
+                if fixed <= i < j and gain(i, j) > 0.5:
+                    return i, j
+        return None
 
     def _last_segment(self, seq: list[int]) -> list[int] | None:
         """The walk with one segment that ends in a jump moved (maybe reversed) to the end, when
