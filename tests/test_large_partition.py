@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,10 +15,11 @@ from sarplan.mission import parse_mission
 from sarplan.problem import build_problem
 from sarplan.solvers import SolverOptions
 from sarplan.solvers.large import solve_large
-from sarplan.solvers.large.darp import balance, darp_regions, fine_connected, mega_layout
+from sarplan.solvers.large.darp import balance, darp_regions, fan_out, fine_connected, mega_layout
+from sarplan.solvers.large.polish import polish
 from sarplan.solvers.large.partition import robot_fields, target_cells
 from sarplan.solvers.large.stc import (RouteFinder, darp_stc_routes, region_sequence, sequence_legs, stc_cycle,
-                                      walk_cycle)
+                                      walk_cycle, walk_steps)
 from sarplan.solvers.timeline import assemble_plan, battery_ok
 from sarplan.types import SolveInfo, Status
 from sarplan.validate import validate_plan
@@ -56,7 +59,7 @@ def _regions(p, capacity=None):
     f = robot_fields(p)
     target = target_cells(p, f, 0.0)
     cap = np.ones(len(p.robots)) if capacity is None else np.asarray(capacity, float)
-    return f, target, darp_regions(p, f.epochs_from, target, cap, rng=np.random.default_rng(0))
+    return f, target, darp_regions(p, f.epochs_from, target, cap)
 
 
 @pytest.mark.parametrize("case", ["distinct", "obstacles", "capacities", "shared start"])
@@ -236,3 +239,65 @@ def test_100x100_runs_within_a_work_budget_near_the_bound():
     out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
     assert out.plan is not None and validate_plan(p, out.plan).ok
     assert out.plan.mission_epochs <= 1.05 * out.lower_bound_epochs, (out.plan.mission_epochs, out.lower_bound_epochs)
+
+
+def test_fan_out_sends_robots_of_a_shared_start_to_their_own_sectors_along_quickest_routes():
+    """Four robots in the corner of an open 20 x 20 grid: each goes to a distinct cell of its own sector on one
+    ring around the start, along a quickest route, the robots apart as soon as the grid has room."""
+    p = _problem(20, [(0, 0)] * 4)
+    f, target, reg = _regions(p)
+    launches, owner = fan_out(p, f.epochs_from, reg.owner)
+    cells = [ln.start for ln in launches]
+    assert len(set(cells)) == 4 and len({ln.delay for ln in launches}) == 1  # distinct cells, one ring
+    ring = launches[0].delay
+    costs = p.costs[p.robots[0].profile]
+    for r, ln in enumerate(launches):
+        assert reg.owner[ln.start] == r and owner[ln.start] == r  # in its own sector, where its walk starts
+        route = [p.robots[r].start_cell] + ln.prefix
+        assert ln.prefix[-1] == ln.start
+        assert sum(costs.epochs[costs.index[(a, b)]] for a, b in zip(route, route[1:])) == ln.delay  # quickest
+        assert (owner[ln.prefix[:-1]] == -1).all()  # explored on the way: in nobody's region
+    for t in range(1, int(ring) + 1):  # fanned out: as many distinct cells at every step as the grid has there
+        at = {ln.prefix[t - 1] for ln in launches}
+        assert len(at) == min(4, int((f.epochs_from[0] == t).sum())), (t, at)
+
+
+def test_polish_moves_detour_cells_to_walks_that_pass_them():
+    """Two robots side by side on a 4 x 4 grid: robot 0 visits cell (0, 2) by a spur out of its column and back,
+    robot 1's walk jumps over it; polish gives the cell to robot 1 (no extra move) and saves robot 0 two."""
+    n = 4
+    p = _problem_rect(n, n, [(0, 0), (1, 3)], np.zeros((n, n), bool))
+    c = lambda r, k: r * n + k  # noqa: E731
+    seqs = [[c(0, 1), c(0, 2), c(1, 1), c(1, 0), c(2, 0), c(2, 1), c(3, 1), c(3, 0)],
+            [c(0, 3), c(1, 2), c(2, 2), c(2, 3), c(3, 3), c(3, 2)]]
+    before = [walk_steps(p, i, s) for i, s in enumerate(seqs)]
+    out = polish(p, seqs)
+    after = [walk_steps(p, i, s) for i, s in enumerate(out)]
+    assert sorted(out[0] + out[1]) == sorted(seqs[0] + seqs[1])  # the same cells, each once
+    assert sum(after) <= sum(before) - 2 and max(after) <= max(before), (before, after)
+    assert c(0, 2) in out[1]
+
+
+def test_obstacle_instance_within_a_deterministic_work_budget_stays_near_the_bound():
+    """30 x 30 cells, 10 % blocked, 6 robots apart, two candidates (work_limit): as near the bound as the
+    DARP-method candidate with untangled and polished walks gets (139 moves against a bound of 134)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from darp_compare import instance
+
+    p, _, _ = instance(30, 6, "distinct", True)
+    out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
+    assert out.plan is not None and validate_plan(p, out.plan).ok
+    assert out.lower_bound_epochs == 134
+    assert out.plan.mission_epochs <= 139, out.plan.mission_epochs
+
+
+def test_corner_start_within_a_deterministic_work_budget_stays_near_the_bound():
+    """30 x 30 open cells, 4 robots sharing the corner, two candidates: the fanned-out DARP candidate gets within
+    one move of the bound (227 against 226)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from darp_compare import instance
+
+    p, _, _ = instance(30, 4, "corner", False)
+    out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
+    assert out.plan is not None and validate_plan(p, out.plan).ok
+    assert out.plan.mission_epochs <= out.lower_bound_epochs + 1, (out.plan.mission_epochs, out.lower_bound_epochs)

@@ -18,7 +18,10 @@ Areas Algorithm for Optimal Multi-Robot Coverage Path Planning", J. Intell. Robo
   robot's excess over the units on its region's margin.
 * **Shared starts** (which DARP does not handle): robots that start in the same cell are
   one group in the balance; the group's region is cut into angular sectors around the
-  start, one per robot, each of its share.
+  start, one per robot, each of its share. ``fan_out`` then sends each robot along a
+  quickest route to its sector's cell on the nearest ring around the start that crosses
+  every sector (the dispersal the bound counts), exploring on the way cells of its own
+  sector, else cells no other route takes; its walk starts there.
 * **Finish**: a robot keeps the mega-cell it starts in; units cut off from their robot's
   seed go to a neighbouring region; connected transfers along chains of regions
   (``rebalance``) bring every region within ``TOLERANCE`` cells of its share; at cell level
@@ -32,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from sarplan.solvers.large.graph import epochs_field
 from sarplan.solvers.large.partition import _unwrap
 from sarplan.types import Problem
 
@@ -46,6 +50,7 @@ TOLERANCE = 0.5  # fine cells: a region within this of its share is balanced
 ALREADY_EXPLORED = 1e-3  # weight of a target mega-cell whose cells are all explored at step 0
 HOME_PIECE = 2.0  # a region's piece at its seed stays its main piece unless another is this many times larger
 STALL = 50  # balancing transfers without a lower squared error before it stops
+FAN_REACH = 0.5  # a shared start's fan ring lies at most this share of a robot's cells (in quickest moves) away
 FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
 
 
@@ -58,6 +63,123 @@ class Regions:
     seeds: list[int]  # per robot: flat index of its seed mega-cell
 
 
+@dataclass
+class Launch:
+    """Where a robot's region walk begins: its start cell, or its cell in a shared start's fan."""
+
+    start: int
+    prefix: list[int]  # cells walked from the start cell to ``start`` (inclusive); empty: ``start`` is the start cell
+    field: np.ndarray  # fewest steps from ``start`` (the robot's own arcs)
+    delay: float  # steps from the start cell to ``start``
+
+
+def fan_out(problem: Problem, epochs_from: list[np.ndarray], owner: np.ndarray) -> tuple[list[Launch], np.ndarray]:
+    """Each robot's launch, and the owners without the cells explored on the way out of shared starts.
+
+    For robots sharing a start (their regions angular sectors around it): the ring is the band
+    one quickest move wide, at the least distance from the start (at most ``FAN_REACH`` of a
+    robot's share away), holding a cell of every robot's sector; each robot goes to its
+    sector's middle cell of the ring along a quickest route through its own untaken cells
+    where it can, else through untaken ones. A group no ring fits keeps its start.
+    """
+    grid = problem.grid
+    robots = problem.robots
+    out = stay(problem, epochs_from)
+    owner = owner.copy()
+    taken = problem.explored_at_start.copy()
+    for g in _groups([r.start_cell for r in robots]):
+        s = robots[g[0]].start_cell
+        if len(g) < 2:
+            continue
+        q = problem.costs[robots[g[0]].profile].quickest_steps
+        reach = FAN_REACH * q * float((owner >= 0).sum()) / len(robots)
+        picks = _ring_picks(epochs_from[g[0]], owner, np.array(g), q, reach, s, grid.cols)
+        if picks is None:
+            continue
+        wait = bool(owner[s] >= 0) and not taken[s]  # the start itself to explore: the first robot waits a step there
+        taken[s] = True
+        routes = {}
+        for r, cell in zip(g, picks):
+            path = _route_back(problem, r, epochs_from[r], int(cell), taken, owner)
+            if path is None:
+                continue
+            taken[path] = True
+            routes[r] = path
+        for r, path in routes.items():
+            costs = problem.costs[robots[r].profile]
+            cell = path[-1]
+            out[r] = Launch(cell, ([s] if wait else []) + path, epochs_field(costs, grid.n_cells, [cell]),
+                            float(epochs_from[r][cell]))
+            wait = False
+            owner[out[r].prefix] = -1
+        for r, path in routes.items():
+            owner[path[-1]] = r
+    return out, owner
+
+
+def stay(problem: Problem, epochs_from: list[np.ndarray]) -> list[Launch]:
+    """Every robot's walk starts at its start cell."""
+    return [Launch(r.start_cell, [], epochs_from[i], 0.0) for i, r in enumerate(problem.robots)]
+
+
+def _ring_picks(field: np.ndarray, owner: np.ndarray, group: np.ndarray, q: float, reach: float, centre: int,
+                cols: int) -> np.ndarray | None:
+    """Per robot of ``group``, its sector's middle cell of the nearest band ``(d - q, d]`` of ``field`` that
+    holds a cell of every robot's sector (None: no such band within ``reach`` steps)."""
+    mine = np.isin(owner, group)
+    cand = np.flatnonzero(mine & np.isfinite(field) & (field > 0) & (field <= reach))
+    for top in np.unique(field[cand]):
+        band = cand[(field[cand] > top - q) & (field[cand] <= top)]
+        if np.unique(owner[band]).size < group.size:
+            continue
+        band = _by_angle(band, centre, cols)
+        picks = []
+        for r in group:
+            cells = band[owner[band] == r]
+            picks.append(cells[cells.size // 2])
+        return np.array(picks)
+    return None
+
+
+def _by_angle(cells: np.ndarray, centre: int, cols: int) -> np.ndarray:
+    """``cells`` in angular order around ``centre`` (the widest empty gap is the cut)."""
+    r, c = np.divmod(cells, cols)
+    cr, cc = divmod(int(centre), cols)
+    ang = _unwrap(np.arctan2(r - cr, c - cc))
+    return cells[np.lexsort((np.hypot(r - cr, c - cc), ang))]
+
+
+def _route_back(problem: Problem, robot: int, field: np.ndarray, cell: int, taken: np.ndarray,
+                owner: np.ndarray) -> list[int] | None:
+    """A quickest route from the robot's start to ``cell`` (start excluded): through its own untaken cells
+    where it can, else untaken ones, quickest moves first."""
+    costs = problem.costs[problem.robots[robot].profile]
+    start = problem.robots[robot].start_cell
+    rows, cols = problem.grid.rows, problem.grid.cols
+    if not np.isfinite(field[cell]):
+        return None
+    path = [cell]
+    while path[-1] != start:
+        c = path[-1]
+        r, k = divmod(c, cols)
+        best = None
+        for dr in (-1, 0, 1):
+            for dk in (-1, 0, 1):
+                x, y = r + dr, k + dk
+                if (dr or dk) and 0 <= x < rows and 0 <= y < cols:
+                    p = x * cols + y
+                    arc = costs.index.get((p, c))
+                    if arc is None or abs(field[p] + costs.epochs[arc] - field[c]) > 1e-6:
+                        continue
+                    key = (p != start and bool(taken[p]), owner[p] != robot, int(costs.epochs[arc]))
+                    if best is None or key < best[0]:
+                        best = (key, p)
+        if best is None:
+            return None
+        path.append(best[1])
+    return path[-2::-1]
+
+
 def mega_layout(rows: int, cols: int) -> tuple[int, int, np.ndarray]:
     """(R, C, unit_of): the coarsened grid's size and each fine cell's mega-cell (flat index)."""
     R, C = (rows + 1) // 2, (cols + 1) // 2
@@ -66,7 +188,7 @@ def mega_layout(rows: int, cols: int) -> tuple[int, int, np.ndarray]:
 
 
 def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.ndarray, capacity: np.ndarray,
-                 tolerance: float = TOLERANCE, rng: np.random.Generator | None = None) -> Regions:
+                 tolerance: float = TOLERANCE) -> Regions:
     """Connected regions of 2 x 2 mega-cells, one per robot, each holding its capacity share of ``target``.
 
     ``epochs_from[r]`` is robot r's fewest-steps field from its start; ``capacity`` the cells
@@ -75,6 +197,7 @@ def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.nda
     """
     grid = problem.grid
     k = len(problem.robots)
+    starts = [r.start_cell for r in problem.robots]
     R, C, unit_of = mega_layout(grid.rows, grid.cols)
     cells = np.flatnonzero(target)
     todo = cells[~problem.explored_at_start[cells]]  # start cells (start_explored) need no exploring
@@ -83,10 +206,10 @@ def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.nda
     units = np.flatnonzero(weight > 0)
     shares = _shares(capacity, weight.sum())
     w_u = weight[units]
-    groups = _groups(problem)
+    groups = _groups(starts)
     first = [g[0] for g in groups]
     dist = _unit_distances([epochs_from[i] for i in first], target, unit_of, R * C)
-    homes = np.array([unit_of[problem.robots[i].start_cell] for i in first])
+    homes = np.array([unit_of[starts[i]] for i in first])
     ui, uj = np.divmod(units, C)
     hi, hj = np.divmod(homes, C)
     tie = TIE * np.hypot(ui[None, :] - hi[:, None], uj[None, :] - hj[:, None])  # Euclidean tie-break
@@ -100,7 +223,7 @@ def darp_regions(problem: Problem, epochs_from: list[np.ndarray], target: np.nda
         pos = int(np.searchsorted(units, homes[gi]))
         if pos < units.size and units[pos] == homes[gi] and (len(g) == 1 or assign[pos] not in g):
             assign[pos] = g[0]
-    seeds = _seeds_of(assign, units, problem, unit_of, dist, groups, R, C)
+    seeds = _seeds_of(assign, units, starts, unit_of, dist, groups, R, C)
     grid_assign = _absorb_cut_off(_to_grid(assign, units, R, C), seeds, weight.reshape(R, C), shares)
     held = np.bincount(grid_assign[grid_assign >= 0], weights=weight.reshape(R, C)[grid_assign >= 0], minlength=k)
     if np.abs(held - shares).max() > tolerance + 1e-9:
@@ -149,11 +272,11 @@ def balance(cost: np.ndarray, w: np.ndarray, share: np.ndarray, tolerance: float
     return best[1], it, best[0]
 
 
-def _groups(problem: Problem) -> list[list[int]]:
+def _groups(starts: list[int]) -> list[list[int]]:
     """Robots grouped by start cell (first appearance order)."""
     out: dict[int, list[int]] = {}
-    for i, r in enumerate(problem.robots):
-        out.setdefault(r.start_cell, []).append(i)
+    for i, s in enumerate(starts):
+        out.setdefault(s, []).append(i)
     return list(out.values())
 
 
@@ -172,7 +295,7 @@ def _sectors(units: np.ndarray, w: np.ndarray, home: int, C: int, robots: np.nda
     return out
 
 
-def _seeds_of(assign: np.ndarray, units: np.ndarray, problem: Problem, unit_of, dist: np.ndarray, groups,
+def _seeds_of(assign: np.ndarray, units: np.ndarray, starts: list[int], unit_of, dist: np.ndarray, groups,
               R: int, C: int) -> list[int]:
     """Each robot's seed: its start's mega-cell if it holds it, else the unit nearest the start of its
     largest connected piece (a sector's main body; slivers near a shared start are absorbed later)."""
@@ -180,7 +303,7 @@ def _seeds_of(assign: np.ndarray, units: np.ndarray, problem: Problem, unit_of, 
     grid_assign = _to_grid(assign, units, R, C)
     for gi, g in enumerate(groups):
         for r in g:
-            home = int(unit_of[problem.robots[r].start_cell])
+            home = int(unit_of[starts[r]])
             if grid_assign.flat[home] == r or not (assign == r).any():
                 seeds.append(home)
                 continue

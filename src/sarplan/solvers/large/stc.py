@@ -25,7 +25,8 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
-from sarplan.solvers.large.darp import darp_regions, mega_layout
+from sarplan.solvers.large.polish import arc_table, has_arc, polish, steps_between
+from sarplan.solvers.large.darp import Launch, darp_regions, fan_out, mega_layout, stay
 from sarplan.solvers.timeline import RawLeg, leading_wait
 from sarplan.types import ArcCosts, Problem
 
@@ -36,6 +37,7 @@ TRADE_CANDIDATES = 8  # cell groups tried per pair of neighbouring regions
 TAIL_PASSES = 8  # segments moved to the walk's end at most
 ROUTE_REACH = 2.0  # a jump's route is searched within this many slowest moves per grid step first
 SNAKE = 6  # longest run of leftover cells woven in between two neighbouring walk cells
+WALK_TRIES = 1  # walks woven per region (random spanning trees), the shortest kept
 UNTANGLE_MOVES = 400  # 2-opt reversals at most when the walk's jumps are untangled
 
 
@@ -123,14 +125,16 @@ def full_units(problem: Problem, owner: np.ndarray, robot: int) -> np.ndarray:
 
 
 def region_sequence(problem: Problem, owner: np.ndarray, robot: int, start_field: np.ndarray,
-                    rng: np.random.Generator | None = None) -> list[int]:
+                    rng: np.random.Generator | None = None, start: int | None = None) -> list[int]:
     """The order in which ``robot`` explores its region: STC cycles of its full mega-cells, woven together.
 
     The walk grows from the start (see ``_Weaver``): the STC cycle of each 4-connected set
     of full mega-cells and every other cell of the region (partly blocked or partly
     targeted mega-cells, odd rows and columns) are woven in, losslessly where the grid
     allows it, at the least extra length elsewhere. ``start_field`` is kept for callers
-    (fewest steps from the start); the weaver measures its own jumps.
+    (fewest steps from the start); the weaver measures its own jumps. ``start``: where the
+    walk begins when not at the robot's start cell (its cell in a shared start's fan,
+    explored on the way there); cells explored at step 0 are never in it.
     """
     from scipy import ndimage
 
@@ -140,9 +144,9 @@ def region_sequence(problem: Problem, owner: np.ndarray, robot: int, start_field
     nb = stc_cycle(grid.rows, grid.cols, full, rng)
     lab, _ = ndimage.label(full.reshape(R, C), structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
     comp = np.where(nb[:, 0] >= 0, lab.reshape(-1)[unit_of], 0)  # per fine cell: its cycle's component (0: none)
-    todo = owner == robot
+    todo = (owner == robot) & ~problem.explored_at_start
     reverse = bool(rng.random() < 0.5) if rng is not None else False
-    return _Weaver(problem, problem.robots[robot], nb, comp, todo, reverse).run()
+    return _Weaver(problem, problem.robots[robot], nb, comp, todo, reverse, start).run()
 
 
 class _Weaver:
@@ -165,7 +169,8 @@ class _Weaver:
     the robot's quickest route).
     """
 
-    def __init__(self, problem: Problem, robot, nb: np.ndarray, comp: np.ndarray, todo: np.ndarray, reverse: bool):
+    def __init__(self, problem: Problem, robot, nb: np.ndarray, comp: np.ndarray, todo: np.ndarray, reverse: bool,
+                 start: int | None = None):
         grid = problem.grid
         self.rows, self.cols = grid.rows, grid.cols
         n = grid.n_cells
@@ -173,15 +178,17 @@ class _Weaver:
         self.arc = costs.index
         self.steps = costs.epochs
         self.q = costs.quickest_steps
+        self.table = arc_table(costs, n, self.cols)
+        self.blocked = ~grid.explorable
         self.nb, self.comp, self.reverse = nb, comp, reverse
-        self.start = robot.start_cell
+        self.start = robot.start_cell if start is None else start
         self.nxt = np.full(n, -1, dtype=np.int64)
         self.prv = np.full(n, -1, dtype=np.int64)
         self.in_walk = np.zeros(n, dtype=bool)
         self.in_walk[self.start] = True
         self.tail = self.start
         self.pending = todo.copy()
-        self.explore_start = bool(todo[self.start]) and not problem.start_explored
+        self.explore_start = start is None and bool(todo[self.start]) and not problem.start_explored
         self.pending[self.start] = False
         self.left = int(self.pending.sum())
         self.frontier: set[int] = set()
@@ -375,13 +382,13 @@ class _Weaver:
             return seq
         pos = np.full(self.rows * self.cols, -1, dtype=np.int64)
         pos[cells[fixed:]] = np.arange(fixed, n)
-        d = self._d
         moves = 0
         while moves < UNTANGLE_MOVES:
-            fwd = np.array([d(a, b) for a, b in zip(cells, cells[1:])])
-            bwd = np.array([d(b, a) for a, b in zip(cells, cells[1:])])
+            c = np.asarray(cells, dtype=np.int64)
+            fwd = steps_between(self.table, self.q, self.cols, self.blocked, c[:-1], c[1:])
+            bwd = steps_between(self.table, self.q, self.cols, self.blocked, c[1:], c[:-1])
             F, B = np.concatenate([[0.0], np.cumsum(fwd)]), np.concatenate([[0.0], np.cumsum(bwd)])
-            jumps = [e for e in range(fixed - 1, n - 1) if not self._adj(cells[e], cells[e + 1])]
+            jumps = [e for e in np.flatnonzero(~has_arc(self.table, self.cols, c[:-1], c[1:])).tolist() if e >= fixed - 1]
             best = self._best_reversal(cells, pos, jumps, fixed, F, B)
             if best is None:
                 break
@@ -535,19 +542,20 @@ def walk_steps(problem: Problem, robot: int, seq: list[int]) -> float:
     return out
 
 
-def trade_cells(problem: Problem, owner: np.ndarray, epochs_from, seqs: list[list[int]], tries: int,
+def trade_cells(problem: Problem, owner: np.ndarray, launches: list[Launch], seqs: list[list[int]], tries: int,
                 work: list[int] | None = None):
     """Even out the walks: the robot whose walk is longest hands a pair of border cells (else one)
     to a neighbouring region whose walk is shorter, when both walks, re-woven, then end sooner
     than it did (or, sideways, when only the receiver then ends as late, so that it may pass cells on
-    in turn, never back). Regions stay connected at cell level; start cells stay put. ``work``
-    (a one-item list, spent in place) caps the cells re-woven, ``TRADE_WORK`` by default. (owner, walks)."""
+    in turn, never back). Regions stay connected at cell level; start cells and launch cells
+    (``fan_out``) stay put. ``work`` (a one-item list, spent in place) caps the cells re-woven,
+    ``TRADE_WORK`` by default. (owner, walks)."""
     from scipy import ndimage
 
     rows, cols = problem.grid.rows, problem.grid.cols
     seqs = list(seqs)
     steps = np.array([walk_steps(problem, i, s) for i, s in enumerate(seqs)])
-    starts = {r.start_cell for r in problem.robots}
+    starts = {r.start_cell for r in problem.robots} | {ln.start for ln in launches}
     four = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
     gave: set[int] = set()  # robots that handed cells on: never given back to (no cycles of sideways trades)
     work = [TRADE_WORK] if work is None else work
@@ -581,8 +589,7 @@ def trade_cells(problem: Problem, owner: np.ndarray, epochs_from, seqs: list[lis
                     break
                 trial = owner.copy()
                 trial[cells] = b
-                sa = region_sequence(problem, trial, a, epochs_from[a])
-                sb = region_sequence(problem, trial, b, epochs_from[b])
+                sa, sb = launch_walk(problem, trial, a, launches[a]), launch_walk(problem, trial, b, launches[b])
                 na, nb_ = walk_steps(problem, a, sa), walk_steps(problem, b, sb)
                 # better, or sideways (the longest walk moves on to b, which may pass cells on further)
                 if max(na, nb_) < steps[a] or (na < steps[a] and nb_ <= steps[a]):
@@ -598,33 +605,81 @@ def trade_cells(problem: Problem, owner: np.ndarray, epochs_from, seqs: list[lis
     return owner, seqs
 
 
+def launch_walk(problem: Problem, owner: np.ndarray, robot: int, launch: Launch,
+                rng: np.random.Generator | None = None) -> list[int]:
+    """The robot's cells in order: the way to its launch cell, then its region's walk from there."""
+    start = launch.start if launch.prefix else None
+    return launch.prefix + region_sequence(problem, owner, robot, launch.field, rng, start)
+
+
+def _best_walk(problem: Problem, owner: np.ndarray, robot: int, launch: Launch, rng: np.random.Generator) -> list[int]:
+    """The shortest of ``WALK_TRIES`` walks of the region (spanning trees and directions drawn from ``rng``)."""
+    best = None
+    for _ in range(WALK_TRIES):
+        seq = launch_walk(problem, owner, robot, launch, rng)
+        steps = walk_steps(problem, robot, seq)
+        if best is None or steps < best[0]:
+            best = (steps, seq)
+    return best[1]
+
+
 def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.ndarray, capacity: np.ndarray,
                     seed: int = 0, rounds: int = RETUNE_ROUNDS) -> tuple[np.ndarray, list[list[RawLeg]]]:
     """A DARP partition of ``target`` by capacity, walked by STC: (owner of every cell, raw legs).
 
-    The walks lose a little where regions are partly blocked, more in some regions than in
-    others; so the partition is redone ``rounds`` times with each robot's share scaled by
-    the cells per step its walk achieved, and the walks that finish first (longest robot
-    route, in steps) are kept.
+    Where robots share a start, the first round walks the regions both from the start and
+    fanned out (``fan_out``), and the better of the two goes on. The walks lose a little where
+    regions are partly blocked, more in some regions than in others; so the partition is
+    redone ``rounds`` times with each robot's share scaled by the cells per step its walk
+    achieved, and the walks that finish first (longest robot route, in steps) are kept, then
+    polished (``polish``: detour cells moved to walks that pass them).
     """
     rng = np.random.default_rng(seed)
     cap = np.asarray(capacity, dtype=float).copy()
     best = None
     work = [TRADE_WORK]  # shared by the rounds' trades
+    shared = len({r.start_cell for r in problem.robots}) < len(problem.robots)
+    fans = [True, False] if shared else [False]  # the first round tries both; the better one goes on
     for _ in range(max(1, rounds)):
-        regions = darp_regions(problem, epochs_from, target, cap, rng=rng)
-        seqs = [region_sequence(problem, regions.owner, i, epochs_from[i], rng) for i in range(len(problem.robots))]
-        owner, seqs = trade_cells(problem, regions.owner, epochs_from, seqs, TRADES, work)
-        raw = _legs_of(problem, seqs)
-        steps = np.array([sum(leg[2] for leg in legs) for legs in raw], dtype=float)
-        if best is None or steps.max() < best[0]:
-            best = (steps.max(), owner, raw)
-        held = np.bincount(owner[owner >= 0], minlength=len(raw)).astype(float)
+        regions = darp_regions(problem, epochs_from, target, cap)
+        tried = []
+        for fan in fans:
+            launches, owner = fan_out(problem, epochs_from, regions.owner) if fan else \
+                (stay(problem, epochs_from), regions.owner)
+            seqs = [launch_walk(problem, owner, i, ln, rng) for i, ln in enumerate(launches)]
+            owner, seqs = trade_cells(problem, owner, launches, seqs, TRADES, work)
+            raw = _legs_of(problem, seqs)
+            steps = np.array([sum(leg[2] for leg in legs) for legs in raw], dtype=float)
+            tried.append((steps.max(), fan, steps, owner))
+            if best is None or steps.max() < best[0]:
+                best = (steps.max(), owner, raw, seqs, launches)
+        _, fan, steps, owner = min(tried, key=lambda t: t[0])
+        fans = [fan]
+        held = np.bincount(owner[owner >= 0], minlength=len(problem.robots)).astype(float)
         if steps.max() - steps.min() < 1 or not np.isfinite(cap).all():
             break
         rate = np.where(steps > 0, held / np.maximum(steps, 1.0), 1.0)  # cells explored per step of walk
         cap = cap * rate / rate.mean()
-    return best[1], battery_trim(problem, best[2])
+    _, owner, raw, seqs, launches = best
+    seqs = polish(problem, seqs, [_fixed(problem, i, ln, sq) for i, (ln, sq) in enumerate(zip(launches, seqs))])
+    polished = _legs_of(problem, seqs)
+    if max(sum(leg[2] for leg in legs) for legs in polished) <= best[0]:
+        owner, raw = _owners(problem, seqs, owner), polished
+    return owner, battery_trim(problem, raw)
+
+
+def _fixed(problem: Problem, robot: int, launch: Launch, seq: list[int]) -> int:
+    """Leading cells of a robot's sequence that stay put: its way out of a shared start, or the wait
+    that explores its start cell."""
+    return len(launch.prefix) or int(seq[:1] == [problem.robots[robot].start_cell])
+
+
+def _owners(problem: Problem, seqs: list[list[int]], owner: np.ndarray) -> np.ndarray:
+    """``owner`` with every walked cell given to the robot whose walk explores it (first listed wins)."""
+    out = owner.copy()
+    for i in range(len(seqs) - 1, -1, -1):
+        out[np.asarray(seqs[i], dtype=np.int64)] = i
+    return out
 
 
 def battery_trim(problem: Problem, raw: list[list[RawLeg]], rounds: int = 3) -> list[list[RawLeg]]:

@@ -1,0 +1,250 @@
+"""Or-opt between the coverage walks: cells that cost a detour move to a walk that passes them.
+
+The spanning-tree walks (``stc``) lose steps where a cell is visited by a detour or a jump:
+a lone cell of a partly blocked mega-cell, the end of a dead end. The same cell often sits
+in the middle of another walk's jump (that walk passes it anyway) or beside a lone cell of
+its own that it pairs with. ``polish`` moves single cells and pairs of consecutive cells
+from their walk to the place in any walk (the same one included) next to one of their grid
+neighbours where they cost least, when that lowers the total of the walks' steps and raises
+neither walk above the longer of the two before (so the mission never gets longer), or when
+it shortens the longer of the two. Costs per robot: its arc steps between neighbours, its
+quickest move per grid step elsewhere (two more where a straight two-step jump's middle cell
+is blocked).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sarplan.types import Problem
+
+POLISH_MOVES = 3000  # cell moves at most per call
+SEGMENTS = (1, 2)  # lengths of the runs of consecutive cells moved
+
+
+class _Walks:
+    """Every robot's walk as a list of cells from its start, with each cell's robot and position."""
+
+    def __init__(self, problem: Problem, seqs: list[list[int]], fixed: list[int]):
+        grid = problem.grid
+        self.rows, self.cols = grid.rows, grid.cols
+        self.blocked = ~grid.explorable
+        self.cells = [[r.start_cell] + list(s) for r, s in zip(problem.robots, seqs)]
+        self.fixed = [1 + f for f in fixed]  # positions before this stay put (start, way out of a shared start)
+        self.costs = [problem.costs[r.profile] for r in problem.robots]
+        self.q = [c.quickest_steps for c in self.costs]
+        tables: dict[str, np.ndarray] = {}
+        for r in problem.robots:
+            if r.profile not in tables:
+                tables[r.profile] = arc_table(problem.costs[r.profile], grid.n_cells, self.cols)
+        self.table = [tables[r.profile] for r in problem.robots]
+        self.robot = np.full(grid.n_cells, -1, dtype=np.int64)
+        self.pos = np.full(grid.n_cells, -1, dtype=np.int64)
+        for r in range(len(self.cells)):
+            self._index(r)
+        self.steps = np.array([self._path(r, self.cells[r]) for r in range(len(self.cells))], dtype=float)
+
+    def _index(self, r: int) -> None:
+        cells = self.cells[r]
+        f = self.fixed[r]
+        self.robot[cells[f:]] = r
+        self.pos[cells[f:]] = np.arange(f, len(cells))
+
+    def d(self, r: int, a: int, b: int) -> float:
+        """Steps of robot ``r`` from ``a`` to ``b``: an arc, else its quickest move per grid step."""
+        if a == b:
+            return 0.0
+        c = self.costs[r]
+        arc = c.index.get((a, b))
+        if arc is not None:
+            return float(c.epochs[arc])
+        (ra, ka), (rb, kb) = divmod(a, self.cols), divmod(b, self.cols)
+        gap = abs(ra - rb) + abs(ka - kb)
+        if gap == 2 and (ra == rb or ka == kb) and self.blocked[(ra + rb) // 2 * self.cols + (ka + kb) // 2]:
+            gap += 2  # around the blocked middle cell
+        return float(self.q[r] * gap)
+
+    def _path(self, r: int, cells: list[int]) -> float:
+        return sum(self.d(r, a, b) for a, b in zip(cells, cells[1:]))
+
+    def dv(self, r: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """``d`` for arrays of cell pairs."""
+        return steps_between(self.table[r], self.q[r], self.cols, self.blocked, a, b)
+
+    def spots(self, r: int) -> list[int]:
+        """Positions whose cell (or run of two from there) costs a detour: where a move may gain."""
+        c = np.asarray(self.cells[r], dtype=np.int64)
+        f = self.fixed[r]
+        n = c.size
+        if n - f < 1:
+            return []
+        e = self.dv(r, c[:-1], c[1:])  # e[t]: steps from c[t] to c[t + 1]
+        i = np.arange(f, n)
+        out = e[i - 1] + np.where(i + 1 < n, e[np.minimum(i, n - 2)], 0.0)
+        nxt = np.minimum(i + 1, n - 1)
+        out -= np.where(i + 1 < n, self.dv(r, c[i - 1], c[nxt]), 0.0)
+        hot = out >= 0.5
+        if n - f >= 2:  # runs of two
+            i2 = np.arange(f, n - 1)
+            s2 = e[i2 - 1] + e[i2] + np.where(i2 + 2 < n, e[np.minimum(i2 + 1, n - 2)], 0.0)
+            s2 -= np.where(i2 + 2 < n, self.dv(r, c[i2 - 1], c[np.minimum(i2 + 2, n - 1)]), 0.0)
+            hot[:-1] |= s2 >= 0.5
+        return (i[hot]).tolist()
+
+    def nbrs(self, c: int) -> list[int]:
+        r, k = divmod(c, self.cols)
+        out = []
+        if r > 0:
+            out.append(c - self.cols)
+        if r < self.rows - 1:
+            out.append(c + self.cols)
+        if k > 0:
+            out.append(c - 1)
+        if k < self.cols - 1:
+            out.append(c + 1)
+        return out
+
+    def removal(self, r: int, i: int, m: int) -> float:
+        """Steps saved by taking ``cells[r][i:i + m]`` out of robot ``r``'s walk."""
+        w = self.cells[r]
+        prev, seg = w[i - 1], w[i:i + m]
+        save = self.d(r, prev, seg[0]) + self._path(r, seg)
+        if i + m < len(w):
+            nxt = w[i + m]
+            save += self.d(r, seg[-1], nxt) - self.d(r, prev, nxt)
+        return save
+
+    def insertion(self, r: int, j: int, seg: list[int]) -> float:
+        """Steps added by putting ``seg`` into robot ``r``'s walk right after position ``j``."""
+        w = self.cells[r]
+        add = self.d(r, w[j], seg[0]) + self._path(r, seg)
+        if j + 1 < len(w):
+            add += self.d(r, seg[-1], w[j + 1]) - self.d(r, w[j], w[j + 1])
+        return add
+
+    def move(self, a: int, i: int, m: int, b: int, j: int, seg: list[int], save: float, add: float) -> None:
+        """Take ``cells[a][i:i + m]`` out and put ``seg`` (the same cells, maybe reversed) after ``cells[b][j]``."""
+        wa = self.cells[a]
+        old = wa[i:i + m]
+        if a == b:
+            anchor = wa[j]
+            del wa[i:i + m]
+            j = wa.index(anchor, self.fixed[a] - 1)
+        else:
+            del wa[i:i + m]
+        self.cells[b][j + 1:j + 1] = seg
+        self.robot[old] = b
+        self._index(a)
+        if b != a:
+            self._index(b)
+        self.steps[a] -= save
+        self.steps[b] += add
+        if a == b:
+            self.steps[a] = self._path(a, wa)
+
+
+def polish(problem: Problem, seqs: list[list[int]], fixed: list[int] | None = None,
+           moves: int = POLISH_MOVES) -> list[list[int]]:
+    """The walks after or-opt moves of detour cells (see the module); ``fixed[r]``: leading cells of
+    robot r's sequence that stay put (its way out of a shared start)."""
+    fixed = [0] * len(seqs) if fixed is None else fixed
+    w = _Walks(problem, seqs, fixed)
+    todo = np.argsort(-w.steps).tolist()
+    done = 0
+    while todo and done < moves:
+        a = todo.pop(0)
+        spots, at = w.spots(a), 0
+        while at < len(spots) and done < moves:
+            i = spots[at]
+            b = _improve_at(w, a, i)
+            if b is None:
+                at += 1
+                continue
+            done += 1  # go on from just before the change (the walk's earlier part is as it was)
+            spots, at = w.spots(a), 0
+            while at < len(spots) and spots[at] < i - 2:
+                at += 1
+            if b != a and b not in todo:
+                todo.append(b)
+    return [cells[1:] for cells in w.cells]
+
+
+def steps_between(table: np.ndarray, q: float, cols: int, blocked: np.ndarray, a: np.ndarray,
+                  b: np.ndarray) -> np.ndarray:
+    """Steps from cells ``a`` to cells ``b``: the arc's (``arc_table``) between neighbours, else ``q`` per
+    grid step (two more where a straight two-step jump's middle cell is blocked)."""
+    ra, ka = np.divmod(a, cols)
+    rb, kb = np.divmod(b, cols)
+    dr, dk = rb - ra, kb - ka
+    gap = (np.abs(dr) + np.abs(dk)).astype(float)
+    near = (np.abs(dr) <= 1) & (np.abs(dk) <= 1)
+    arc = np.where(near, table[a, np.clip((dr + 1) * 3 + dk + 1, 0, 8)], np.inf)
+    straight2 = (gap == 2) & ((dr == 0) | (dk == 0))
+    mid = np.where(straight2, (ra + rb) // 2 * cols + (ka + kb) // 2, 0)
+    est = q * (gap + 2 * (straight2 & blocked[mid]))
+    return np.where(a == b, 0.0, np.where(np.isfinite(arc), arc, est))
+
+
+def has_arc(table: np.ndarray, cols: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per pair, True when an arc leads from ``a`` to ``b`` (``arc_table``)."""
+    dr, dk = b // cols - a // cols, b % cols - a % cols
+    near = (np.abs(dr) <= 1) & (np.abs(dk) <= 1) & (a != b)
+    return near & np.isfinite(table[a, np.clip((dr + 1) * 3 + dk + 1, 0, 8)])
+
+
+_TABLES: dict[int, tuple[object, np.ndarray]] = {}  # id(costs) -> (costs, table): one table per cost table
+
+
+def arc_table(costs, n: int, cols: int) -> np.ndarray:
+    """(n, 9) steps of the arc from each cell in each direction ((dr + 1) * 3 + dc + 1), inf where none."""
+    hit = _TABLES.get(id(costs))
+    if hit is not None and hit[0] is costs and hit[1].shape[0] == n:
+        return hit[1]
+    if len(_TABLES) >= 8:
+        _TABLES.clear()
+    t = np.full((n, 9), np.inf)
+    moving = costs.src != costs.dst
+    src, dst = costs.src[moving], costs.dst[moving]
+    dr, dk = dst // cols - src // cols, dst % cols - src % cols
+    ok = (np.abs(dr) <= 1) & (np.abs(dk) <= 1)
+    t[src[ok], ((dr + 1) * 3 + dk + 1)[ok]] = costs.epochs[moving][ok]
+    _TABLES[id(costs)] = (costs, t)
+    return t
+
+
+def _improve_at(w: _Walks, a: int, i: int) -> int | None:
+    """Move the run of cells at ``cells[a][i]`` to a better place, if there is one (the receiving robot)."""
+    for m in SEGMENTS:
+        if i + m > len(w.cells[a]):
+            break
+        save = w.removal(a, i, m)
+        seg = w.cells[a][i:i + m]
+        if save < 0.5:  # in the middle of a run: taking it out leaves a jump as long
+            continue
+        best = None
+        for end, x in ((0, seg[0]), (m - 1, seg[-1])):
+            for y in w.nbrs(x):
+                b = int(w.robot[y])
+                if b < 0:
+                    continue
+                j = int(w.pos[y])
+                for jj in (j - 1, j):  # before y or after y
+                    if jj < w.fixed[b] - 1 or (b == a and i - 1 <= jj < i + m):
+                        continue
+                    for s in (seg, seg[::-1]):
+                        add = w.insertion(b, jj, s)
+                        if b == a:
+                            gain = save - add
+                            ok = gain >= 0.5
+                        else:
+                            before = max(w.steps[a], w.steps[b])
+                            after = max(w.steps[a] - save, w.steps[b] + add)
+                            gain = save - add
+                            ok = after <= before and (gain >= 0.5 or after < before - 0.5)
+                        if ok and (best is None or gain > best[0]):
+                            best = (gain, b, jj, s, add)
+        if best is not None:
+            _, b, jj, s, add = best
+            w.move(a, i, m, b, jj, s, save, add)
+            return b
+    return None
