@@ -19,7 +19,7 @@ from sarplan.solvers.large.darp import balance, darp_regions, fan_out, fine_conn
 from sarplan.solvers.large.polish import polish
 from sarplan.solvers.large.partition import robot_fields, target_cells
 from sarplan.solvers.large.stc import (RouteFinder, darp_stc_routes, region_sequence, sequence_legs, stc_cycle,
-                                      walk_cycle, walk_steps)
+                                      _Weaver, walk_cycle, walk_steps)
 from sarplan.solvers.timeline import assemble_plan, battery_ok
 from sarplan.types import SolveInfo, Status
 from sarplan.validate import validate_plan
@@ -301,3 +301,12 @@ def test_corner_start_within_a_deterministic_work_budget_stays_near_the_bound():
     out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
     assert out.plan is not None and validate_plan(p, out.plan).ok
     assert out.plan.mission_epochs <= out.lower_bound_epochs + 1, (out.plan.mission_epochs, out.lower_bound_epochs)
+
+
+def test_untangle_reverses_the_part_of_a_walk_that_a_jump_leaves_behind():
+    """A walk along a 1 x 6 strip that jumps ahead and walks back: reversing its tail removes the jump."""
+    p = _problem_rect(1, 6, [(0, 0)], np.zeros((1, 6), bool))
+    R, C, _ = mega_layout(1, 6)
+    todo = np.ones(6, dtype=bool)
+    weaver = _Weaver(p, p.robots[0], stc_cycle(1, 6, np.zeros(R * C, bool)), np.zeros(6, dtype=np.int64), todo, False)
+    assert weaver._untangle([1, 2, 5, 4, 3]) == [1, 2, 3, 4, 5]  # 5 moves, not 7
