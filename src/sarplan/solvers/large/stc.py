@@ -13,10 +13,12 @@ fine cells.
 owned by the robot) get cycles, one per 4-connected component. The walk (``_Weaver``)
 grows from the start and weaves in those cycles and every other cell of the region
 (partly blocked or partly targeted mega-cells, odd rows and columns) at one move per
-cell where the grid allows it, at the least extra length elsewhere. Then
-``darp_stc_routes`` evens the walks out: partitions again with shares scaled by each walk's
-cells per step, and trades border cells between neighbouring regions; routes are cut
-where their batteries run out.
+cell where the grid allows it, at the least extra length elsewhere, and untangles its jumps
+by 2-opt reversals. Then ``darp_stc_routes`` evens the walks out: partitions again with
+shares scaled by each walk's cells per step (robots sharing a start fanned out to their
+sectors first, where that is better), trades border cells between neighbouring regions,
+moves detour cells to walks that pass them (``polish``); routes are cut where their
+batteries run out.
 """
 
 from __future__ import annotations
