@@ -117,7 +117,7 @@ def test_stc_walk_covers_its_region(case):
     p = _problem(n, _distinct(n, 4, 2, blocked), blocked)
     f, target, reg = _regions(p)
     for r, robot in enumerate(p.robots):
-        seq = region_sequence(p, reg.owner, r, f.epochs_from[r], np.random.default_rng(r))
+        seq = region_sequence(p, reg.owner, r, np.random.default_rng(r))
         region = set(np.flatnonzero(reg.owner == r).tolist()) - {robot.start_cell}
         assert len(seq) == len(set(seq)) and set(seq) == region
         if case == "flat":  # even grid, no obstacles: the walk loses nothing (one straight move per cell)
@@ -199,7 +199,7 @@ def test_leftover_cells_in_pairs_and_split_components_are_woven_in_without_loss(
     blocked[5, 2:] = True  # mega row 2 is partial: the full mega-cells above and below are two components
     p = _problem_rect(n_rows, n_cols, [(7, 3)], blocked)
     owner = np.where(p.grid.explorable, 0, -1)
-    seq = region_sequence(p, owner, 0, robot_fields(p).epochs_from[0], np.random.default_rng(0))
+    seq = region_sequence(p, owner, 0, np.random.default_rng(0))
     assert sorted(seq) == sorted(set(np.flatnonzero(owner == 0).tolist()) - {p.robots[0].start_cell})
     assert _moves(p, 0, seq) == len(seq)
 
@@ -227,7 +227,7 @@ def test_walks_in_obstacle_regions_lose_little(seed):
     p = _problem(n, _distinct(n, 4, seed, blocked), blocked)
     f, target, reg = _regions(p)
     for r in range(4):
-        seq = region_sequence(p, reg.owner, r, f.epochs_from[r], np.random.default_rng(r))
+        seq = region_sequence(p, reg.owner, r, np.random.default_rng(r))
         assert _moves(p, r, seq) <= 1.15 * len(seq) + 1, (r, _moves(p, r, seq), len(seq))
 
 
@@ -248,14 +248,15 @@ def test_fan_out_sends_robots_of_a_shared_start_to_their_own_sectors_along_quick
     f, target, reg = _regions(p)
     launches, owner = fan_out(p, f.epochs_from, reg.owner)
     cells = [ln.start for ln in launches]
-    assert len(set(cells)) == 4 and len({ln.delay for ln in launches}) == 1  # distinct cells, one ring
-    ring = launches[0].delay
+    field = f.epochs_from[0]
+    ring = field[launches[0].start]
+    assert len(set(cells)) == 4 and (field[cells] == ring).all()  # distinct cells, one ring
     costs = p.costs[p.robots[0].profile]
     for r, ln in enumerate(launches):
         assert reg.owner[ln.start] == r and owner[ln.start] == r  # in its own sector, where its walk starts
         route = [p.robots[r].start_cell] + ln.prefix
         assert ln.prefix[-1] == ln.start
-        assert sum(costs.epochs[costs.index[(a, b)]] for a, b in zip(route, route[1:])) == ln.delay  # quickest
+        assert sum(costs.epochs[costs.index[(a, b)]] for a, b in zip(route, route[1:])) == ring  # quickest
         assert (owner[ln.prefix[:-1]] == -1).all()  # explored on the way: in nobody's region
     for t in range(1, int(ring) + 1):  # fanned out: as many distinct cells at every step as the grid has there
         at = {ln.prefix[t - 1] for ln in launches}

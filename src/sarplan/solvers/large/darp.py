@@ -35,7 +35,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from sarplan.solvers.large.graph import epochs_field
 from sarplan.solvers.large.partition import _unwrap
 from sarplan.types import Problem
 
@@ -69,8 +68,6 @@ class Launch:
 
     start: int
     prefix: list[int]  # cells walked from the start cell to ``start`` (inclusive); empty: ``start`` is the start cell
-    field: np.ndarray  # fewest steps from ``start`` (the robot's own arcs)
-    delay: float  # steps from the start cell to ``start``
 
 
 def fan_out(problem: Problem, epochs_from: list[np.ndarray], owner: np.ndarray) -> tuple[list[Launch], np.ndarray]:
@@ -84,7 +81,7 @@ def fan_out(problem: Problem, epochs_from: list[np.ndarray], owner: np.ndarray) 
     """
     grid = problem.grid
     robots = problem.robots
-    out = stay(problem, epochs_from)
+    out = stay(problem)
     owner = owner.copy()
     taken = problem.explored_at_start.copy()
     for g in _groups([r.start_cell for r in robots]):
@@ -106,10 +103,7 @@ def fan_out(problem: Problem, epochs_from: list[np.ndarray], owner: np.ndarray) 
             taken[path] = True
             routes[r] = path
         for r, path in routes.items():
-            costs = problem.costs[robots[r].profile]
-            cell = path[-1]
-            out[r] = Launch(cell, ([s] if wait else []) + path, epochs_field(costs, grid.n_cells, [cell]),
-                            float(epochs_from[r][cell]))
+            out[r] = Launch(path[-1], ([s] if wait else []) + path)
             wait = False
             owner[out[r].prefix] = -1
         for r, path in routes.items():
@@ -117,9 +111,9 @@ def fan_out(problem: Problem, epochs_from: list[np.ndarray], owner: np.ndarray) 
     return out, owner
 
 
-def stay(problem: Problem, epochs_from: list[np.ndarray]) -> list[Launch]:
+def stay(problem: Problem) -> list[Launch]:
     """Every robot's walk starts at its start cell."""
-    return [Launch(r.start_cell, [], epochs_from[i], 0.0) for i, r in enumerate(problem.robots)]
+    return [Launch(r.start_cell, []) for r in problem.robots]
 
 
 def _ring_picks(field: np.ndarray, owner: np.ndarray, group: np.ndarray, q: float, reach: float, centre: int,

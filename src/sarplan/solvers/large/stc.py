@@ -39,7 +39,6 @@ TRADE_CANDIDATES = 8  # cell groups tried per pair of neighbouring regions
 TAIL_PASSES = 8  # segments moved to the walk's end at most
 ROUTE_REACH = 2.0  # a jump's route is searched within this many slowest moves per grid step first
 SNAKE = 6  # longest run of leftover cells woven in between two neighbouring walk cells
-WALK_TRIES = 1  # walks woven per region (random spanning trees), the shortest kept
 UNTANGLE_MOVES = 400  # 2-opt reversals at most when the walk's jumps are untangled
 
 
@@ -126,15 +125,14 @@ def full_units(problem: Problem, owner: np.ndarray, robot: int) -> np.ndarray:
     return count == 4
 
 
-def region_sequence(problem: Problem, owner: np.ndarray, robot: int, start_field: np.ndarray,
-                    rng: np.random.Generator | None = None, start: int | None = None) -> list[int]:
+def region_sequence(problem: Problem, owner: np.ndarray, robot: int, rng: np.random.Generator | None = None,
+                    start: int | None = None) -> list[int]:
     """The order in which ``robot`` explores its region: STC cycles of its full mega-cells, woven together.
 
     The walk grows from the start (see ``_Weaver``): the STC cycle of each 4-connected set
     of full mega-cells and every other cell of the region (partly blocked or partly
     targeted mega-cells, odd rows and columns) are woven in, losslessly where the grid
-    allows it, at the least extra length elsewhere. ``start_field`` is kept for callers
-    (fewest steps from the start); the weaver measures its own jumps. ``start``: where the
+    allows it, at the least extra length elsewhere. ``start``: where the
     walk begins when not at the robot's start cell (its cell in a shared start's fan,
     explored on the way there); cells explored at step 0 are never in it.
     """
@@ -390,7 +388,8 @@ class _Weaver:
             fwd = steps_between(self.table, self.q, self.cols, self.blocked, c[:-1], c[1:])
             bwd = steps_between(self.table, self.q, self.cols, self.blocked, c[1:], c[:-1])
             F, B = np.concatenate([[0.0], np.cumsum(fwd)]), np.concatenate([[0.0], np.cumsum(bwd)])
-            jumps = [e for e in np.flatnonzero(~has_arc(self.table, self.cols, c[:-1], c[1:])).tolist() if e >= fixed - 1]
+            jumps = np.flatnonzero(~has_arc(self.table, self.cols, c[:-1], c[1:]))
+            jumps = jumps[jumps >= fixed - 1].tolist()
             best = self._best_reversal(cells, pos, jumps, fixed, F, B)
             if best is None:
                 break
@@ -402,13 +401,15 @@ class _Weaver:
 
     def _best_reversal(self, cells, pos, jumps, fixed, F, B) -> tuple[int, int] | None:
         """(i, j) of the first reversal of ``cells[i..j]`` that shortens the walk (None: none does)."""
-        d, n = self._d, len(cells)
+        n = len(cells)
+
+        def d(a: int, b: int) -> float:  # the same estimate as F and B
+            return float(steps_between(self.table, self.q, self.cols, self.blocked, np.array([a]), np.array([b]))[0])
 
         def gain(i: int, j: int) -> float:  # steps saved by reversing cells[i..j] (fixed <= i < j)
-            old = d(cells[i - 1], cells[i]) + (F[j] - F[i])
+            old = F[min(j + 1, n - 1)] - F[i - 1]  # the steps into, through and out of the part
             new = d(cells[i - 1], cells[j]) + (B[j] - B[i])
             if j + 1 < n:
-                old += d(cells[j], cells[j + 1])
                 new += d(cells[i], cells[j + 1])
             return old - new
 
@@ -611,18 +612,7 @@ def launch_walk(problem: Problem, owner: np.ndarray, robot: int, launch: Launch,
                 rng: np.random.Generator | None = None) -> list[int]:
     """The robot's cells in order: the way to its launch cell, then its region's walk from there."""
     start = launch.start if launch.prefix else None
-    return launch.prefix + region_sequence(problem, owner, robot, launch.field, rng, start)
-
-
-def _best_walk(problem: Problem, owner: np.ndarray, robot: int, launch: Launch, rng: np.random.Generator) -> list[int]:
-    """The shortest of ``WALK_TRIES`` walks of the region (spanning trees and directions drawn from ``rng``)."""
-    best = None
-    for _ in range(WALK_TRIES):
-        seq = launch_walk(problem, owner, robot, launch, rng)
-        steps = walk_steps(problem, robot, seq)
-        if best is None or steps < best[0]:
-            best = (steps, seq)
-    return best[1]
+    return launch.prefix + region_sequence(problem, owner, robot, rng, start)
 
 
 def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.ndarray, capacity: np.ndarray,
@@ -647,7 +637,7 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
         tried = []
         for fan in fans:
             launches, owner = fan_out(problem, epochs_from, regions.owner) if fan else \
-                (stay(problem, epochs_from), regions.owner)
+                (stay(problem), regions.owner)
             seqs = [launch_walk(problem, owner, i, ln, rng) for i, ln in enumerate(launches)]
             owner, seqs = trade_cells(problem, owner, launches, seqs, TRADES, work)
             raw = _legs_of(problem, seqs)
