@@ -102,6 +102,8 @@ def fan_out(problem: Problem, epochs_from: list[np.ndarray], owner: np.ndarray) 
                 continue
             taken[path] = True
             routes[r] = path
+        if routes:
+            owner[s] = -1  # left behind (explored at step 0, or by the first robot's wait there)
         for r, path in routes.items():
             out[r] = Launch(path[-1], ([s] if wait else []) + path)
             wait = False

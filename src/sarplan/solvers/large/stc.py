@@ -134,7 +134,7 @@ def region_sequence(problem: Problem, owner: np.ndarray, robot: int, rng: np.ran
     targeted mega-cells, odd rows and columns) are woven in, losslessly where the grid
     allows it, at the least extra length elsewhere. ``start``: where the
     walk begins when not at the robot's start cell (its cell in a shared start's fan,
-    explored on the way there); cells explored at step 0 are never in it.
+    explored on the way there).
     """
     from scipy import ndimage
 
@@ -144,7 +144,7 @@ def region_sequence(problem: Problem, owner: np.ndarray, robot: int, rng: np.ran
     nb = stc_cycle(grid.rows, grid.cols, full, rng)
     lab, _ = ndimage.label(full.reshape(R, C), structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
     comp = np.where(nb[:, 0] >= 0, lab.reshape(-1)[unit_of], 0)  # per fine cell: its cycle's component (0: none)
-    todo = (owner == robot) & ~problem.explored_at_start
+    todo = owner == robot
     reverse = bool(rng.random() < 0.5) if rng is not None else False
     return _Weaver(problem, problem.robots[robot], nb, comp, todo, reverse, start).run()
 
@@ -227,6 +227,19 @@ class _Weaver:
         (ra, ka), (rb, kb) = divmod(a, self.cols), divmod(b, self.cols)
         return float(self.q * (abs(ra - rb) + abs(ka - kb)))
 
+    def _est(self, a: int, b: int) -> float:
+        """``steps_between`` for one pair of cells."""
+        if a == b:
+            return 0.0
+        (ra, ka), (rb, kb) = divmod(a, self.cols), divmod(b, self.cols)
+        dr, dk = rb - ra, kb - ka
+        if abs(dr) <= 1 and abs(dk) <= 1 and np.isfinite(self.table[a, (dr + 1) * 3 + dk + 1]):
+            return float(self.table[a, (dr + 1) * 3 + dk + 1])
+        gap = abs(dr) + abs(dk)
+        if gap == 2 and (dr == 0 or dk == 0) and self.blocked[(ra + rb) // 2 * self.cols + (ka + kb) // 2]:
+            gap += 2
+        return float(self.q * gap)
+
     def _adj(self, a: int, b: int) -> bool:
         return (a, b) in self.arc
 
@@ -248,8 +261,8 @@ class _Weaver:
         if b < 0:
             self.tail = cells[-1]
         self.in_walk[cells] = True
+        self.left -= int(self.pending[cells].sum())  # a cycle may hold cells with nothing to do (the start)
         self.pending[cells] = False
-        self.left -= len(cells)
         self._touch(cells + [a] + ([b] if b >= 0 else []))
 
     def _touch(self, cells: list[int]) -> None:
@@ -402,9 +415,7 @@ class _Weaver:
     def _best_reversal(self, cells, pos, jumps, fixed, F, B) -> tuple[int, int] | None:
         """(i, j) of the first reversal of ``cells[i..j]`` that shortens the walk (None: none does)."""
         n = len(cells)
-
-        def d(a: int, b: int) -> float:  # the same estimate as F and B
-            return float(steps_between(self.table, self.q, self.cols, self.blocked, np.array([a]), np.array([b]))[0])
+        d = self._est
 
         def gain(i: int, j: int) -> float:  # steps saved by reversing cells[i..j] (fixed <= i < j)
             old = F[min(j + 1, n - 1)] - F[i - 1]  # the steps into, through and out of the part
