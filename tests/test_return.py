@@ -225,6 +225,8 @@ def test_plan_file_round_trip_and_tampering(tmp_path):
     assert "wheeled-1: turns for home at" in res.stdout
     doc = json.loads((out / "plan.json").read_text())
     robot = doc["plan"]["robots"][0]
+    _, cell, _ = robot["no_return"][0]  # printed as [row, column], as the mission gives cells
+    assert f"in cell {list(divmod(cell, doc['summary']['grid']['cols']))}" in res.stdout
     assert doc["plan"]["end_epochs"] >= doc["plan"]["mission_epochs"]
     assert robot["swap_legs"] and robot["no_return"] and robot["off_epoch"] > 0
     assert _run("validate", mission, str(out / "plan.json")).returncode == 0
