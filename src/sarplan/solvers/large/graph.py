@@ -77,3 +77,41 @@ def entry_energy(costs: ArcCosts, n_cells: int) -> np.ndarray:
 
 def adjacency_cache(problem: Problem) -> dict[str, Adjacency]:
     return {key: Adjacency.of(c, problem.grid.n_cells) for key, c in problem.costs.items()}
+
+
+def steps_between(table: np.ndarray, q: float, cols: int, blocked: np.ndarray, a: np.ndarray,
+                  b: np.ndarray) -> np.ndarray:
+    """Steps from cells ``a`` to cells ``b``: the arc's (``arc_table``) between neighbours, else ``q`` per
+    grid step (two more where a straight two-step jump's middle cell is blocked)."""
+    ra, ka = np.divmod(a, cols)
+    rb, kb = np.divmod(b, cols)
+    dr, dk = rb - ra, kb - ka
+    gap = (np.abs(dr) + np.abs(dk)).astype(float)
+    near = (np.abs(dr) <= 1) & (np.abs(dk) <= 1)
+    arc = np.where(near, table[a, np.clip((dr + 1) * 3 + dk + 1, 0, 8)], np.inf)
+    straight2 = (gap == 2) & ((dr == 0) | (dk == 0))
+    mid = np.where(straight2, (ra + rb) // 2 * cols + (ka + kb) // 2, 0)
+    est = q * (gap + 2 * (straight2 & blocked[mid]))
+    return np.where(a == b, 0.0, np.where(np.isfinite(arc), arc, est))
+
+
+def has_arc(table: np.ndarray, cols: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per pair, True when an arc leads from ``a`` to ``b`` (``arc_table``)."""
+    dr, dk = b // cols - a // cols, b % cols - a % cols
+    near = (np.abs(dr) <= 1) & (np.abs(dk) <= 1) & (a != b)
+    return near & np.isfinite(table[a, np.clip((dr + 1) * 3 + dk + 1, 0, 8)])
+
+
+def arc_table(costs: ArcCosts, n: int, cols: int) -> np.ndarray:
+    """(n, 9) steps of the arc from each cell in each direction ((dr + 1) * 3 + dc + 1), inf where none."""
+    cache = costs.__dict__.setdefault("_arc_tables", {})
+    if (n, cols) in cache:  # built once per cost table
+        return cache[(n, cols)]
+    t = np.full((n, 9), np.inf)
+    moving = costs.src != costs.dst
+    src, dst = costs.src[moving], costs.dst[moving]
+    dr, dk = dst // cols - src // cols, dst % cols - src % cols
+    ok = (np.abs(dr) <= 1) & (np.abs(dk) <= 1)
+    t[src[ok], ((dr + 1) * 3 + dk + 1)[ok]] = costs.epochs[moving][ok]
+    cache[(n, cols)] = t
+    return t

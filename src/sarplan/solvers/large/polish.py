@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sarplan.solvers.large.graph import arc_table, steps_between
 from sarplan.types import Problem
 
 POLISH_MOVES = 3000  # cell moves at most per call
@@ -167,49 +168,6 @@ def polish(problem: Problem, seqs: list[list[int]], fixed: list[int] | None = No
             if b != a and b not in todo:
                 todo.append(b)
     return [cells[1:] for cells in w.cells]
-
-
-def steps_between(table: np.ndarray, q: float, cols: int, blocked: np.ndarray, a: np.ndarray,
-                  b: np.ndarray) -> np.ndarray:
-    """Steps from cells ``a`` to cells ``b``: the arc's (``arc_table``) between neighbours, else ``q`` per
-    grid step (two more where a straight two-step jump's middle cell is blocked)."""
-    ra, ka = np.divmod(a, cols)
-    rb, kb = np.divmod(b, cols)
-    dr, dk = rb - ra, kb - ka
-    gap = (np.abs(dr) + np.abs(dk)).astype(float)
-    near = (np.abs(dr) <= 1) & (np.abs(dk) <= 1)
-    arc = np.where(near, table[a, np.clip((dr + 1) * 3 + dk + 1, 0, 8)], np.inf)
-    straight2 = (gap == 2) & ((dr == 0) | (dk == 0))
-    mid = np.where(straight2, (ra + rb) // 2 * cols + (ka + kb) // 2, 0)
-    est = q * (gap + 2 * (straight2 & blocked[mid]))
-    return np.where(a == b, 0.0, np.where(np.isfinite(arc), arc, est))
-
-
-def has_arc(table: np.ndarray, cols: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Per pair, True when an arc leads from ``a`` to ``b`` (``arc_table``)."""
-    dr, dk = b // cols - a // cols, b % cols - a % cols
-    near = (np.abs(dr) <= 1) & (np.abs(dk) <= 1) & (a != b)
-    return near & np.isfinite(table[a, np.clip((dr + 1) * 3 + dk + 1, 0, 8)])
-
-
-_TABLES: dict[int, tuple[object, np.ndarray]] = {}  # id(costs) -> (costs, table): one table per cost table
-
-
-def arc_table(costs, n: int, cols: int) -> np.ndarray:
-    """(n, 9) steps of the arc from each cell in each direction ((dr + 1) * 3 + dc + 1), inf where none."""
-    hit = _TABLES.get(id(costs))
-    if hit is not None and hit[0] is costs and hit[1].shape[0] == n:
-        return hit[1]
-    if len(_TABLES) >= 8:
-        _TABLES.clear()
-    t = np.full((n, 9), np.inf)
-    moving = costs.src != costs.dst
-    src, dst = costs.src[moving], costs.dst[moving]
-    dr, dk = dst // cols - src // cols, dst % cols - src % cols
-    ok = (np.abs(dr) <= 1) & (np.abs(dk) <= 1)
-    t[src[ok], ((dr + 1) * 3 + dk + 1)[ok]] = costs.epochs[moving][ok]
-    _TABLES[id(costs)] = (costs, t)
-    return t
 
 
 def _improve_at(w: _Walks, a: int, i: int) -> int | None:

@@ -27,8 +27,9 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
-from sarplan.solvers.large.polish import arc_table, has_arc, polish, steps_between
 from sarplan.solvers.large.darp import Launch, darp_regions, fan_out, mega_layout, stay
+from sarplan.solvers.large.graph import arc_table, has_arc, steps_between
+from sarplan.solvers.large.polish import polish
 from sarplan.solvers.timeline import RawLeg, leading_wait
 from sarplan.types import ArcCosts, Problem
 
