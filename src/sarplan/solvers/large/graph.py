@@ -8,6 +8,7 @@ Dijkstra computes in milliseconds on 10,000 cells.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,6 +94,37 @@ def steps_between(table: np.ndarray, q: float, cols: int, blocked: np.ndarray, a
     mid = np.where(straight2, (ra + rb) // 2 * cols + (ka + kb) // 2, 0)
     est = q * (gap + 2 * (straight2 & blocked[mid]))
     return np.where(a == b, 0.0, np.where(np.isfinite(arc), arc, est))
+
+
+def step_between(table: np.ndarray, q: float, cols: int, blocked: np.ndarray, a: int, b: int) -> float:
+    """``steps_between`` for one pair of cells."""
+    if a == b:
+        return 0.0
+    (ra, ka), (rb, kb) = divmod(a, cols), divmod(b, cols)
+    dr, dk = rb - ra, kb - ka
+    if abs(dr) <= 1 and abs(dk) <= 1:
+        arc = float(table[a, (dr + 1) * 3 + dk + 1])
+        if math.isfinite(arc):
+            return arc
+    gap = abs(dr) + abs(dk)
+    if gap == 2 and (dr == 0 or dk == 0) and blocked[(ra + rb) // 2 * cols + (ka + kb) // 2]:
+        gap += 2  # around the blocked middle cell
+    return float(q * gap)
+
+
+def grid_nbrs(c: int, rows: int, cols: int) -> list[int]:
+    """The 4-neighbours of cell ``c`` on a ``rows`` x ``cols`` grid (up, down, left, right)."""
+    r, k = divmod(c, cols)
+    out = []
+    if r > 0:
+        out.append(c - cols)
+    if r < rows - 1:
+        out.append(c + cols)
+    if k > 0:
+        out.append(c - 1)
+    if k < cols - 1:
+        out.append(c + 1)
+    return out
 
 
 def has_arc(table: np.ndarray, cols: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sarplan.solvers.large.graph import arc_table, steps_between
+from sarplan.solvers.large.graph import arc_table, grid_nbrs, step_between, steps_between
 from sarplan.types import Problem
 
 POLISH_MOVES = 3000  # cell moves at most per call
@@ -53,17 +53,7 @@ class _Walks:
 
     def d(self, r: int, a: int, b: int) -> float:
         """Steps of robot ``r`` from ``a`` to ``b``: an arc, else its quickest move per grid step."""
-        if a == b:
-            return 0.0
-        c = self.costs[r]
-        arc = c.index.get((a, b))
-        if arc is not None:
-            return float(c.epochs[arc])
-        (ra, ka), (rb, kb) = divmod(a, self.cols), divmod(b, self.cols)
-        gap = abs(ra - rb) + abs(ka - kb)
-        if gap == 2 and (ra == rb or ka == kb) and self.blocked[(ra + rb) // 2 * self.cols + (ka + kb) // 2]:
-            gap += 2  # around the blocked middle cell
-        return float(self.q[r] * gap)
+        return step_between(self.table[r], self.q[r], self.cols, self.blocked, a, b)
 
     def _path(self, r: int, cells: list[int]) -> float:
         return sum(self.d(r, a, b) for a, b in zip(cells, cells[1:]))
@@ -93,17 +83,7 @@ class _Walks:
         return (i[hot]).tolist()
 
     def nbrs(self, c: int) -> list[int]:
-        r, k = divmod(c, self.cols)
-        out = []
-        if r > 0:
-            out.append(c - self.cols)
-        if r < self.rows - 1:
-            out.append(c + self.cols)
-        if k > 0:
-            out.append(c - 1)
-        if k < self.cols - 1:
-            out.append(c + 1)
-        return out
+        return grid_nbrs(c, self.rows, self.cols)
 
     def removal(self, r: int, i: int, m: int) -> float:
         """Steps saved by taking ``cells[r][i:i + m]`` out of robot ``r``'s walk."""

@@ -28,7 +28,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
 from sarplan.solvers.large.darp import Launch, darp_regions, fan_out, mega_layout, stay
-from sarplan.solvers.large.graph import arc_table, has_arc, steps_between
+from sarplan.solvers.large.graph import arc_table, grid_nbrs, has_arc, step_between, steps_between
 from sarplan.solvers.large.polish import polish
 from sarplan.solvers.timeline import RawLeg, leading_wait
 from sarplan.types import ArcCosts, Problem
@@ -202,17 +202,7 @@ class _Weaver:
 
     # --- geometry
     def _nbrs(self, c: int) -> list[int]:
-        r, k = divmod(c, self.cols)
-        out = []
-        if r > 0:
-            out.append(c - self.cols)
-        if r < self.rows - 1:
-            out.append(c + self.cols)
-        if k > 0:
-            out.append(c - 1)
-        if k < self.cols - 1:
-            out.append(c + 1)
-        return out
+        return grid_nbrs(c, self.rows, self.cols)
 
     def _beside(self, d: int, c: int, x: int) -> int:
         """The cell beside ``d`` as ``x`` is beside ``c`` (-1 off the grid)."""
@@ -231,16 +221,7 @@ class _Weaver:
 
     def _est(self, a: int, b: int) -> float:
         """``steps_between`` for one pair of cells."""
-        if a == b:
-            return 0.0
-        (ra, ka), (rb, kb) = divmod(a, self.cols), divmod(b, self.cols)
-        dr, dk = rb - ra, kb - ka
-        if abs(dr) <= 1 and abs(dk) <= 1 and np.isfinite(self.table[a, (dr + 1) * 3 + dk + 1]):
-            return float(self.table[a, (dr + 1) * 3 + dk + 1])
-        gap = abs(dr) + abs(dk)
-        if gap == 2 and (dr == 0 or dk == 0) and self.blocked[(ra + rb) // 2 * self.cols + (ka + kb) // 2]:
-            gap += 2
-        return float(self.q * gap)
+        return step_between(self.table, self.q, self.cols, self.blocked, a, b)
 
     def _adj(self, a: int, b: int) -> bool:
         return (a, b) in self.arc
