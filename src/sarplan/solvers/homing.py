@@ -184,7 +184,7 @@ class WayHome:
         if not back < math.inf or at + back > self.horizon:
             return False, False
         keep = self.reserve + self.cost[cell] + (self.base * (self.horizon - at - back) if self.idle_to_end else 0.0)
-        return True, battery_J >= keep + self.wait_J(cell, at)
+        return True, battery_J >= keep and battery_J >= keep + self.wait_J(cell, at)  # the wait is never negative
 
     def wait_J(self, cell: int, at: int) -> float:
         """Base energy of the wait for a free bay of a sortie from ``cell`` at step ``at`` (0 with no limit)."""

@@ -34,11 +34,7 @@ class _Walks:
         self.fixed = [1 + f for f in fixed]  # positions before this stay put (start, way out of a shared start)
         self.costs = [problem.costs[r.profile] for r in problem.robots]
         self.q = [c.quickest_steps for c in self.costs]
-        tables: dict[str, np.ndarray] = {}
-        for r in problem.robots:
-            if r.profile not in tables:
-                tables[r.profile] = arc_table(problem.costs[r.profile], grid.n_cells, self.cols)
-        self.table = [tables[r.profile] for r in problem.robots]
+        self.table = [arc_table(c, grid.n_cells, self.cols) for c in self.costs]  # cached per cost table
         self.robot = np.full(grid.n_cells, -1, dtype=np.int64)
         self.pos = np.full(grid.n_cells, -1, dtype=np.int64)
         for r in range(len(self.cells)):
