@@ -510,14 +510,14 @@ def sequence_legs(problem: Problem, robot: int, seq: list[int], finder: RouteFin
     return legs
 
 
-def _legs_of(problem: Problem, seqs: list[list[int]]) -> list[list[RawLeg]]:
-    finders: dict[str, RouteFinder] = {}
-    raw = []
-    for i, r in enumerate(problem.robots):
-        if r.profile not in finders:
-            finders[r.profile] = RouteFinder(problem.costs[r.profile], problem.grid.n_cells, problem.grid.cols)
-        raw.append(sequence_legs(problem, i, seqs[i], finders[r.profile]))
-    return raw
+def route_finders(problem: Problem) -> dict[str, RouteFinder]:
+    """One ``RouteFinder`` per robot profile of ``problem``."""
+    return {key: RouteFinder(problem.costs[key], problem.grid.n_cells, problem.grid.cols)
+            for key in {r.profile for r in problem.robots}}
+
+
+def _legs_of(problem: Problem, seqs: list[list[int]], finders: dict[str, RouteFinder]) -> list[list[RawLeg]]:
+    return [sequence_legs(problem, i, seqs[i], finders[r.profile]) for i, r in enumerate(problem.robots)]
 
 
 def walk_steps(problem: Problem, robot: int, seq: list[int]) -> float:
@@ -622,6 +622,7 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
     """
     rng = np.random.default_rng(seed)
     cap = np.asarray(capacity, dtype=float).copy()
+    finders = route_finders(problem)  # built once: every candidate's legs and the trim use them
     best = None
     work = [TRADE_WORK]  # shared by the rounds' trades
     shared = len({r.start_cell for r in problem.robots}) < len(problem.robots)
@@ -634,7 +635,7 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
                 (stay(problem), regions.owner)
             seqs = [launch_walk(problem, owner, i, ln, rng) for i, ln in enumerate(launches)]
             owner, seqs = trade_cells(problem, owner, launches, seqs, TRADES, work)
-            raw = _legs_of(problem, seqs)
+            raw = _legs_of(problem, seqs, finders)
             steps = np.array([sum(leg[2] for leg in legs) for legs in raw], dtype=float)
             tried.append((steps.max(), fan, steps, owner))
             if best is None or steps.max() < best[0]:
@@ -648,10 +649,10 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
         cap = cap * rate / rate.mean()
     _, owner, raw, seqs, launches = best
     seqs = polish(problem, seqs, [_fixed(problem, i, ln, sq) for i, (ln, sq) in enumerate(zip(launches, seqs))])
-    polished = _legs_of(problem, seqs)
+    polished = _legs_of(problem, seqs, finders)
     if max(sum(leg[2] for leg in legs) for legs in polished) <= best[0]:
         owner, raw = _owners(problem, seqs, owner), polished
-    return owner, battery_trim(problem, raw)
+    return owner, battery_trim(problem, raw, finders)
 
 
 def _fixed(problem: Problem, robot: int, launch: Launch, seq: list[int]) -> int:
@@ -668,20 +669,20 @@ def _owners(problem: Problem, seqs: list[list[int]], owner: np.ndarray) -> np.nd
     return out
 
 
-def battery_trim(problem: Problem, raw: list[list[RawLeg]], rounds: int = 3) -> list[list[RawLeg]]:
+def battery_trim(problem: Problem, raw: list[list[RawLeg]], finders: dict[str, RouteFinder],
+                 rounds: int = 3) -> list[list[RawLeg]]:
     """Each route cut before the first leg its battery cannot pay by the mission's end.
 
     Paid as if every move entered a fresh cell (motion + exploring energy), with the base
     energy of the whole mission (the longest route, in steps) set aside; cutting shortens
     the mission, so it is repeated. Cells left out are what the target's slack is for.
     Return plans turn for home where a depot stops being reachable with the reserve, and with
-    swaps fly sorties there and resume the walk (``homing.with_sorties``).
+    swaps fly sorties there and resume the walk (``homing.with_sorties``); ``finders``: the
+    robots' ``route_finders``, for the legs home and back.
     """
     if problem.returns:
         from sarplan.solvers.homing import with_sorties
 
-        finders = {key: RouteFinder(problem.costs[key], problem.grid.n_cells, problem.grid.cols)
-                   for key in {r.profile for r in problem.robots}}
         return with_sorties(problem, raw, problem.horizon_epochs, lambda robot, a, b: finders[robot.profile].legs(a, b))
     for _ in range(rounds):
         T = max((sum(leg[2] for leg in legs) for legs in raw), default=0)
