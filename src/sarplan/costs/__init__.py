@@ -262,11 +262,11 @@ def arc_costs(
 
 
 def _durations(travel_s: np.ndarray, step_s: float, moves: str, continuous: bool,
-               bound_travel_s: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               bound_travel_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(steps each move takes, steps the bound may assume): ``paper`` one each; ``physical`` the
-    travel time rounded up; in continuous timing the bound's (``bound_travel_s``, default the
-    travel time) rounded down (at least one step; see ``limits``), in epoch timing the
-    rounded-up epochs are the model itself."""
+    travel time rounded up; in continuous timing the bound's (``bound_travel_s``: the travel
+    time without the start-stop overhead) rounded down (at least one step; see ``limits``), in
+    epoch timing the rounded-up epochs are the model itself."""
     if moves == "paper":
         one = np.ones(travel_s.size, dtype=np.int64)
         return one, one
@@ -276,8 +276,7 @@ def _durations(travel_s: np.ndarray, step_s: float, moves: str, continuous: bool
     up = np.clip(np.ceil(ratio - 1e-9), 1, cap).astype(np.int64)
     if not continuous:
         return up, up
-    low = ratio if bound_travel_s is None else bound_travel_s / step_s
-    down = np.clip(np.floor(low + 1e-9), 1, cap).astype(np.int64)
+    down = np.clip(np.floor(bound_travel_s / step_s + 1e-9), 1, cap).astype(np.int64)
     return up, np.minimum(up, down)
 
 

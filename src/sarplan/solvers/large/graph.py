@@ -42,12 +42,9 @@ class Adjacency:
         return cls(out, float(costs.base_epoch_J), costs.explore_J.tolist(), move_min, costs.quickest_steps)
 
 
-def _matrix(costs: ArcCosts, n_cells: int, weight: np.ndarray, reverse: bool = False) -> csr_matrix:
+def _matrix(costs: ArcCosts, n_cells: int, weight: np.ndarray) -> csr_matrix:
     moving = costs.src != costs.dst
-    s, d = costs.src[moving], costs.dst[moving]
-    if reverse:
-        s, d = d, s
-    return csr_matrix((weight[moving] + 1e-12, (s, d)), shape=(n_cells, n_cells))
+    return csr_matrix((weight[moving] + 1e-12, (costs.src[moving], costs.dst[moving])), shape=(n_cells, n_cells))
 
 
 def epochs_field(costs: ArcCosts, n_cells: int, sources, reverse: bool = False, limit: float = np.inf) -> np.ndarray:

@@ -114,24 +114,24 @@ class _Walks:
         self._index(a)
         if b != a:
             self._index(b)
-        self.steps[a] -= save
-        self.steps[b] += add
         if a == b:
             self.steps[a] = self._path(a, wa)
+        else:
+            self.steps[a] -= save
+            self.steps[b] += add
 
 
-def polish(problem: Problem, seqs: list[list[int]], fixed: list[int] | None = None,
-           moves: int = POLISH_MOVES) -> list[list[int]]:
+def polish(problem: Problem, seqs: list[list[int]], fixed: list[int] | None = None) -> list[list[int]]:
     """The walks after or-opt moves of detour cells (see the module); ``fixed[r]``: leading cells of
     robot r's sequence that stay put (its way out of a shared start)."""
     fixed = [0] * len(seqs) if fixed is None else fixed
     w = _Walks(problem, seqs, fixed)
     todo = np.argsort(-w.steps).tolist()
     done = 0
-    while todo and done < moves:
+    while todo and done < POLISH_MOVES:
         a = todo.pop(0)
         spots, at = w.spots(a), 0
-        while at < len(spots) and done < moves:
+        while at < len(spots) and done < POLISH_MOVES:
             i = spots[at]
             b = _improve_at(w, a, i)
             if b is None:
