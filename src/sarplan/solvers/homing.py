@@ -81,7 +81,8 @@ def home_table(costs: ArcCosts, n_cells: int, depots: tuple[int, ...]) -> HomeTa
         steps[cell] = steps[p] + int(costs.epochs[a])
         motion[cell] = motion[p] + float(costs.energy_J[a])
         explore[cell] = explore[p] + float(costs.explore_J[p])
-    table = HomeTable(steps, motion, explore, nxt, float(costs.base_epoch_J), np.asarray(source, dtype=np.int64))
+    depot = np.where(source >= 0, source, -1).astype(np.int64)  # scipy marks a cell no depot reaches -9999
+    table = HomeTable(steps, motion, explore, nxt, float(costs.base_epoch_J), depot)
     if len(_CACHE) > 32:
         _CACHE.clear()
     _CACHE[key] = (costs, table)
@@ -200,7 +201,7 @@ class WayHome:
         if self.swap is None or not wanted or not self.steps[here] < math.inf:
             return None
         legs = home_legs(self.costs, self.table, here)
-        depot = legs[-1][1] if legs else here
+        depot = self.depot[here]
         arrive = t + int(self.steps[here])
         start = self.bays.first_free(depot, arrive, self.swap)
         wait = start - arrive
