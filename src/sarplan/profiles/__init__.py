@@ -183,10 +183,11 @@ class RobotProfile(_Strict):
         v = np.asarray(speed_mps, dtype=float)
         m = self.motion
         if isinstance(m, WheeledPhysics):
-            force = m.mu * np.cos(theta) + np.sin(theta)
             if m.side_slip is not None:
                 phi = np.asarray(cross_rad, dtype=float)
                 force = m.mu * np.cos(theta) * np.cos(phi) + np.sin(theta) + m.side_slip * np.sin(phi) ** 2
+            else:
+                force = m.mu * np.cos(theta) + np.sin(theta)
             wheel = self.total_mass_kg * G * force * v
             return np.where(wheel > 0, wheel / m.efficiency, wheel)
         return self._slope_power(theta) * self._speed_factor(v)
