@@ -19,7 +19,7 @@ import csv
 import io
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -130,10 +130,11 @@ def steep_legs(grid: Grid, terrain: Terrain, run: RobotRun) -> dict[int, str]:
     return out
 
 
-def _explore_J(costs, leg) -> float:
-    """The planner's sensing + transmission energy of a leg's arrival: ``dst`` when it explores
-    it, and each edge-explored cell it senses."""
-    return float(sum(costs.explore_J[c] for c in ((leg.dst,) if leg.explores else ()) + leg.sensed))
+def _drive_leg(costs, leg, step_s: float) -> DriveLeg:
+    """The plan's leg to drive, with the planner's sensing + transmission energy of its arrival
+    (every cell it explores: ``dst`` when it explores it, and each edge-explored cell it senses)."""
+    d = DriveLeg(leg.src, leg.dst, leg.start_epoch * step_s, leg.epochs * step_s, leg.explores, sensed=leg.sensed)
+    return replace(d, explore_J=float(sum(costs.explore_J[c] for c in d.explored_cells)))
 
 
 def runs_of(problem: Problem, plan: Plan, profiles: dict, speeds: dict) -> list[RobotRun]:
@@ -142,8 +143,7 @@ def runs_of(problem: Problem, plan: Plan, profiles: dict, speeds: dict) -> list[
     out = []
     for robot, route in zip(problem.robots, plan.routes):
         costs = problem.costs[robot.profile]
-        legs = tuple(DriveLeg(leg.src, leg.dst, leg.start_epoch * step, leg.epochs * step, leg.explores,
-                              _explore_J(costs, leg), leg.sensed) for leg in route.legs)
+        legs = tuple(_drive_leg(costs, leg, step) for leg in route.legs)
         out.append(RobotRun(robot.robot_id, profiles[robot.robot_id], speeds[robot.robot_id], robot.start_cell, legs,
                             robot.battery_J))
     return out
