@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sarplan.solvers.large.graph import arc_table, grid_nbrs, step_between, steps_between
 from sarplan.types import Problem
 
 POLISH_MOVES = 3000  # cell moves at most per call
@@ -33,11 +34,7 @@ class _Walks:
         self.fixed = [1 + f for f in fixed]  # positions before this stay put (start, way out of a shared start)
         self.costs = [problem.costs[r.profile] for r in problem.robots]
         self.q = [c.quickest_steps for c in self.costs]
-        tables: dict[str, np.ndarray] = {}
-        for r in problem.robots:
-            if r.profile not in tables:
-                tables[r.profile] = arc_table(problem.costs[r.profile], grid.n_cells, self.cols)
-        self.table = [tables[r.profile] for r in problem.robots]
+        self.table = [arc_table(c, grid.n_cells, self.cols) for c in self.costs]  # cached per cost table
         self.robot = np.full(grid.n_cells, -1, dtype=np.int64)
         self.pos = np.full(grid.n_cells, -1, dtype=np.int64)
         for r in range(len(self.cells)):
@@ -52,17 +49,7 @@ class _Walks:
 
     def d(self, r: int, a: int, b: int) -> float:
         """Steps of robot ``r`` from ``a`` to ``b``: an arc, else its quickest move per grid step."""
-        if a == b:
-            return 0.0
-        c = self.costs[r]
-        arc = c.index.get((a, b))
-        if arc is not None:
-            return float(c.epochs[arc])
-        (ra, ka), (rb, kb) = divmod(a, self.cols), divmod(b, self.cols)
-        gap = abs(ra - rb) + abs(ka - kb)
-        if gap == 2 and (ra == rb or ka == kb) and self.blocked[(ra + rb) // 2 * self.cols + (ka + kb) // 2]:
-            gap += 2  # around the blocked middle cell
-        return float(self.q[r] * gap)
+        return step_between(self.table[r], self.q[r], self.cols, self.blocked, a, b)
 
     def _path(self, r: int, cells: list[int]) -> float:
         return sum(self.d(r, a, b) for a, b in zip(cells, cells[1:]))
@@ -92,17 +79,7 @@ class _Walks:
         return (i[hot]).tolist()
 
     def nbrs(self, c: int) -> list[int]:
-        r, k = divmod(c, self.cols)
-        out = []
-        if r > 0:
-            out.append(c - self.cols)
-        if r < self.rows - 1:
-            out.append(c + self.cols)
-        if k > 0:
-            out.append(c - 1)
-        if k < self.cols - 1:
-            out.append(c + 1)
-        return out
+        return grid_nbrs(c, self.rows, self.cols)
 
     def removal(self, r: int, i: int, m: int) -> float:
         """Steps saved by taking ``cells[r][i:i + m]`` out of robot ``r``'s walk."""
@@ -137,24 +114,24 @@ class _Walks:
         self._index(a)
         if b != a:
             self._index(b)
-        self.steps[a] -= save
-        self.steps[b] += add
         if a == b:
             self.steps[a] = self._path(a, wa)
+        else:
+            self.steps[a] -= save
+            self.steps[b] += add
 
 
-def polish(problem: Problem, seqs: list[list[int]], fixed: list[int] | None = None,
-           moves: int = POLISH_MOVES) -> list[list[int]]:
+def polish(problem: Problem, seqs: list[list[int]], fixed: list[int] | None = None) -> list[list[int]]:
     """The walks after or-opt moves of detour cells (see the module); ``fixed[r]``: leading cells of
     robot r's sequence that stay put (its way out of a shared start)."""
     fixed = [0] * len(seqs) if fixed is None else fixed
     w = _Walks(problem, seqs, fixed)
     todo = np.argsort(-w.steps).tolist()
     done = 0
-    while todo and done < moves:
+    while todo and done < POLISH_MOVES:
         a = todo.pop(0)
         spots, at = w.spots(a), 0
-        while at < len(spots) and done < moves:
+        while at < len(spots) and done < POLISH_MOVES:
             i = spots[at]
             b = _improve_at(w, a, i)
             if b is None:
@@ -167,49 +144,6 @@ def polish(problem: Problem, seqs: list[list[int]], fixed: list[int] | None = No
             if b != a and b not in todo:
                 todo.append(b)
     return [cells[1:] for cells in w.cells]
-
-
-def steps_between(table: np.ndarray, q: float, cols: int, blocked: np.ndarray, a: np.ndarray,
-                  b: np.ndarray) -> np.ndarray:
-    """Steps from cells ``a`` to cells ``b``: the arc's (``arc_table``) between neighbours, else ``q`` per
-    grid step (two more where a straight two-step jump's middle cell is blocked)."""
-    ra, ka = np.divmod(a, cols)
-    rb, kb = np.divmod(b, cols)
-    dr, dk = rb - ra, kb - ka
-    gap = (np.abs(dr) + np.abs(dk)).astype(float)
-    near = (np.abs(dr) <= 1) & (np.abs(dk) <= 1)
-    arc = np.where(near, table[a, np.clip((dr + 1) * 3 + dk + 1, 0, 8)], np.inf)
-    straight2 = (gap == 2) & ((dr == 0) | (dk == 0))
-    mid = np.where(straight2, (ra + rb) // 2 * cols + (ka + kb) // 2, 0)
-    est = q * (gap + 2 * (straight2 & blocked[mid]))
-    return np.where(a == b, 0.0, np.where(np.isfinite(arc), arc, est))
-
-
-def has_arc(table: np.ndarray, cols: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Per pair, True when an arc leads from ``a`` to ``b`` (``arc_table``)."""
-    dr, dk = b // cols - a // cols, b % cols - a % cols
-    near = (np.abs(dr) <= 1) & (np.abs(dk) <= 1) & (a != b)
-    return near & np.isfinite(table[a, np.clip((dr + 1) * 3 + dk + 1, 0, 8)])
-
-
-_TABLES: dict[int, tuple[object, np.ndarray]] = {}  # id(costs) -> (costs, table): one table per cost table
-
-
-def arc_table(costs, n: int, cols: int) -> np.ndarray:
-    """(n, 9) steps of the arc from each cell in each direction ((dr + 1) * 3 + dc + 1), inf where none."""
-    hit = _TABLES.get(id(costs))
-    if hit is not None and hit[0] is costs and hit[1].shape[0] == n:
-        return hit[1]
-    if len(_TABLES) >= 8:
-        _TABLES.clear()
-    t = np.full((n, 9), np.inf)
-    moving = costs.src != costs.dst
-    src, dst = costs.src[moving], costs.dst[moving]
-    dr, dk = dst // cols - src // cols, dst % cols - src % cols
-    ok = (np.abs(dr) <= 1) & (np.abs(dk) <= 1)
-    t[src[ok], ((dr + 1) * 3 + dk + 1)[ok]] = costs.epochs[moving][ok]
-    _TABLES[id(costs)] = (costs, t)
-    return t
 
 
 def _improve_at(w: _Walks, a: int, i: int) -> int | None:

@@ -27,8 +27,9 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
-from sarplan.solvers.large.polish import arc_table, has_arc, polish, steps_between
 from sarplan.solvers.large.darp import Launch, darp_regions, fan_out, mega_layout, stay
+from sarplan.solvers.large.graph import arc_table, grid_nbrs, has_arc, step_between, steps_between
+from sarplan.solvers.large.polish import polish
 from sarplan.solvers.timeline import RawLeg, leading_wait
 from sarplan.types import ArcCosts, Problem
 
@@ -201,17 +202,7 @@ class _Weaver:
 
     # --- geometry
     def _nbrs(self, c: int) -> list[int]:
-        r, k = divmod(c, self.cols)
-        out = []
-        if r > 0:
-            out.append(c - self.cols)
-        if r < self.rows - 1:
-            out.append(c + self.cols)
-        if k > 0:
-            out.append(c - 1)
-        if k < self.cols - 1:
-            out.append(c + 1)
-        return out
+        return grid_nbrs(c, self.rows, self.cols)
 
     def _beside(self, d: int, c: int, x: int) -> int:
         """The cell beside ``d`` as ``x`` is beside ``c`` (-1 off the grid)."""
@@ -230,16 +221,7 @@ class _Weaver:
 
     def _est(self, a: int, b: int) -> float:
         """``steps_between`` for one pair of cells."""
-        if a == b:
-            return 0.0
-        (ra, ka), (rb, kb) = divmod(a, self.cols), divmod(b, self.cols)
-        dr, dk = rb - ra, kb - ka
-        if abs(dr) <= 1 and abs(dk) <= 1 and np.isfinite(self.table[a, (dr + 1) * 3 + dk + 1]):
-            return float(self.table[a, (dr + 1) * 3 + dk + 1])
-        gap = abs(dr) + abs(dk)
-        if gap == 2 and (dr == 0 or dk == 0) and self.blocked[(ra + rb) // 2 * self.cols + (ka + kb) // 2]:
-            gap += 2
-        return float(self.q * gap)
+        return step_between(self.table, self.q, self.cols, self.blocked, a, b)
 
     def _adj(self, a: int, b: int) -> bool:
         return (a, b) in self.arc
@@ -528,14 +510,14 @@ def sequence_legs(problem: Problem, robot: int, seq: list[int], finder: RouteFin
     return legs
 
 
-def _legs_of(problem: Problem, seqs: list[list[int]]) -> list[list[RawLeg]]:
-    finders: dict[str, RouteFinder] = {}
-    raw = []
-    for i, r in enumerate(problem.robots):
-        if r.profile not in finders:
-            finders[r.profile] = RouteFinder(problem.costs[r.profile], problem.grid.n_cells, problem.grid.cols)
-        raw.append(sequence_legs(problem, i, seqs[i], finders[r.profile]))
-    return raw
+def route_finders(problem: Problem) -> dict[str, RouteFinder]:
+    """One ``RouteFinder`` per robot profile of ``problem``."""
+    return {key: RouteFinder(problem.costs[key], problem.grid.n_cells, problem.grid.cols)
+            for key in {r.profile for r in problem.robots}}
+
+
+def _legs_of(problem: Problem, seqs: list[list[int]], finders: dict[str, RouteFinder]) -> list[list[RawLeg]]:
+    return [sequence_legs(problem, i, seqs[i], finders[r.profile]) for i, r in enumerate(problem.robots)]
 
 
 def walk_steps(problem: Problem, robot: int, seq: list[int]) -> float:
@@ -640,6 +622,7 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
     """
     rng = np.random.default_rng(seed)
     cap = np.asarray(capacity, dtype=float).copy()
+    finders = route_finders(problem)  # built once: every candidate's legs and the trim use them
     best = None
     work = [TRADE_WORK]  # shared by the rounds' trades
     shared = len({r.start_cell for r in problem.robots}) < len(problem.robots)
@@ -652,7 +635,7 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
                 (stay(problem), regions.owner)
             seqs = [launch_walk(problem, owner, i, ln, rng) for i, ln in enumerate(launches)]
             owner, seqs = trade_cells(problem, owner, launches, seqs, TRADES, work)
-            raw = _legs_of(problem, seqs)
+            raw = _legs_of(problem, seqs, finders)
             steps = np.array([sum(leg[2] for leg in legs) for legs in raw], dtype=float)
             tried.append((steps.max(), fan, steps, owner))
             if best is None or steps.max() < best[0]:
@@ -666,10 +649,10 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
         cap = cap * rate / rate.mean()
     _, owner, raw, seqs, launches = best
     seqs = polish(problem, seqs, [_fixed(problem, i, ln, sq) for i, (ln, sq) in enumerate(zip(launches, seqs))])
-    polished = _legs_of(problem, seqs)
+    polished = _legs_of(problem, seqs, finders)
     if max(sum(leg[2] for leg in legs) for legs in polished) <= best[0]:
         owner, raw = _owners(problem, seqs, owner), polished
-    return owner, battery_trim(problem, raw)
+    return owner, battery_trim(problem, raw, finders)
 
 
 def _fixed(problem: Problem, robot: int, launch: Launch, seq: list[int]) -> int:
@@ -686,20 +669,20 @@ def _owners(problem: Problem, seqs: list[list[int]], owner: np.ndarray) -> np.nd
     return out
 
 
-def battery_trim(problem: Problem, raw: list[list[RawLeg]], rounds: int = 3) -> list[list[RawLeg]]:
+def battery_trim(problem: Problem, raw: list[list[RawLeg]], finders: dict[str, RouteFinder],
+                 rounds: int = 3) -> list[list[RawLeg]]:
     """Each route cut before the first leg its battery cannot pay by the mission's end.
 
     Paid as if every move entered a fresh cell (motion + exploring energy), with the base
     energy of the whole mission (the longest route, in steps) set aside; cutting shortens
     the mission, so it is repeated. Cells left out are what the target's slack is for.
     Return plans turn for home where a depot stops being reachable with the reserve, and with
-    swaps fly sorties there and resume the walk (``homing.with_sorties``).
+    swaps fly sorties there and resume the walk (``homing.with_sorties``); ``finders``: the
+    robots' ``route_finders``, for the legs home and back.
     """
     if problem.returns:
         from sarplan.solvers.homing import with_sorties
 
-        finders = {key: RouteFinder(problem.costs[key], problem.grid.n_cells, problem.grid.cols)
-                   for key in {r.profile for r in problem.robots}}
         return with_sorties(problem, raw, problem.horizon_epochs, lambda robot, a, b: finders[robot.profile].legs(a, b))
     for _ in range(rounds):
         T = max((sum(leg[2] for leg in legs) for legs in raw), default=0)
