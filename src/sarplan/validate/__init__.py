@@ -292,8 +292,9 @@ def _check_exploration(problem: Problem, plan: Plan, arrivals: list, rep: Valida
     sight, _ = geometric_sight(problem)
     when = np.full(n, -1, dtype=np.int64)
     when[problem.explored_at_start] = 0  # explored before the plan starts (and starts under start_explored)
+    seen = when >= 0
     for t, ri, li, cell, flagged in sorted(arrivals):
-        fresh, edge = arrival_explores(sight, explorable, when >= 0, cell)
+        fresh, edge = arrival_explores(sight, explorable, seen, cell)
         where = f"plan.robots.{ri}.legs.{li}.4: {problem.robots[ri].robot_id} leg {li}"
         check_edge_claim(plan.routes[ri].legs[li], edge, where.replace(f"legs.{li}.4", "sensed_legs"), t > M, err)
         if t > M:  # on the way back after the mission end: sensors off
@@ -307,7 +308,9 @@ def _check_exploration(problem: Problem, plan: Plan, arrivals: list, rep: Valida
             err(f"{where}: enters unexplored cell {cell} without exploring it")
         if fresh:
             when[cell] = t
+            seen[cell] = True
         when[list(edge)] = t
+        seen[list(edge)] = True
     done = when[(when >= 0) & (when <= M)]
     coverage = np.cumsum(np.bincount(done, minlength=M + 1))[: M + 1].astype(np.int64)
     rep.explored_cells = int(coverage[-1])
