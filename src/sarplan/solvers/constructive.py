@@ -41,8 +41,9 @@ class _Graph:
         self.quickest = costs.quickest_steps
 
 
-def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: float = 1.0) -> list[list[RawLeg]]:
-    """One randomised greedy run; returns each robot's raw legs."""
+def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: float = 1.0,
+                 sees: list[tuple[int, ...]] | None = None) -> list[list[RawLeg]]:
+    """One randomised greedy run; returns each robot's raw legs (``sees``: ``sees_lists(problem)``)."""
     grid = problem.grid
     explorable = grid.explorable.tolist()
     graphs = {key: _Graph(c, grid.n_cells) for key, c in problem.costs.items()}
@@ -58,7 +59,7 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
     paths: list[list[int]] = [[] for _ in range(k)]
     backs = [return_energy(problem, r) for r in problem.robots]
 
-    sees = _sees_lists(problem)
+    sees = sees_lists(problem) if sees is None else sees
 
     def gain(c) -> list[int]:
         """The cells an arrival in ``c`` would explore that nobody explored or claimed."""
@@ -103,8 +104,8 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
             reserve = problem.robots[i].reserve_J + g.base * remaining_est
             short = []  # a move refused for its battery (a return plan may swap and come back)
 
-            def affordable(dst, ep, en, new):
-                cost = en + ep * g.base + (sum(g.explore[x] for x in gain(dst)) if new else 0.0)
+            def affordable(dst, ep, en, explore_J):
+                cost = en + ep * g.base + explore_J
                 if homes is not None:
                     ok_t, ok_b = homes[i].can(dst, t + ep, battery[i] - cost)
                     if ok_t and not ok_b:
@@ -115,23 +116,28 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
 
             best = None
             for dst, ep, en in g.out[here]:
-                if fresh(dst) and affordable(dst, ep, en, True):
+                if not fresh(dst):
+                    continue
+                got = gain(dst)
+                if affordable(dst, ep, en, sum(g.explore[x] for x in got)):
                     deg = sum(1 for n in g.nbrs[dst] if fresh(n))
-                    key = (ep, -len(gain(dst)), deg, en * (1.0 + noise * rng.random()))
+                    key = (ep, -len(got), deg, en * (1.0 + noise * rng.random()))
                     if best is None or key < best[0]:
-                        best = (key, dst, ep, en)
+                        best = (key, dst, ep, en, got)
+            got = None  # what the move taken explores, when already known
             if best is None:
                 dst = _next_step(g, here, paths[i], fresh, rng, noise)
                 if dst is not None:
                     ep, en = next((e, x) for d, e, x in g.out[here] if d == dst)
-                    if not affordable(dst, ep, en, fresh(dst)):
-                        dst = None
+                    got = gain(dst)  # empty unless fresh(dst)
+                    if not affordable(dst, ep, en, sum(g.explore[x] for x in got)):
+                        dst, got = None, None
                         paths[i].clear()
                 if dst is None and homes is not None:
                     trip = homes[i].sortie(here, t, bool(short) or fresh_left(g, here, fresh), battery[i])
                     if trip is None:  # done: the assembly takes it home
                         idle = idle_steps(free_at, i, t, horizon)
-                        if short or not affordable(here, idle, 0.0, False):
+                        if short or not affordable(here, idle, 0.0, 0.0):
                             free_at[i] = horizon
                             continue
                         dst, ep, en = here, idle, 0.0
@@ -144,11 +150,11 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
                     dst, ep, en = here, idle_steps(free_at, i, t, horizon), 0.0
                 move = (dst, ep, en)
             else:
-                _, d, ep, en = best
+                _, d, ep, en, got = best
                 move = (d, ep, en)
                 paths[i] = []
             dst, ep, en = move
-            new = gain(dst)
+            new = gain(dst) if got is None else got
             battery[i] -= en + ep * g.base + sum(g.explore[x] for x in new)
             if new:
                 claimed.update(new)
@@ -160,12 +166,16 @@ def greedy_walks(problem: Problem, horizon: int, rng: random.Random, noise: floa
     return legs
 
 
-def _sees_lists(problem: Problem) -> list[tuple[int, ...]]:
-    """Per cell, the edge cells it senses (``Problem.sight``) as plain tuples; empty for plain cells."""
+def sees_lists(problem: Problem) -> list[tuple[int, ...]]:
+    """Per cell, the edge cells it senses (``Problem.sight``) as plain tuples; empty for plain
+    cells. Built once per sensing relation and kept with it (every randomised run asks)."""
     n = problem.grid.n_cells
     if problem.sight is None:
         return [()] * n
-    return [tuple(problem.sight.of(c).tolist()) for c in range(n)]
+    cache = problem.sight.__dict__.setdefault("_lists", {})
+    if n not in cache:
+        cache[n] = [tuple(problem.sight.of(c).tolist()) for c in range(n)]
+    return cache[n]
 
 
 def fresh_left(g: _Graph, here: int, fresh) -> bool:
@@ -226,12 +236,13 @@ def constructive_plan(
     rng = random.Random(seed)
     best: Plan | None = None
     best_key = None
+    sees = sees_lists(problem)
     t0 = time.perf_counter()
     runs = 0
     hits = 0
     while runs < max_runs and (runs < 4 or time.perf_counter() - t0 < time_budget_s):
         noise = 0.0 if runs == 0 else 1.0
-        raw = greedy_walks(problem, horizon, rng, noise)
+        raw = greedy_walks(problem, horizon, rng, noise, sees)
         runs += 1
         info = SolveInfo(Status.FEASIBLE, "constructive", None, 0.0)
         plan = assemble_plan(problem, raw, info)
