@@ -67,7 +67,7 @@ import numpy as np
 
 from scipy.sparse.csgraph import breadth_first_order, dijkstra
 
-from sarplan.costs import epochs_from, sample_elevation, step_graph
+from sarplan.costs import sample_elevation, step_graph
 from sarplan.problem import observed_by
 from sarplan.types import ArcCosts, Problem
 
@@ -222,9 +222,10 @@ def _apply_battery(problem: Problem, ub: np.ndarray, lo: int, hi: int, caps: "_R
     np.minimum(ub[lo : hi + 1], at0 + terms, out=ub[lo : hi + 1])
 
 
-def _first_arrival(problem: Problem) -> np.ndarray:
-    """Earliest step any robot can be in each cell (bound durations; its start: 0, or 1 when the
-    start must be explored by a wait; a robot busy until ``f`` arrives ``f - 1`` later).
+def _first_arrival(problem: Problem, start_step: int | None = None) -> np.ndarray:
+    """Earliest step any robot can be in each cell (bound durations; its start: ``start_step``,
+    by default 0, or 1 when the start must be explored by a wait; a robot busy until ``f``
+    arrives ``f - 1`` later).
 
     One multi-source Dijkstra per (profile, lag) group: the earliest of the group's robots is
     the group's nearest start; every other robot reaches a start cell at step >= 1."""
@@ -235,7 +236,7 @@ def _first_arrival(problem: Problem) -> np.ndarray:
         groups.setdefault((r.profile, _lag(r)), []).append(r.start_cell)
     for (key, lag), starts in groups.items():
         d = dijkstra(step_graph(problem.costs[key], n, bound=True), directed=True, indices=starts, min_only=True)
-        d[starts] = 0 if problem.start_explored else 1
+        d[starts] = (0 if problem.start_explored else 1) if start_step is None else start_step
         first = np.minimum(first, d + lag)
     return first
 
@@ -256,11 +257,7 @@ def _edge_capacity(problem: Problem, edge: np.ndarray, horizon: int) -> np.ndarr
     earliest arrival of any robot in a cell that senses it (a robot in its start cell senses
     nothing before its first arrival, a wait, at step 1; a busy one not before it is free)."""
     n = problem.grid.n_cells
-    first = np.full(n, np.inf)
-    for r in problem.robots:
-        d = epochs_from(problem.costs[r.profile], n, r.start_cell, bound=True)
-        d[r.start_cell] = 1
-        first = np.minimum(first, d + _lag(r))
+    first = _first_arrival(problem, start_step=1)
     sight = problem.sight
     seer = np.repeat(np.arange(n), np.diff(sight.indptr))
     when = np.full(n, np.inf)
