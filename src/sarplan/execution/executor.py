@@ -359,18 +359,18 @@ class Executor:
                  and target not in self.claimed and self.sensed_at[target] < 0)
         edge = self._edge_cells(target)
         r.sense_scale = 1.0
-        if fresh or edge:
+        senses = fresh or bool(edge)  # the robot senses on this arrival
+        if senses:
             cells = ([target] if fresh else []) + list(edge)
             self.claimed.update((c, r.rid) for c in cells)
             r.own, r.with_edge = fresh, edge
             r.sensing, r.sense_left_s, r.offline_s = target, sum(self._sense_s(r, c) for c in cells), 0.0
-            fresh = True  # the robot senses on this arrival
         if task.src == task.dst:
-            if fresh and task.planned_s < r.sense_left_s:
+            if senses and task.planned_s < r.sense_left_s:
                 # sensing in place (the start cell) takes the planned wait, as the planner models it,
                 # with the planned sensing energy: the sensors' power scaled to fit (a stated simplification)
                 r.sense_scale, r.sense_left_s = r.sense_left_s / task.planned_s, task.planned_s
-            r.leg = None if not fresh else task
+            r.leg = None if not senses else task
             return
         delta = self.centres[task.dst] - self.centres[task.src]
         r.length_m = float(np.hypot(*delta))
@@ -388,6 +388,8 @@ class Executor:
     def _edge_cells(self, cell: int) -> tuple[int, ...]:
         """Cells of areas explored from their edge that an arrival in ``cell`` senses and nobody has
         sensed, delivered or claimed (``problem.arrival_explores``, docs/zones.md)."""
+        if self.problem.sight is None:
+            return ()
         _, edge = arrival_explores(self.problem.sight, self.grid.explorable,
                                    (self.uploaded >= 0) | (self.sensed_at >= 0) | self.blocked, cell)
         return tuple(e for e in edge if e not in self.claimed)
