@@ -55,7 +55,9 @@ def resolve_cell(mission: Mission, grid: Grid, point: Point, field: str) -> int:
     if grid.blocked[row, col]:
         raise InputError(f"{mission.source}: field '{field}': cell [{row}, {col}] is blocked: "
                          f"{blocked_why(grid, (row, col))}; {nearest_free(grid, (row, col))}")
-    edge = next((z for z in grid.zones if z.from_edge and z.cells[row, col]), None)
+    from sarplan.terrain.zones import edge_zone_at
+
+    edge = edge_zone_at(grid, (row, col))
     if edge is not None:
         raise InputError(f"{mission.source}: field '{field}': cell [{row}, {col}] is inside zone {edge.name!r} "
                          f"({edge.reason}), an area explored from its edge, which no robot enters")
@@ -147,7 +149,15 @@ def edge_sight(grid: Grid) -> Sight | None:
 
     Open cell ``s`` senses edge cell ``e`` when the centre of ``s`` lies within the zone's
     ``sensing_range_m`` of the nearest point of ``e`` (the square); no line of sight is asked.
+    Built once per grid and kept with it (the problem and ``reachable_cells`` both ask).
     """
+    cache = grid.__dict__
+    if "_edge_sight" not in cache:
+        cache["_edge_sight"] = _edge_sight(grid)
+    return cache["_edge_sight"]
+
+
+def _edge_sight(grid: Grid) -> Sight | None:
     zones = [z for z in grid.zones if z.from_edge]
     if not zones:
         return None
@@ -156,7 +166,7 @@ def edge_sight(grid: Grid) -> Sight | None:
         closed |= z.cells.reshape(-1)
     open_ = ~grid.blocked.reshape(-1) & ~closed
     pairs = [_sight_pairs(grid, z, open_) for z in zones]
-    pairs = np.unique(np.concatenate(pairs), axis=0) if pairs else np.zeros((0, 2), np.int64)
+    pairs = np.unique(np.concatenate(pairs), axis=0)  # one array per zone, and there is one at least
     indptr = np.concatenate([[0], np.cumsum(np.bincount(pairs[:, 0], minlength=grid.n_cells))]).astype(np.int64)
     return Sight(indptr, pairs[:, 1].astype(np.int64))  # np.unique sorts by seer, then by cell
 
@@ -297,11 +307,7 @@ def _check_start_zone(mission: Mission, grid: Grid, member, start: int) -> None:
 
     rc = grid.row_col(start)
     z = zone_at(grid, rc, member.profile.name, member.profile.kind)
-    if z is not None and z.from_edge:
-        raise InputError(f"{mission.source}: field '{_start_field(mission, member)}': robot {member.robot_id} "
-                         f"starts in cell [{rc[0]}, {rc[1]}], inside zone {z.name!r} ({z.reason}), an area "
-                         "explored from its edge, which no robot enters")
-    if z is not None:
+    if z is not None:  # (a start inside an area explored from its edge is refused by resolve_cell)
         raise InputError(f"{mission.source}: field '{_start_field(mission, member)}': robot {member.robot_id} "
                          f"({member.profile.kind}) starts in cell [{rc[0]}, {rc[1]}], inside zone {z.name!r} "
                          f"({z.reason}), which only {', '.join(z.passable_to)} may enter")
