@@ -289,7 +289,7 @@ def _check_exploration(problem: Problem, plan: Plan, arrivals: list, rep: Valida
     err = rep.errors.append
     n, M = problem.grid.n_cells, plan.mission_epochs
     explorable = problem.grid.explorable
-    sight, _ = geometric_sight(problem)
+    sight = geometric_sight(problem)
     when = np.full(n, -1, dtype=np.int64)
     when[problem.explored_at_start] = 0  # explored before the plan starts (and starts under start_explored)
     seen = when >= 0

@@ -21,15 +21,15 @@ from sarplan.types import Problem, Sight
 OVERLAP_TOL = 1e-9
 
 
-def geometric_sight(problem: Problem) -> tuple[Sight | None, np.ndarray]:
-    """(sensing relation, flat bool mask of the cells the edge zones close), from the zones' geometry."""
+def geometric_sight(problem: Problem) -> Sight | None:
+    """The sensing relation from the zones' geometry (None: no area explored from its edge)."""
     import shapely
 
     grid = problem.grid
     zones = [z for z in grid.zones if z.from_edge]
-    closed = np.zeros(grid.n_cells, dtype=bool)
     if not zones:
-        return None, closed
+        return None
+    closed = np.zeros(grid.n_cells, dtype=bool)
     size = grid.cell_size_m
     xy = grid.centres_xy()
     boxes = shapely.box(xy[:, 0] - size / 2, xy[:, 1] - size / 2, xy[:, 0] + size / 2, xy[:, 1] + size / 2)
@@ -51,7 +51,7 @@ def geometric_sight(problem: Problem) -> tuple[Sight | None, np.ndarray]:
     pairs = sorted(pairs)
     count = np.bincount(np.array([p[0] for p in pairs], dtype=np.int64), minlength=grid.n_cells)
     indptr = np.concatenate([[0], np.cumsum(count)]).astype(np.int64)
-    return Sight(indptr, np.array([p[1] for p in pairs], dtype=np.int64)), closed
+    return Sight(indptr, np.array([p[1] for p in pairs], dtype=np.int64))
 
 
 def check_sensed_fields(problem: Problem, plan, err) -> None:
