@@ -182,14 +182,7 @@ def _rasterise(shape: _Shape, grid: Grid, known: set[str]) -> Zone | None:
                          f"x {x0:.1f} .. {x1:.1f} m, y {y0:.1f} .. {y1:.1f} m from the grid's south-west corner; "
                          f"the grid is {grid.cols * grid.cell_size_m:g} m x {grid.rows * grid.cell_size_m:g} m)")
     return Zone(shape.name, shape.reason, shape.passable_to, cells, shapely.to_wkb(shape.geometry),
-                shape.field, _sensing_range(shape, grid))
-
-
-def _sensing_range(shape: _Shape, grid: Grid) -> float | None:
-    """The sensing range of an area explored from its edge (0 given: the default, one cell)."""
-    if shape.sensing_range_m is None:
-        return None
-    return float(shape.sensing_range_m if shape.sensing_range_m > 0 else grid.cell_size_m)
+                shape.field, shape.sensing_range_m)
 
 
 def _polygon(rings: list[np.ndarray], field: str, where: str) -> Polygon:
@@ -238,12 +231,12 @@ def _mission_shapes(mission, grid: Grid, notes: list[str]) -> list[_Shape]:
 
 
 def _range_of(a, grid: Grid, field: str, where: str) -> float | None:
-    """A zone entry's sensing range: None unless explored from its edge, 0 for the default (one cell).
+    """A zone entry's sensing range: None unless explored from its edge; by default one cell.
     InputError if it senses no cell (under half a cell) or spans more than ``MAX_SENSING_CELLS``."""
     if not a.explore_from_edge:
         return None
     if a.sensing_range_m is None:
-        return 0.0
+        return float(grid.cell_size_m)
     rng, cell, fld = a.sensing_range_m, grid.cell_size_m, f"{field}.sensing_range_m"
     if rng < 0.5 * cell:
         raise InputError(f"{where}: field '{fld}': {rng:g} m senses no cell: a robot in the next cell is "
@@ -396,7 +389,7 @@ def _osm_shapes(mission, grid: Grid, notes: list[str]) -> list[_Shape]:
         field, where = (f"zones.osm_tags.{tag}", mission.source) if given else (f"terrain.osm {tag}", str(path))
         out.append(_Shape(f"osm {tag}", f"OpenStreetMap {tag} ({len(geoms)} way(s)): {what}", types,
                           shapely.union_all(geoms), field, where, from_osm=True,
-                          sensing_range_m=0.0 if rule == EDGE else None))
+                          sensing_range_m=float(grid.cell_size_m) if rule == EDGE else None))
     return out
 
 
