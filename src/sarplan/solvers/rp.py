@@ -45,12 +45,12 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
     nc = cells.size
     units, arrivals = [], []
     for i in range(R):
-        u, arr_cell, arr_t = add_flow_unit(m, problem, [i], H, energy_cost=False)
+        u, arc_dst, arc_t = add_flow_unit(m, problem, [i], H, energy_cost=False)
         units.append(u)
         # an arrival explores its cell and the edge cells it senses (docs/zones.md): l[r, t, c]
         # below reads the arrivals at every cell that explores c
-        idx, seen = sensed_cells(problem.sight, arr_cell)
-        arrivals.append((seen, arr_t[idx], u.var[idx], arr_cell, arr_t))
+        idx, seen = sensed_cells(problem.sight, arc_dst)
+        arrivals.append((seen, arc_t[idx], u.var[idx], arc_dst, arc_t))
     # e[t, c] for t = 0..H over explorable cells, laid out t-major
     e = m.add_vars((H + 1) * nc, 0, 1, 0.0, True).reshape(H + 1, nc)
     # explored at epoch 0: cells explored before (mid-mission) and, by convention, start cells
@@ -58,10 +58,10 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
     m.add_rows(np.arange(nc), e[0], np.ones(nc), at0, at0, nc)
     # visits: sum_r l[r, t, c] as triplets (row = (t-1)*nc + pos[c])
     vis_rows, vis_cols = [], []
-    for arr_cell, arr_t, arr_var, _, _ in arrivals:
-        ok = pos[arr_cell] >= 0
-        vis_rows.append((arr_t[ok] - 1) * nc + pos[arr_cell][ok])
-        vis_cols.append(arr_var[ok])
+    for seen, seen_t, seen_var, _, _ in arrivals:
+        ok = pos[seen] >= 0
+        vis_rows.append((seen_t[ok] - 1) * nc + pos[seen][ok])
+        vis_cols.append(seen_var[ok])
     vis_rows = np.concatenate(vis_rows)
     vis_cols = np.concatenate(vis_cols)
     nrow = H * nc
@@ -99,15 +99,15 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
     # free, so a long horizon does not drain batteries that the mission itself does not.
     from sarplan.problem import return_energy
 
-    for u, (arr_cell, arr_t, arr_var, arc_dst, arc_t), robot in zip(units, arrivals, problem.robots):
+    for u, (seen, seen_t, seen_var, arc_dst, arc_t), robot in zip(units, arrivals, problem.robots):
         costs = u.costs
         b = m.add_vars(H + 1, robot.reserve_J, np.inf, 0.0, False)
-        ok = pos[arr_cell] >= 0
+        ok = pos[seen] >= 0
         w = m.add_vars(int(ok.sum()), 0.0, 1.0, 0.0, False)
         # w >= l - e_{t-1}: w - x + e[t-1, c] >= 0 (one w per arrival arc-time variable)
         k = w.size
         m.add_rows(np.concatenate([np.arange(k)] * 3),
-                   np.concatenate([w, arr_var[ok], e[arr_t[ok] - 1, pos[arr_cell][ok]]]),
+                   np.concatenate([w, seen_var[ok], e[seen_t[ok] - 1, pos[seen][ok]]]),
                    np.concatenate([np.ones(k), -np.ones(k), np.ones(k)]), 0.0, np.inf, k)
         m.add_rows(np.zeros(1), b[:1], np.ones(1), robot.battery_J, robot.battery_J, 1)
         # a move's motion energy is spread evenly over the epochs it takes (as the validator does)
@@ -117,9 +117,9 @@ def build_rp(problem: Problem, H: int) -> tuple[MilpModel, CoverModel, np.ndarra
         motion_t = u.t[rep] + step
         motion_v = (costs.energy_J[u.arc] / ep)[rep]
         m.add_rows(
-            np.concatenate([np.arange(H), np.arange(H), motion_t, arr_t[ok] - 1, np.arange(H)]),
+            np.concatenate([np.arange(H), np.arange(H), motion_t, seen_t[ok] - 1, np.arange(H)]),
             np.concatenate([b[1:], b[:-1], u.var[rep], w, d[:H]]),
-            np.concatenate([np.ones(H), -np.ones(H), motion_v, costs.explore_J[arr_cell[ok]],
+            np.concatenate([np.ones(H), -np.ones(H), motion_v, costs.explore_J[seen[ok]],
                             np.full(H, costs.base_epoch_J)]),
             0.0, 0.0, H,
         )
