@@ -191,12 +191,16 @@ def _sight_pairs(grid: Grid, zone, open_: np.ndarray) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros((0, 2), np.int64)
 
 
+def sight_rows(sight: Sight) -> np.ndarray:
+    """Per entry of ``sight.indices``: the cell that senses it (the relation's row)."""
+    return np.repeat(np.arange(len(sight.indptr) - 1), np.diff(sight.indptr))
+
+
 def observed_by(sight: Sight | None, visited: np.ndarray) -> np.ndarray:
     """Flat bool mask: the visited cells and every edge cell one of them senses."""
     out = np.asarray(visited, dtype=bool).copy()
     if sight is not None and out.any():
-        rows = np.repeat(np.arange(out.size), np.diff(sight.indptr))
-        out[sight.indices[out[rows]]] = True
+        out[sight.indices[out[sight_rows(sight)]]] = True
     return out
 
 

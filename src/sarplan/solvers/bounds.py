@@ -68,7 +68,7 @@ import numpy as np
 from scipy.sparse.csgraph import breadth_first_order, dijkstra
 
 from sarplan.costs import sample_elevation, step_graph
-from sarplan.problem import observed_by
+from sarplan.problem import observed_by, sight_rows
 from sarplan.types import ArcCosts, Problem
 
 _EPS_J = 1e-6  # slack against rounding in the reduced costs (J)
@@ -259,9 +259,8 @@ def _edge_capacity(problem: Problem, edge: np.ndarray, horizon: int) -> np.ndarr
     n = problem.grid.n_cells
     first = _first_arrival(problem, start_step=1)
     sight = problem.sight
-    seer = np.repeat(np.arange(n), np.diff(sight.indptr))
     when = np.full(n, np.inf)
-    np.minimum.at(when, sight.indices, first[seer])
+    np.minimum.at(when, sight.indices, first[sight_rows(sight)])
     done = problem.explored_at_start & edge
     when[done] = 0
     when = when[edge]

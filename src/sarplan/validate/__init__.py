@@ -296,7 +296,8 @@ def _check_exploration(problem: Problem, plan: Plan, arrivals: list, rep: Valida
     for t, ri, li, cell, flagged in sorted(arrivals):
         fresh, edge = arrival_explores(sight, explorable, seen, cell)
         where = f"plan.robots.{ri}.legs.{li}.4: {problem.robots[ri].robot_id} leg {li}"
-        check_edge_claim(plan.routes[ri].legs[li], edge, where.replace(f"legs.{li}.4", "sensed_legs"), t > M, err)
+        check_edge_claim(plan.routes[ri].legs[li], edge,
+                         f"plan.robots.{ri}.sensed_legs: {problem.robots[ri].robot_id} leg {li}", t > M, err)
         if t > M:  # on the way back after the mission end: sensors off
             if flagged:
                 err(f"{where}: explores cell {cell} at step {t}, after the mission end at {M}")

@@ -152,9 +152,9 @@ def walk(
                 if home is not None and not t + ep + home[d] <= horizon:
                     return False  # could not be back at a depot by the horizon
                 cost = en + (ex[d] if new else 0.0) + (ep * g.base if per_move else 0.0)
-                need = back[d] if back is not None else 0.0
+                keep = back[d] if back is not None else 0.0
                 left = sp - cost
-                if left >= need - 1e-9 and (not queue or left >= need + queue(d, t + ep) - 1e-9):
+                if left >= keep - 1e-9 and (not queue or left >= keep + queue(d, t + ep) - 1e-9):
                     return True  # the wait for a bay (never negative) is priced only when the rest fits
                 refused.append(d)
                 return False
