@@ -272,7 +272,7 @@ def build_problem(
                 robot_id=member.robot_id,
                 profile=keys[i],
                 start_cell=start,
-                battery_J=member_charge_J(mission, member),
+                battery_J=member.charge_J,
                 reserve_J=member.profile.battery_J * spec.battery.reserve_percent / 100.0,
                 free_from=free_from_steps(mission, member),
             )
@@ -353,13 +353,6 @@ def depot_bays(mission: Mission, rule, depots: list[int]) -> dict[int, int]:
         if n is not None:
             out[cell] = n
     return out
-
-
-def member_charge_J(mission: Mission, member) -> float:
-    """A robot's charge at the start (J): its own, else battery.initial_percent of its battery."""
-    if member.charge_J is not None:
-        return member.charge_J
-    return member.profile.battery_J * mission.spec.battery.initial_percent / 100.0
 
 
 def free_from_steps(mission: Mission, member) -> int:

@@ -26,7 +26,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from sarplan.fleet.composition import MIN_SOLVE_S, can_wait  # MIN_SOLVE_S: no solve is given less than this
+from sarplan.fleet.composition import (MIN_SOLVE_S, SearchContext, can_wait, record_problem,  # MIN_SOLVE_S: no solve
+                                       rules_out, search_compositions)  # is given less than this
 from sarplan.grid import build_grid
 from sarplan.mission import Mission
 from sarplan.problem import (build_problem, err_basis_cells, fleet_costs, free_from_steps, member_cost_keys,
@@ -275,8 +276,6 @@ def _by_composition(mission: Mission) -> bool:
 def _plan_by_composition(result: MissionResult, sizing: Sizing, options: SolverOptions, deadline: float,
                          solver, progress) -> None:
     """Fill ``result`` from the composition search: the answer, and the fleet sizes leading to it."""
-    from sarplan.fleet.composition import SearchContext, record_problem, search_compositions
-
     mission, trt = sizing.mission, sizing.mission.trt_epochs
 
     def problem_of(members: tuple[int, ...]) -> Problem:
@@ -308,8 +307,6 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
     """Fleet sizes 1 .. |target|, each the previous plus one robot of ``target`` (class by class,
     most charge first): every one a composition of the search, with its own outcome; one never
     solved nor ruled out by its own bound is bounded (and solved if the bound does not rule it out)."""
-    from sarplan.fleet.composition import record_problem, rules_out
-
     klass = {i: k for k, c in enumerate(search.classes) for i in c.members}
     out, counts = [], [0] * len(target)
     for i in search.records[target].robots:  # most capable first, each class most charged first

@@ -30,7 +30,6 @@ import numpy as np
 from sarplan.types import Grid, Plan, RobotRoute
 
 
-
 @dataclass(frozen=True)
 class RouteSamples:
     """One robot's waypoints (arrays of equal length, one entry per waypoint)."""
