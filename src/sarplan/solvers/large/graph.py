@@ -144,3 +144,15 @@ def arc_table(costs: ArcCosts, n: int, cols: int) -> np.ndarray:
     t[src[ok], ((dr + 1) * 3 + dk + 1)[ok]] = costs.epochs[moving][ok]
     cache[(n, cols)] = t
     return t
+
+
+def symmetric_arcs(table: np.ndarray, cols: int) -> bool:
+    """True when every arc of ``arc_table`` has a reverse arc of the same steps (a walk costs the same backwards)."""
+    n = table.shape[0]
+    src, d = np.nonzero(np.isfinite(table))
+    dr, dk = d // 3 - 1, d % 3 - 1
+    dst = src + dr * cols + dk
+    if ((dst < 0) | (dst >= n)).any():
+        return False
+    back = table[dst, (1 - dr) * 3 + (1 - dk)]
+    return bool(np.array_equal(back, table[src, d]))

@@ -28,7 +28,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
 from sarplan.solvers.large.darp import Launch, darp_regions, fan_out, mega_layout, stay
-from sarplan.solvers.large.graph import arc_table, grid_nbrs, has_arc, step_between, steps_between
+from sarplan.solvers.large.graph import arc_table, grid_nbrs, has_arc, step_between, steps_between, symmetric_arcs
 from sarplan.solvers.large.polish import polish
 from sarplan.solvers.timeline import RawLeg, leading_wait
 from sarplan.types import ArcCosts, Problem
@@ -41,6 +41,10 @@ TAIL_PASSES = 8  # segments moved to the walk's end at most
 ROUTE_REACH = 2.0  # a jump's route is searched within this many slowest moves per grid step first
 SNAKE = 6  # longest run of leftover cells woven in between two neighbouring walk cells
 UNTANGLE_MOVES = 400  # 2-opt reversals at most when the walk's jumps are untangled
+POCKET = 12  # longest run of cells (a dead end walked back out of) moved to the walk's end by rotations
+POCKET_PASSES = 4  # runs moved to the walk's end at most
+ROTATIONS = 200  # rotated paths tried at most per run (best-first: the end nearest the run first)
+POCKET_RUNS = 24  # runs tried at most per pass
 
 
 def stc_cycle(rows: int, cols: int, full: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -182,6 +186,7 @@ class _Weaver:
         self.q = costs.quickest_steps
         self.table = arc_table(costs, n, self.cols)
         self.blocked = ~grid.explorable
+        self.symmetric = symmetric_arcs(self.table, self.cols)
         self.nb, self.comp, self.reverse = nb, comp, reverse
         self.start = robot.start_cell if start is None else start
         self.nxt = np.full(n, -1, dtype=np.int64)
@@ -361,7 +366,107 @@ class _Weaver:
             if moved is None:
                 break
             out = moved
-        return self._untangle(out)
+        return self._end_in_pocket(self._untangle(out))
+
+    # --- the walk's end in a dead end (Posa rotations)
+    def _end_in_pocket(self, seq: list[int]) -> list[int]:
+        """The walk with runs it walks back out of (dead ends) moved to its end where that shortens it.
+
+        A path need not come back: a dead end costs nothing when the walk ends there. A run
+        ``cells[i..j]`` next to a jump whose removal leaves its two sides neighbours is taken
+        out, the rest of the walk's end is moved by **Posa rotations** (the end ``t`` beside a
+        walk cell ``v``: the part after ``v`` reversed, so ``v -> t`` is a step and ``v``'s old
+        successor the new end; no cell added, no step lost on a symmetric grid) towards the
+        run, and the run is walked last.
+        """
+        fixed = 1 + int(self.explore_start)
+        cells = [self.start] + seq
+        for _ in range(POCKET_PASSES):
+            moved = self._pocket_last(cells, fixed)
+            if moved is None:
+                break
+            cells = moved
+        return cells[1:]
+
+    def _rotations(self, path: list[int], fixed: int, inside: np.ndarray, cost: float):
+        """(path, steps) of each Posa rotation of ``path`` (its first ``fixed`` cells stay)."""
+        t = path[-1]
+        n = len(path)
+        for v in self._nbrs(t):
+            if not inside[v] or not self._adj(v, t):
+                continue
+            k = path.index(v)
+            if k < fixed - 1 or k >= n - 2:
+                continue
+            new = path[:k + 1] + path[k + 1:][::-1]
+            if self.symmetric:  # the reversed part costs what it did: only the two joins change
+                c_new = cost - self._est(v, path[k + 1]) + self._est(v, t)
+            else:
+                c_new = self._cost(new)
+            yield new, c_new
+
+    def _cost(self, cells) -> float:
+        c = np.asarray(cells, dtype=np.int64)
+        if c.size < 2:
+            return 0.0
+        return float(steps_between(self.table, self.q, self.cols, self.blocked, c[:-1], c[1:]).sum())
+
+    def _pocket_runs(self, cells: list[int], fixed: int) -> list[tuple[int, int]]:
+        """(i, j) of runs ``cells[i..j]`` beside a jump whose neighbours ``cells[i - 1]``, ``cells[j + 1]``
+        are joined by an arc (taking the run out leaves no jump there)."""
+        c = np.asarray(cells, dtype=np.int64)
+        n = c.size
+        jumps = np.flatnonzero(~has_arc(self.table, self.cols, c[:-1], c[1:]))
+        out = []
+        for e in jumps[jumps >= fixed].tolist():  # the jump cells[e] -> cells[e + 1]
+            for i in range(e, max(fixed, e - POCKET + 1) - 1, -1):  # the run ends in the jump
+                if e + 1 < n and self._adj(cells[i - 1], cells[e + 1]):
+                    out.append((i, e))
+                    break
+            for j in range(e + 1, min(n - 1, e + POCKET)):  # the run begins after the jump
+                if self._adj(cells[e], cells[j + 1]):
+                    out.append((e + 1, j))
+                    break
+        return out[:POCKET_RUNS]
+
+    def _pocket_last(self, cells: list[int], fixed: int) -> list[int] | None:
+        """The walk with one run moved to its end (the rest rotated towards it), when that is shorter."""
+        import heapq
+
+        old = self._cost(cells)
+        best = (old - 0.5, None)
+        for i, j in self._pocket_runs(cells, fixed):
+            run = cells[i:j + 1]
+            rest = cells[:i] + cells[j + 1:]
+            if len(rest) <= fixed:
+                continue
+            ends = (run[0], run[-1])
+            inner = (self._cost(run), self._cost(run[::-1]))
+
+            def tail(path: list[int]) -> tuple[float, list[int]]:
+                t = path[-1]
+                a, b = self._est(t, ends[0]) + inner[0], self._est(t, ends[1]) + inner[1]
+                return (a, run) if a <= b else (b, run[::-1])
+
+            base = self._cost(rest)
+            inside = np.zeros(self.rows * self.cols, dtype=bool)
+            inside[rest] = True
+            seen = {rest[-1]}
+            heap = [(tail(rest)[0], 0, base, rest)]
+            tick = 0
+            while heap and tick < ROTATIONS:
+                add, _, cost, path = heapq.heappop(heap)
+                tick += 1
+                if cost + add < best[0]:
+                    best = (cost + add, path + tail(path)[1])
+                if add <= self.q * len(run) + 1e-9:  # the run follows at one move per cell: nothing to gain
+                    break
+                for new, c_new in self._rotations(path, fixed, inside, cost):
+                    if new[-1] in seen or c_new > base + 0.5:  # rotations that lose steps are not followed
+                        continue
+                    seen.add(new[-1])
+                    heapq.heappush(heap, (tail(new)[0], len(seen), c_new, new))
+        return best[1]
 
     def _untangle(self, seq: list[int]) -> list[int]:
         """The walk with its jumps removed by 2-opt reversals where that shortens it.
