@@ -41,9 +41,9 @@ TAIL_PASSES = 8  # segments moved to the walk's end at most
 ROUTE_REACH = 2.0  # a jump's route is searched within this many slowest moves per grid step first
 SNAKE = 6  # longest run of leftover cells woven in between two neighbouring walk cells
 UNTANGLE_MOVES = 400  # 2-opt reversals at most when the walk's jumps are untangled
-POCKET = 12  # longest run of cells (a dead end walked back out of) moved to the walk's end by rotations
+POCKET = 40  # longest run of cells (a dead end walked back out of) moved to the walk's end by rotations
 POCKET_PASSES = 4  # runs moved to the walk's end at most
-ROTATIONS = 200  # rotated paths tried at most per run (best-first: the end nearest the run first)
+ROTATIONS = 50  # rotated paths tried at most per run (best-first: the end nearest the run first)
 POCKET_RUNS = 24  # runs tried at most per pass
 
 
@@ -436,6 +436,11 @@ class _Weaver:
         old = self._cost(cells)
         best = (old - 0.5, None)
         for i, j in self._pocket_runs(cells, fixed):
+            # at most: both joins saved, less the one that joins the two sides and one move to the run
+            joins = self._est(cells[i - 1], cells[i]) + (self._est(cells[j], cells[j + 1]) if j + 1 < len(cells) else 0.0)
+            bridge = self._est(cells[i - 1], cells[j + 1]) if j + 1 < len(cells) else 0.0
+            if joins - bridge - self.q < 0.5:
+                continue
             run = cells[i:j + 1]
             rest = cells[:i] + cells[j + 1:]
             if len(rest) <= fixed:
