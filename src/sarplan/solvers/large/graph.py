@@ -146,13 +146,15 @@ def arc_table(costs: ArcCosts, n: int, cols: int) -> np.ndarray:
     return t
 
 
-def symmetric_arcs(table: np.ndarray, cols: int) -> bool:
-    """True when every arc of ``arc_table`` has a reverse arc of the same steps (a walk costs the same backwards)."""
-    n = table.shape[0]
-    src, d = np.nonzero(np.isfinite(table))
-    dr, dk = d // 3 - 1, d % 3 - 1
-    dst = src + dr * cols + dk
-    if ((dst < 0) | (dst >= n)).any():
-        return False
-    back = table[dst, (1 - dr) * 3 + (1 - dk)]
-    return bool(np.array_equal(back, table[src, d]))
+def symmetric_arcs(costs: ArcCosts, n: int, cols: int) -> bool:
+    """True when every arc has a reverse arc of the same steps (a walk costs the same backwards)."""
+    cache = costs.__dict__.setdefault("_symmetric", {})
+    if (n, cols) not in cache:  # computed once per cost table
+        table = arc_table(costs, n, cols)
+        src, d = np.nonzero(np.isfinite(table))
+        dr, dk = d // 3 - 1, d % 3 - 1
+        dst = src + dr * cols + dk
+        inside = bool(((dst >= 0) & (dst < n)).all())
+        cache[(n, cols)] = inside and bool(np.array_equal(table[np.clip(dst, 0, n - 1), (1 - dr) * 3 + (1 - dk)],
+                                                          table[src, d]))
+    return cache[(n, cols)]

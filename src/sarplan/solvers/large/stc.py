@@ -44,7 +44,7 @@ UNTANGLE_MOVES = 400  # 2-opt reversals at most when the walk's jumps are untang
 POCKET = 40  # longest run of cells (a dead end walked back out of) moved to the walk's end by rotations
 POCKET_PASSES = 4  # runs moved to the walk's end at most
 ROTATIONS = 50  # rotated paths tried at most per run (best-first: the end nearest the run first)
-POCKET_RUNS = 24  # runs tried at most per pass
+POCKET_RUNS = 12  # runs tried at most per pass (the most promising first)
 
 
 def stc_cycle(rows: int, cols: int, full: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -186,7 +186,7 @@ class _Weaver:
         self.q = costs.quickest_steps
         self.table = arc_table(costs, n, self.cols)
         self.blocked = ~grid.explorable
-        self.symmetric = symmetric_arcs(self.table, self.cols)
+        self.symmetric = symmetric_arcs(costs, n, self.cols)
         self.nb, self.comp, self.reverse = nb, comp, reverse
         self.start = robot.start_cell if start is None else start
         self.nxt = np.full(n, -1, dtype=np.int64)
@@ -417,7 +417,7 @@ class _Weaver:
         c = np.asarray(cells, dtype=np.int64)
         n = c.size
         jumps = np.flatnonzero(~has_arc(self.table, self.cols, c[:-1], c[1:]))
-        out = []
+        out: list[tuple[int, int]] = []
         for e in jumps[jumps >= fixed].tolist():  # the jump cells[e] -> cells[e + 1]
             for i in range(e, max(fixed, e - POCKET + 1) - 1, -1):  # the run ends in the jump
                 if e + 1 < n and self._adj(cells[i - 1], cells[e + 1]):
@@ -427,7 +427,7 @@ class _Weaver:
                 if self._adj(cells[e], cells[j + 1]):
                     out.append((e + 1, j))
                     break
-        return out[:POCKET_RUNS]
+        return out
 
     def _pocket_last(self, cells: list[int], fixed: int) -> list[int] | None:
         """The walk with one run moved to its end (the rest rotated towards it), when that is shorter."""
@@ -435,12 +435,17 @@ class _Weaver:
 
         old = self._cost(cells)
         best = (old - 0.5, None)
+        n = len(cells)
+        runs = []
         for i, j in self._pocket_runs(cells, fixed):
             # at most: both joins saved, less the one that joins the two sides and one move to the run
-            joins = self._est(cells[i - 1], cells[i]) + (self._est(cells[j], cells[j + 1]) if j + 1 < len(cells) else 0.0)
-            bridge = self._est(cells[i - 1], cells[j + 1]) if j + 1 < len(cells) else 0.0
-            if joins - bridge - self.q < 0.5:
-                continue
+            joins = self._est(cells[i - 1], cells[i]) + (self._est(cells[j], cells[j + 1]) if j + 1 < n else 0.0)
+            bridge = self._est(cells[i - 1], cells[j + 1]) if j + 1 < n else 0.0
+            if joins - bridge - self.q >= 0.5:
+                runs.append((bridge - joins, i, j))
+        for _, i, j in sorted(runs)[:POCKET_RUNS]:  # the most promising first; the first that gains is taken
+            if best[1] is not None:
+                break
             run = cells[i:j + 1]
             rest = cells[:i] + cells[j + 1:]
             if len(rest) <= fixed:
