@@ -656,65 +656,70 @@ def walk_steps(problem: Problem, robot: int, seq: list[int]) -> float:
 
 def trade_cells(problem: Problem, owner: np.ndarray, launches: list[Launch], seqs: list[list[int]], tries: int,
                 work: list[int] | None = None):
-    """Even out the walks: the robot whose walk is longest hands a pair of border cells (else one)
+    """Even out the walks: a robot whose walk is longest hands a pair of border cells (else one)
     to a neighbouring region whose walk is shorter, when both walks, re-woven, then end sooner
     than it did (or, sideways, when only the receiver then ends as late, so that it may pass cells on
-    in turn, never back). Regions stay connected at cell level; start cells and launch cells
-    (``fan_out``) stay put. ``work`` (a one-item list, spent in place) caps the cells re-woven,
-    ``TRADE_WORK`` by default. (owner, walks)."""
-    from scipy import ndimage
-
-    rows, cols = problem.grid.rows, problem.grid.cols
+    in turn, never back). Where several walks are longest, each is tried in turn. Regions stay
+    connected at cell level; start cells and launch cells (``fan_out``) stay put. ``work`` (a
+    one-item list, spent in place) caps the cells re-woven, ``TRADE_WORK`` by default. (owner, walks)."""
     seqs = list(seqs)
     steps = np.array([walk_steps(problem, i, s) for i, s in enumerate(seqs)])
     starts = {r.start_cell for r in problem.robots} | {ln.start for ln in launches}
-    four = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
     gave: set[int] = set()  # robots that handed cells on: never given back to (no cycles of sideways trades)
     work = [TRADE_WORK] if work is None else work
     for _ in range(tries):
         if work[0] <= 0:
             break
-        a = int(np.argmax(steps))
-        g = owner.reshape(rows, cols)
-        mine = g == a
-        done = False
-        for b in [int(x) for x in np.argsort(steps, kind="stable") if x != a and x not in gave and steps[x] < steps[a]]:
-            theirs = g == b
-            touch = np.zeros_like(mine)
-            touch[1:] |= theirs[:-1]
-            touch[:-1] |= theirs[1:]
-            touch[:, 1:] |= theirs[:, :-1]
-            touch[:, :-1] |= theirs[:, 1:]
-            border = [c for c in np.flatnonzero((mine & touch).reshape(-1)).tolist() if c not in starts]
-            if not border:
-                continue
-            bset = set(border)
-            groups = [[x, y] for x in border for y in (x + 1, x + cols) if y in bset and (y != x + 1 or y % cols)]
-            groups += [[x] for x in border]
-            for cells in groups[:TRADE_CANDIDATES]:
-                mine_after = mine.copy()
-                mine_after.flat[cells] = False
-                if ndimage.label(mine_after, structure=four)[1] != 1:
-                    continue
-                work[0] -= len(seqs[a]) + len(seqs[b])
-                if work[0] < 0:
-                    break
-                trial = owner.copy()
-                trial[cells] = b
-                sa, sb = launch_walk(problem, trial, a, launches[a]), launch_walk(problem, trial, b, launches[b])
-                na, nb_ = walk_steps(problem, a, sa), walk_steps(problem, b, sb)
-                # better, or sideways (the longest walk moves on to b, which may pass cells on further)
-                if max(na, nb_) < steps[a] or (na < steps[a] and nb_ <= steps[a]):
-                    gave.add(a)
-                    owner, seqs[a], seqs[b] = trial, sa, sb
-                    steps[a], steps[b] = na, nb_
-                    done = True
-                    break
-            if done:
+        longest = [int(x) for x in np.argsort(-steps, kind="stable") if steps[x] >= steps.max() - 0.5]
+        for a in longest:
+            trade = _trade_from(problem, owner, launches, seqs, steps, a, starts, gave, work)
+            if trade is not None:
                 break
-        if not done:
+        if trade is None:
             break
+        b, owner, seqs[a], seqs[b] = trade
+        gave.add(a)
+        steps[a], steps[b] = walk_steps(problem, a, seqs[a]), walk_steps(problem, b, seqs[b])
     return owner, seqs
+
+
+def _trade_from(problem: Problem, owner: np.ndarray, launches: list[Launch], seqs: list[list[int]], steps: np.ndarray,
+                a: int, starts: set[int], gave: set[int], work: list[int]):
+    """(receiver, owner, a's walk, receiver's walk) of the first trade of ``a``'s border cells that
+    ``trade_cells`` accepts, or None."""
+    from scipy import ndimage
+
+    rows, cols = problem.grid.rows, problem.grid.cols
+    four = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
+    g = owner.reshape(rows, cols)
+    mine = g == a
+    for b in [int(x) for x in np.argsort(steps, kind="stable") if x != a and x not in gave and steps[x] < steps[a]]:
+        theirs = g == b
+        touch = np.zeros_like(mine)
+        touch[1:] |= theirs[:-1]
+        touch[:-1] |= theirs[1:]
+        touch[:, 1:] |= theirs[:, :-1]
+        touch[:, :-1] |= theirs[:, 1:]
+        border = [c for c in np.flatnonzero((mine & touch).reshape(-1)).tolist() if c not in starts]
+        bset = set(border)
+        groups = [[x, y] for x in border for y in (x + 1, x + cols) if y in bset and (y != x + 1 or y % cols)]
+        groups += [[x] for x in border]
+        for cells in groups[:TRADE_CANDIDATES]:
+            mine_after = mine.copy()
+            mine_after.flat[cells] = False
+            if ndimage.label(mine_after, structure=four)[1] != 1:
+                continue
+            work[0] -= len(seqs[a]) + len(seqs[b])
+            if work[0] < 0:
+                return None
+            trial = owner.copy()
+            trial[cells] = b
+            sa, sb = launch_walk(problem, trial, a, launches[a]), launch_walk(problem, trial, b, launches[b])
+            na, nb_ = walk_steps(problem, a, sa), walk_steps(problem, b, sb)
+            # better, or sideways (the longest walk moves on to b, which may pass cells on further)
+            if max(na, nb_) < steps[a] or (na < steps[a] and nb_ <= steps[a]):
+                return b, trial, sa, sb
+    return None
 
 
 def launch_walk(problem: Problem, owner: np.ndarray, robot: int, launch: Launch,
