@@ -281,7 +281,8 @@ def test_polish_moves_detour_cells_to_walks_that_pass_them():
 
 def test_obstacle_instance_within_a_deterministic_work_budget_stays_near_the_bound():
     """30 x 30 cells, 10 % blocked, 6 robots apart, two candidates (work_limit): as near the bound as the
-    DARP-method candidate with untangled and polished walks gets (139 moves against a bound of 134)."""
+    DARP-method candidate with untangled and polished walks, ended in their dead ends, gets (135 moves against a
+    bound of 134; 139 before the walks ended in dead ends)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from darp_compare import instance
 
@@ -289,7 +290,7 @@ def test_obstacle_instance_within_a_deterministic_work_budget_stays_near_the_bou
     out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
     assert out.plan is not None and validate_plan(p, out.plan).ok
     assert out.lower_bound_epochs == 134
-    assert out.plan.mission_epochs <= 139, out.plan.mission_epochs
+    assert out.plan.mission_epochs <= 135, out.plan.mission_epochs
 
 
 def test_corner_start_within_a_deterministic_work_budget_stays_near_the_bound():
