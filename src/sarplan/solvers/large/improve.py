@@ -57,6 +57,13 @@ class _Paths:
         self.epochs = costs.epochs
         self.rows: OrderedDict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
         self.max_rows = max_rows
+        # an arc of the quickest move is the one quickest route between its cells (any other takes two
+        # moves or more): its steps and energy need no Dijkstra row
+        quick = costs.epochs[moving].min() if moving.any() else 0
+        sel = moving & (costs.epochs == quick)
+        self.direct = {(a, b): (float(ep), max(float(en), 0.0)) for a, b, ep, en in
+                       zip(costs.src[sel].tolist(), costs.dst[sel].tolist(), costs.epochs[sel].tolist(),
+                           costs.energy_J[sel].tolist())}
 
     def row(self, a: int):
         hit = self.rows.get(a)
@@ -75,11 +82,24 @@ class _Paths:
         return hit
 
     def d(self, a: int, b: int) -> float:
-        return self.row(a)[0][b]
+        hit = self.direct.get((a, b))
+        return hit[0] if hit is not None else self.row(a)[0][b]
+
+    def step(self, a: int, b: int) -> tuple[float, float]:
+        """(steps, motion energy) of the quickest route from ``a`` to ``b``."""
+        if a == b:
+            return 0.0, 0.0
+        hit = self.direct.get((a, b))
+        if hit is not None:
+            return hit
+        ep, en, _ = self.row(a)
+        return ep[b], en[b]
 
     def legs(self, a: int, b: int) -> list[tuple[int, int, int]]:
         if a == b:
             return []
+        if (a, b) in self.direct:
+            return [(a, b, int(self.epochs[self.index[(a, b)]]))]
         _, _, pred = self.row(a)
         cells = [b]
         while cells[-1] != a:
@@ -123,9 +143,9 @@ class _State:
         out = []
         ex = self.explore[i]
         for c in seq:
-            ep, en, _ = P.row(here)
-            t += ep[c]
-            e += en[c] + ex[c]
+            ep, en = P.step(here, c)
+            t += ep
+            e += en + ex[c]
             out.append(t)
             here = c
         return out, e
