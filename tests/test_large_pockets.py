@@ -11,7 +11,7 @@ import pytest
 from sarplan.solvers import SolverOptions
 from sarplan.solvers.large import solve_large
 from sarplan.solvers.large.darp import mega_layout
-from sarplan.solvers.large.stc import _Weaver, region_sequence, stc_cycle
+from sarplan.solvers.large.stc import _Rotated, _Weaver, region_sequence, stc_cycle
 from sarplan.validate import validate_plan
 from test_large_partition import _moves, _problem_rect
 
@@ -60,14 +60,27 @@ def test_rotation_keeps_the_walk_and_moves_its_end():
     weaver = _Weaver(p, p.robots[0], stc_cycle(3, 3, np.zeros(R * C, bool)), np.zeros(9, dtype=np.int64),
                      np.ones(9, dtype=bool), False)
     path = [0, 1, 2, 5, 4, 3, 6, 7, 8]  # a snake; its end 8 is beside 5
-    inside = np.ones(9, dtype=bool)
-    out = list(weaver._rotations(path, 1, inside, weaver._cost(path)))
+    out = [(walk.cells(), cost) for walk, _, cost in weaver._rotations(_Rotated(path, 9), 1, weaver._cost(path))]
     assert out, "the end 8 is beside 5: one rotation"
     for new, cost in out:
         assert new[0] == 0 and sorted(new) == list(range(9)) and new[-1] != 8
         assert cost == weaver._cost(new) == 8.0
         assert all(abs(a - b) in (1, 3) for a, b in zip(new, new[1:]))
     assert [0, 1, 2, 5, 8, 7, 6, 3, 4] in [new for new, _ in out]
+
+
+def test_rotated_walk_finds_cells_and_positions_after_many_rotations():
+    """A walk kept as its rotations' pivots: every cell's position and every position's cell as in the walk
+    rotated in full."""
+    rng = np.random.default_rng(0)
+    base = rng.permutation(40).tolist()
+    walk = _Rotated(base, 40)
+    for _ in range(12):
+        walk = walk.rotate(int(rng.integers(0, 38)))
+        cells = walk.cells()
+        assert sorted(cells) == list(range(40))
+        assert [walk.at(p) for p in range(40)] == cells
+        assert [walk.pos(c) for c in cells] == list(range(40))
 
 
 def test_obstacle_instance_within_a_deterministic_work_budget_ends_walks_in_dead_ends():

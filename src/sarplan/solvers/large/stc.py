@@ -388,22 +388,24 @@ class _Weaver:
             cells = moved
         return cells[1:]
 
-    def _rotations(self, path: list[int], fixed: int, inside: np.ndarray, cost: float):
-        """(path, steps) of each Posa rotation of ``path`` (its first ``fixed`` cells stay)."""
-        t = path[-1]
-        n = len(path)
+    def _rotations(self, walk: "_Rotated", fixed: int, cost: float):
+        """(rotated walk, its new end, its steps) of each Posa rotation of ``walk`` (its first ``fixed``
+        cells stay)."""
+        n = walk.n
+        t = walk.at(n - 1)
         for v in self._nbrs(t):
-            if not inside[v] or not self._adj(v, t):
+            if not walk.holds(v) or not self._adj(v, t):
                 continue
-            k = path.index(v)
+            k = walk.pos(v)
             if k < fixed - 1 or k >= n - 2:
                 continue
-            new = path[:k + 1] + path[k + 1:][::-1]
+            new = walk.rotate(k)
+            end = walk.at(k + 1)
             if self.symmetric:  # the reversed part costs what it did: only the two joins change
-                c_new = cost - self._est(v, path[k + 1]) + self._est(v, t)
+                c_new = cost - self._est(v, end) + self._est(v, t)
             else:
-                c_new = self._cost(new)
-            yield new, c_new
+                c_new = self._cost(new.cells())
+            yield new, end, c_new
 
     def _cost(self, cells) -> float:
         c = np.asarray(cells, dtype=np.int64)
@@ -453,29 +455,28 @@ class _Weaver:
             ends = (run[0], run[-1])
             inner = (self._cost(run), self._cost(run[::-1]))
 
-            def tail(path: list[int]) -> tuple[float, list[int]]:
-                t = path[-1]
+            def tail(t: int) -> tuple[float, list[int]]:
                 a, b = self._est(t, ends[0]) + inner[0], self._est(t, ends[1]) + inner[1]
                 return (a, run) if a <= b else (b, run[::-1])
 
             base = self._cost(rest)
-            inside = np.zeros(self.rows * self.cols, dtype=bool)
-            inside[rest] = True
+            start = _Rotated(rest, self.rows * self.cols)
             seen = {rest[-1]}
-            heap = [(tail(rest)[0], 0, base, rest)]
+            heap = [(tail(rest[-1])[0], 0, base, start)]
             tick = 0
             while heap and tick < ROTATIONS:
-                add, _, cost, path = heapq.heappop(heap)
+                add, _, cost, walk = heapq.heappop(heap)
                 tick += 1
                 if cost + add < best[0]:
-                    best = (cost + add, path + tail(path)[1])
+                    end = walk.at(walk.n - 1)
+                    best = (cost + add, walk.cells() + tail(end)[1])
                 if add <= self.q * len(run) + 1e-9:  # the run follows at one move per cell: nothing to gain
                     break
-                for new, c_new in self._rotations(path, fixed, inside, cost):
-                    if new[-1] in seen or c_new > base + 0.5:  # rotations that lose steps are not followed
+                for new, end, c_new in self._rotations(walk, fixed, cost):
+                    if end in seen or c_new > base + 0.5:  # rotations that lose steps are not followed
                         continue
-                    seen.add(new[-1])
-                    heapq.heappush(heap, (tail(new)[0], len(seen), c_new, new))
+                    seen.add(end)
+                    heapq.heappush(heap, (tail(end)[0], len(seen), c_new, new))
         return best[1]
 
     def _untangle(self, seq: list[int]) -> list[int]:
@@ -570,6 +571,49 @@ class _Weaver:
         i, j, rev = best[1]
         seg = seq[i - 1: j]
         return seq[: i - 1] + seq[j:] + (seg[::-1] if rev else seg)
+
+
+def rotated(path: list[int], k: int) -> list[int]:
+    """``path`` with its part after position ``k`` reversed (a Posa rotation about ``path[k]``)."""
+    return path[:k + 1] + path[k + 1:][::-1]
+
+
+class _Rotated:
+    """A walk after a few Posa rotations, kept as its rotations' positions (no copy of the walk per rotation)."""
+
+    __slots__ = ("base", "where", "n", "pivots")
+
+    def __init__(self, base: list[int], n_cells: int, where: np.ndarray | None = None, pivots: tuple = ()):
+        self.base, self.n, self.pivots = base, len(base), pivots
+        if where is None:
+            where = np.full(n_cells, -1, dtype=np.int64)
+            where[base] = np.arange(len(base))
+        self.where = where
+
+    def holds(self, c: int) -> bool:
+        return bool(self.where[c] >= 0)
+
+    def pos(self, c: int) -> int:
+        p = int(self.where[c])
+        for k in self.pivots:  # each rotation about k sends position p > k to n + k - p
+            if p > k:
+                p = self.n + k - p
+        return p
+
+    def at(self, p: int) -> int:
+        for k in reversed(self.pivots):
+            if p > k:
+                p = self.n + k - p
+        return self.base[p]
+
+    def rotate(self, k: int) -> "_Rotated":
+        return _Rotated(self.base, 0, self.where, self.pivots + (k,))
+
+    def cells(self) -> list[int]:
+        out = self.base
+        for k in self.pivots:
+            out = rotated(out, k)
+        return out
 
 
 class RouteFinder:
