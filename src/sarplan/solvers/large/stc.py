@@ -34,6 +34,9 @@ from sarplan.solvers.timeline import RawLeg, leading_wait
 from sarplan.types import ArcCosts, Problem
 
 RETUNE_ROUNDS = 4  # partitions per DARP candidate, each share scaled by the last walks' cells per step
+# the retuning stops after this many rounds in a row without a shorter longest walk (measured on the 24
+# DARP-ground instances of benchmarks/darp_compare.py: the third and fourth rounds seldom beat the first two)
+ROUND_PATIENCE = 1
 TRADES = 12  # border trades between regions per partition, to even out the walks
 TRADE_WORK = 20_000  # cells re-woven at most by the trades of one DARP candidate
 TRADE_CANDIDATES = 8  # cell groups tried per pair of neighbouring regions
@@ -791,9 +794,13 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
     work = [TRADE_WORK]  # shared by the rounds' trades
     shared = len({r.start_cell for r in problem.robots}) < len(problem.robots)
     fans = [True, False] if shared else [False]  # the first round tries both; the better one goes on
+    worse = 0  # rounds in a row that did not beat the best
     for _ in range(max(1, rounds)):
+        if worse >= ROUND_PATIENCE:
+            break
         regions = darp_regions(problem, epochs_from, target, cap)
         tried = []
+        worse += 1
         for fan in fans:
             launches, owner = fan_out(problem, epochs_from, regions.owner) if fan else \
                 (stay(problem), regions.owner)
@@ -804,6 +811,7 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
             tried.append((steps.max(), fan, steps, owner))
             if best is None or steps.max() < best[0]:
                 best = (steps.max(), owner, raw, seqs, launches)
+                worse = 0
         _, fan, steps, owner = min(tried, key=lambda t: t[0])
         fans = [fan]
         held = np.bincount(owner[owner >= 0], minlength=len(problem.robots)).astype(float)
