@@ -35,6 +35,9 @@ class _Walks:
         self.costs = [problem.costs[r.profile] for r in problem.robots]
         self.q = [c.quickest_steps for c in self.costs]
         self.table = [arc_table(c, grid.n_cells, self.cols) for c in self.costs]  # cached per cost table
+        self.n = grid.n_cells
+        shared: dict[int, dict[int, float]] = {}  # steps between cells, remembered per cost table
+        self.memo = [shared.setdefault(id(t), {}) for t in self.table]
         self.robot = np.full(grid.n_cells, -1, dtype=np.int64)
         self.pos = np.full(grid.n_cells, -1, dtype=np.int64)
         for r in range(len(self.cells)):
@@ -49,9 +52,16 @@ class _Walks:
 
     def d(self, r: int, a: int, b: int) -> float:
         """Steps of robot ``r`` from ``a`` to ``b``: an arc, else its quickest move per grid step."""
-        return step_between(self.table[r], self.q[r], self.cols, self.blocked, a, b)
+        memo = self.memo[r]
+        key = a * self.n + b
+        hit = memo.get(key)
+        if hit is None:
+            hit = memo[key] = step_between(self.table[r], self.q[r], self.cols, self.blocked, a, b)
+        return hit
 
     def _path(self, r: int, cells: list[int]) -> float:
+        if len(cells) < 3:
+            return self.d(r, cells[0], cells[1]) if len(cells) == 2 else 0.0
         return sum(self.d(r, a, b) for a, b in zip(cells, cells[1:]))
 
     def dv(self, r: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
