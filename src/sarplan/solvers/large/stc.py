@@ -15,8 +15,9 @@ grows from the start and weaves in those cycles and every other cell of the regi
 (partly blocked or partly targeted mega-cells, odd rows and columns) at one move per
 cell where the grid allows it, at the least extra length elsewhere, untangles its jumps
 by 2-opt reversals, and ends in a dead end it would otherwise walk back out of (Posa
-rotations bring the rest of the walk's end beside it: the makespan is a path, not a tour). Then ``darp_stc_routes`` evens the walks out: partitions again with
-shares scaled by each walk's cells per step (robots sharing a start fanned out to their
+rotations bring the rest of the walk's end beside it: the makespan is a path, not a
+tour). Then ``darp_stc_routes`` evens the walks out: partitions again with shares scaled
+by each walk's cells per step (robots sharing a start fanned out to their
 sectors first, where that is better), trades border cells between neighbouring regions,
 moves detour cells to walks that pass them (``polish``); routes are cut where their
 batteries run out.
