@@ -193,6 +193,7 @@ class _Weaver:
         self.table = arc_table(costs, n, self.cols)
         self.blocked = ~grid.explorable
         self.symmetric = symmetric_arcs(costs, n, self.cols)
+        self.returns = bool(problem.returns)  # the robots come back: a walk's end is no cheaper place
         self.nb, self.comp, self.reverse = nb, comp, reverse
         self.start = robot.start_cell if start is None else start
         self.nxt = np.full(n, -1, dtype=np.int64)
@@ -383,8 +384,11 @@ class _Weaver:
         out, the rest of the walk's end is moved by **Posa rotations** (the end ``t`` beside a
         walk cell ``v``: the part after ``v`` reversed, so ``v -> t`` is a step and ``v``'s old
         successor the new end; no cell added, no step lost on a symmetric grid) towards the
-        run, and the run is walked last.
+        run, and the run is walked last. Not where the robots must come back (a return plan: the
+        walk's end is then no cheaper place than its middle).
         """
+        if self.returns:
+            return seq
         fixed = 1 + int(self.explore_start)
         cells = [self.start] + seq
         for _ in range(POCKET_PASSES):
