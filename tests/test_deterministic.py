@@ -85,10 +85,10 @@ def test_work_limit_is_checked():
 
 def test_the_work_limit_bounds_the_search():
     # one step of work: the first candidate of the large-area planner, no local search
-    # rounds worth speaking of; thirty steps find a shorter plan (ERR 70 %: at 90 % the first
-    # candidate, the DARP-method one, is already as short as what thirty steps find)
+    # rounds worth speaking of; thirty steps find a shorter plan (ERR 50 %: at 70 % and 90 % the
+    # first candidate, the DARP-method one, is already as short as what thirty steps find)
     def epochs(work):
-        d = mission_dict(area={"width_m": 300, "height_m": 300}, tfs=6, err_percent=70, trt_s=3000,
+        d = mission_dict(area={"width_m": 300, "height_m": 300}, tfs=6, err_percent=50, trt_s=3000,
                          conventions={"moves": "physical"}, solver={"method": "large", "work_limit": work})
         m = parse_mission(d)
         from sarplan.fleet import options_of
