@@ -13,9 +13,11 @@ fine cells.
 owned by the robot) get cycles, one per 4-connected component. The walk (``_Weaver``)
 grows from the start and weaves in those cycles and every other cell of the region
 (partly blocked or partly targeted mega-cells, odd rows and columns) at one move per
-cell where the grid allows it, at the least extra length elsewhere, and untangles its jumps
-by 2-opt reversals. Then ``darp_stc_routes`` evens the walks out: partitions again with
-shares scaled by each walk's cells per step (robots sharing a start fanned out to their
+cell where the grid allows it, at the least extra length elsewhere, untangles its jumps
+by 2-opt reversals, and ends in a dead end it would otherwise walk back out of (Posa
+rotations bring the rest of the walk's end beside it: the makespan is a path, not a
+tour). Then ``darp_stc_routes`` evens the walks out: partitions again with shares scaled
+by each walk's cells per step (robots sharing a start fanned out to their
 sectors first, where that is better), trades border cells between neighbouring regions,
 moves detour cells to walks that pass them (``polish``); routes are cut where their
 batteries run out.
@@ -28,12 +30,16 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
 from sarplan.solvers.large.darp import Launch, darp_regions, fan_out, mega_layout, stay
-from sarplan.solvers.large.graph import arc_table, grid_nbrs, has_arc, step_between, steps_between
+from sarplan.solvers.large.graph import arc_table, grid_nbrs, has_arc, step_between, steps_between, symmetric_arcs
 from sarplan.solvers.large.polish import polish
 from sarplan.solvers.timeline import RawLeg, leading_wait
 from sarplan.types import ArcCosts, Problem
 
 RETUNE_ROUNDS = 4  # partitions per DARP candidate, each share scaled by the last walks' cells per step
+# the retuning stops after this many rounds in a row without a shorter longest walk (on the DARP-ground
+# instances of benchmarks/darp_compare.py the fourth round seldom beats the first three; with 1 the 30 x 30,
+# 4-robot obstacle instance of tests/test_large_pockets.py ends 2 moves longer)
+ROUND_PATIENCE = 2
 TRADES = 12  # border trades between regions per partition, to even out the walks
 TRADE_WORK = 20_000  # cells re-woven at most by the trades of one DARP candidate
 TRADE_CANDIDATES = 8  # cell groups tried per pair of neighbouring regions
@@ -41,6 +47,10 @@ TAIL_PASSES = 8  # segments moved to the walk's end at most
 ROUTE_REACH = 2.0  # a jump's route is searched within this many slowest moves per grid step first
 SNAKE = 6  # longest run of leftover cells woven in between two neighbouring walk cells
 UNTANGLE_MOVES = 400  # 2-opt reversals at most when the walk's jumps are untangled
+POCKET = 40  # longest run of cells (a dead end walked back out of) moved to the walk's end by rotations
+POCKET_PASSES = 4  # runs moved to the walk's end at most
+ROTATIONS = 50  # rotated paths tried at most per run (best-first: the end nearest the run first)
+POCKET_RUNS = 12  # runs tried at most per pass (the most promising first)
 
 
 def stc_cycle(rows: int, cols: int, full: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -182,6 +192,8 @@ class _Weaver:
         self.q = costs.quickest_steps
         self.table = arc_table(costs, n, self.cols)
         self.blocked = ~grid.explorable
+        self.symmetric = symmetric_arcs(costs, n, self.cols)
+        self.returns = bool(problem.returns)  # the robots come back: a walk's end is no cheaper place
         self.nb, self.comp, self.reverse = nb, comp, reverse
         self.start = robot.start_cell if start is None else start
         self.nxt = np.full(n, -1, dtype=np.int64)
@@ -361,7 +373,121 @@ class _Weaver:
             if moved is None:
                 break
             out = moved
-        return self._untangle(out)
+        return self._end_in_pocket(self._untangle(out))
+
+    # --- the walk's end in a dead end (Posa rotations)
+    def _end_in_pocket(self, seq: list[int]) -> list[int]:
+        """The walk with runs it walks back out of (dead ends) moved to its end where that shortens it.
+
+        A path need not come back: a dead end costs nothing when the walk ends there. A run
+        ``cells[i..j]`` next to a jump whose removal leaves its two sides neighbours is taken
+        out, the rest of the walk's end is moved by **Posa rotations** (the end ``t`` beside a
+        walk cell ``v``: the part after ``v`` reversed, so ``v -> t`` is a step and ``v``'s old
+        successor the new end; no cell added, no step lost on a symmetric grid) towards the
+        run, and the run is walked last. Not where the robots must come back (a return plan: the
+        walk's end is then no cheaper place than its middle).
+        """
+        if self.returns:
+            return seq
+        fixed = 1 + int(self.explore_start)
+        cells = [self.start] + seq
+        for _ in range(POCKET_PASSES):
+            moved = self._pocket_last(cells, fixed)
+            if moved is None:
+                break
+            cells = moved
+        return cells[1:]
+
+    def _rotations(self, walk: "_Rotated", fixed: int, cost: float):
+        """(rotated walk, its new end, its steps) of each Posa rotation of ``walk`` (its first ``fixed``
+        cells stay)."""
+        n = walk.n
+        t = walk.at(n - 1)
+        for v in self._nbrs(t):
+            if not walk.holds(v) or not self._adj(v, t):
+                continue
+            k = walk.pos(v)
+            if k < fixed - 1 or k >= n - 2:
+                continue
+            new = walk.rotate(k)
+            end = walk.at(k + 1)
+            if self.symmetric:  # the reversed part costs what it did: only the two joins change
+                c_new = cost - self._est(v, end) + self._est(v, t)
+            else:
+                c_new = self._cost(new.cells())
+            yield new, end, c_new
+
+    def _cost(self, cells) -> float:
+        c = np.asarray(cells, dtype=np.int64)
+        if c.size < 2:
+            return 0.0
+        return float(steps_between(self.table, self.q, self.cols, self.blocked, c[:-1], c[1:]).sum())
+
+    def _pocket_runs(self, cells: list[int], fixed: int) -> list[tuple[int, int]]:
+        """(i, j) of runs ``cells[i..j]`` beside a jump whose neighbours ``cells[i - 1]``, ``cells[j + 1]``
+        are joined by an arc (taking the run out leaves no jump there)."""
+        c = np.asarray(cells, dtype=np.int64)
+        n = c.size
+        jumps = np.flatnonzero(~has_arc(self.table, self.cols, c[:-1], c[1:]))
+        out: list[tuple[int, int]] = []
+        for e in jumps[jumps >= fixed].tolist():  # the jump cells[e] -> cells[e + 1]
+            for i in range(e, max(fixed, e - POCKET + 1) - 1, -1):  # the run ends in the jump
+                if e + 1 < n and self._adj(cells[i - 1], cells[e + 1]):
+                    out.append((i, e))
+                    break
+            for j in range(e + 1, min(n - 1, e + POCKET)):  # the run begins after the jump
+                if self._adj(cells[e], cells[j + 1]):
+                    out.append((e + 1, j))
+                    break
+        return out
+
+    def _pocket_last(self, cells: list[int], fixed: int) -> list[int] | None:
+        """The walk with one run moved to its end (the rest rotated towards it), when that is shorter."""
+        import heapq
+
+        old = self._cost(cells)
+        best = (old - 0.5, None)
+        n = len(cells)
+        runs = []
+        for i, j in self._pocket_runs(cells, fixed):
+            # at most: both joins saved, less the one that joins the two sides and one move to the run
+            joins = self._est(cells[i - 1], cells[i]) + (self._est(cells[j], cells[j + 1]) if j + 1 < n else 0.0)
+            bridge = self._est(cells[i - 1], cells[j + 1]) if j + 1 < n else 0.0
+            if joins - bridge - self.q >= 0.5:
+                runs.append((bridge - joins, i, j))
+        for _, i, j in sorted(runs)[:POCKET_RUNS]:  # the most promising first; the first that gains is taken
+            if best[1] is not None:
+                break
+            run = cells[i:j + 1]
+            rest = cells[:i] + cells[j + 1:]
+            if len(rest) <= fixed:
+                continue
+            ends = (run[0], run[-1])
+            inner = (self._cost(run), self._cost(run[::-1]))
+
+            def tail(t: int) -> tuple[float, list[int]]:
+                a, b = self._est(t, ends[0]) + inner[0], self._est(t, ends[1]) + inner[1]
+                return (a, run) if a <= b else (b, run[::-1])
+
+            base = self._cost(rest)
+            start = _Rotated(rest, self.rows * self.cols)
+            seen = {rest[-1]}
+            heap = [(tail(rest[-1])[0], 0, base, start)]
+            tick = 0
+            while heap and tick < ROTATIONS:
+                add, _, cost, walk = heapq.heappop(heap)
+                tick += 1
+                if cost + add < best[0]:
+                    end = walk.at(walk.n - 1)
+                    best = (cost + add, walk.cells() + tail(end)[1])
+                if add <= self.q * len(run) + 1e-9:  # the run follows at one move per cell: nothing to gain
+                    break
+                for new, end, c_new in self._rotations(walk, fixed, cost):
+                    if end in seen or c_new > base + 0.5:  # rotations that lose steps are not followed
+                        continue
+                    seen.add(end)
+                    heapq.heappush(heap, (tail(end)[0], len(seen), c_new, new))
+        return best[1]
 
     def _untangle(self, seq: list[int]) -> list[int]:
         """The walk with its jumps removed by 2-opt reversals where that shortens it.
@@ -457,6 +583,49 @@ class _Weaver:
         return seq[: i - 1] + seq[j:] + (seg[::-1] if rev else seg)
 
 
+def rotated(path: list[int], k: int) -> list[int]:
+    """``path`` with its part after position ``k`` reversed (a Posa rotation about ``path[k]``)."""
+    return path[:k + 1] + path[k + 1:][::-1]
+
+
+class _Rotated:
+    """A walk after a few Posa rotations, kept as its rotations' positions (no copy of the walk per rotation)."""
+
+    __slots__ = ("base", "where", "n", "pivots")
+
+    def __init__(self, base: list[int], n_cells: int, where: np.ndarray | None = None, pivots: tuple = ()):
+        self.base, self.n, self.pivots = base, len(base), pivots
+        if where is None:
+            where = np.full(n_cells, -1, dtype=np.int64)
+            where[base] = np.arange(len(base))
+        self.where = where
+
+    def holds(self, c: int) -> bool:
+        return bool(self.where[c] >= 0)
+
+    def pos(self, c: int) -> int:
+        p = int(self.where[c])
+        for k in self.pivots:  # each rotation about k sends position p > k to n + k - p
+            if p > k:
+                p = self.n + k - p
+        return p
+
+    def at(self, p: int) -> int:
+        for k in reversed(self.pivots):
+            if p > k:
+                p = self.n + k - p
+        return self.base[p]
+
+    def rotate(self, k: int) -> "_Rotated":
+        return _Rotated(self.base, 0, self.where, self.pivots + (k,))
+
+    def cells(self) -> list[int]:
+        out = self.base
+        for k in self.pivots:
+            out = rotated(out, k)
+        return out
+
+
 class RouteFinder:
     """Quickest routes of one cost table (Dijkstra from each source asked for, on demand)."""
 
@@ -541,65 +710,70 @@ def walk_steps(problem: Problem, robot: int, seq: list[int]) -> float:
 
 def trade_cells(problem: Problem, owner: np.ndarray, launches: list[Launch], seqs: list[list[int]], tries: int,
                 work: list[int] | None = None):
-    """Even out the walks: the robot whose walk is longest hands a pair of border cells (else one)
+    """Even out the walks: a robot whose walk is longest hands a pair of border cells (else one)
     to a neighbouring region whose walk is shorter, when both walks, re-woven, then end sooner
     than it did (or, sideways, when only the receiver then ends as late, so that it may pass cells on
-    in turn, never back). Regions stay connected at cell level; start cells and launch cells
-    (``fan_out``) stay put. ``work`` (a one-item list, spent in place) caps the cells re-woven,
-    ``TRADE_WORK`` by default. (owner, walks)."""
-    from scipy import ndimage
-
-    rows, cols = problem.grid.rows, problem.grid.cols
+    in turn, never back). Where several walks are longest, each is tried in turn. Regions stay
+    connected at cell level; start cells and launch cells (``fan_out``) stay put. ``work`` (a
+    one-item list, spent in place) caps the cells re-woven, ``TRADE_WORK`` by default. (owner, walks)."""
     seqs = list(seqs)
     steps = np.array([walk_steps(problem, i, s) for i, s in enumerate(seqs)])
     starts = {r.start_cell for r in problem.robots} | {ln.start for ln in launches}
-    four = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
     gave: set[int] = set()  # robots that handed cells on: never given back to (no cycles of sideways trades)
     work = [TRADE_WORK] if work is None else work
     for _ in range(tries):
         if work[0] <= 0:
             break
-        a = int(np.argmax(steps))
-        g = owner.reshape(rows, cols)
-        mine = g == a
-        done = False
-        for b in [int(x) for x in np.argsort(steps, kind="stable") if x != a and x not in gave and steps[x] < steps[a]]:
-            theirs = g == b
-            touch = np.zeros_like(mine)
-            touch[1:] |= theirs[:-1]
-            touch[:-1] |= theirs[1:]
-            touch[:, 1:] |= theirs[:, :-1]
-            touch[:, :-1] |= theirs[:, 1:]
-            border = [c for c in np.flatnonzero((mine & touch).reshape(-1)).tolist() if c not in starts]
-            if not border:
-                continue
-            bset = set(border)
-            groups = [[x, y] for x in border for y in (x + 1, x + cols) if y in bset and (y != x + 1 or y % cols)]
-            groups += [[x] for x in border]
-            for cells in groups[:TRADE_CANDIDATES]:
-                mine_after = mine.copy()
-                mine_after.flat[cells] = False
-                if ndimage.label(mine_after, structure=four)[1] != 1:
-                    continue
-                work[0] -= len(seqs[a]) + len(seqs[b])
-                if work[0] < 0:
-                    break
-                trial = owner.copy()
-                trial[cells] = b
-                sa, sb = launch_walk(problem, trial, a, launches[a]), launch_walk(problem, trial, b, launches[b])
-                na, nb_ = walk_steps(problem, a, sa), walk_steps(problem, b, sb)
-                # better, or sideways (the longest walk moves on to b, which may pass cells on further)
-                if max(na, nb_) < steps[a] or (na < steps[a] and nb_ <= steps[a]):
-                    gave.add(a)
-                    owner, seqs[a], seqs[b] = trial, sa, sb
-                    steps[a], steps[b] = na, nb_
-                    done = True
-                    break
-            if done:
+        longest = [int(x) for x in np.argsort(-steps, kind="stable") if steps[x] >= steps.max() - 0.5]
+        for a in longest:
+            trade = _trade_from(problem, owner, launches, seqs, steps, a, starts, gave, work)
+            if trade is not None:
                 break
-        if not done:
+        if trade is None:
             break
+        b, owner, seqs[a], seqs[b] = trade
+        gave.add(a)
+        steps[a], steps[b] = walk_steps(problem, a, seqs[a]), walk_steps(problem, b, seqs[b])
     return owner, seqs
+
+
+def _trade_from(problem: Problem, owner: np.ndarray, launches: list[Launch], seqs: list[list[int]], steps: np.ndarray,
+                a: int, starts: set[int], gave: set[int], work: list[int]):
+    """(receiver, owner, a's walk, receiver's walk) of the first trade of ``a``'s border cells that
+    ``trade_cells`` accepts, or None."""
+    from scipy import ndimage
+
+    rows, cols = problem.grid.rows, problem.grid.cols
+    four = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
+    g = owner.reshape(rows, cols)
+    mine = g == a
+    for b in [int(x) for x in np.argsort(steps, kind="stable") if x != a and x not in gave and steps[x] < steps[a]]:
+        theirs = g == b
+        touch = np.zeros_like(mine)
+        touch[1:] |= theirs[:-1]
+        touch[:-1] |= theirs[1:]
+        touch[:, 1:] |= theirs[:, :-1]
+        touch[:, :-1] |= theirs[:, 1:]
+        border = [c for c in np.flatnonzero((mine & touch).reshape(-1)).tolist() if c not in starts]
+        bset = set(border)
+        groups = [[x, y] for x in border for y in (x + 1, x + cols) if y in bset and (y != x + 1 or y % cols)]
+        groups += [[x] for x in border]
+        for cells in groups[:TRADE_CANDIDATES]:
+            mine_after = mine.copy()
+            mine_after.flat[cells] = False
+            if ndimage.label(mine_after, structure=four)[1] != 1:
+                continue
+            work[0] -= len(seqs[a]) + len(seqs[b])
+            if work[0] < 0:
+                return None
+            trial = owner.copy()
+            trial[cells] = b
+            sa, sb = launch_walk(problem, trial, a, launches[a]), launch_walk(problem, trial, b, launches[b])
+            na, nb_ = walk_steps(problem, a, sa), walk_steps(problem, b, sb)
+            # better, or sideways (the longest walk moves on to b, which may pass cells on further)
+            if max(na, nb_) < steps[a] or (na < steps[a] and nb_ <= steps[a]):
+                return b, trial, sa, sb
+    return None
 
 
 def launch_walk(problem: Problem, owner: np.ndarray, robot: int, launch: Launch,
@@ -627,9 +801,13 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
     work = [TRADE_WORK]  # shared by the rounds' trades
     shared = len({r.start_cell for r in problem.robots}) < len(problem.robots)
     fans = [True, False] if shared else [False]  # the first round tries both; the better one goes on
+    worse = 0  # rounds in a row that did not beat the best
     for _ in range(max(1, rounds)):
+        if worse >= ROUND_PATIENCE:
+            break
         regions = darp_regions(problem, epochs_from, target, cap)
         tried = []
+        worse += 1
         for fan in fans:
             launches, owner = fan_out(problem, epochs_from, regions.owner) if fan else \
                 (stay(problem), regions.owner)
@@ -640,6 +818,7 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
             tried.append((steps.max(), fan, steps, owner))
             if best is None or steps.max() < best[0]:
                 best = (steps.max(), owner, raw, seqs, launches)
+                worse = 0
         _, fan, steps, owner = min(tried, key=lambda t: t[0])
         fans = [fan]
         held = np.bincount(owner[owner >= 0], minlength=len(problem.robots)).astype(float)
