@@ -203,6 +203,14 @@ def _time_upper_bound(problem: Problem, horizon: int, caps: "_RobotCaps | None" 
         per_robot += _robot_capacity(problem, r, T, False, caps)
     ub = np.minimum(fan, per_robot)
     ub = np.minimum(ub, _fleet_time_capacity(problem, T))
+    # --- the grid's colouring and the robots' first cells (robots sharing a start; the proof is in
+    # solvers/large/dispersal.py; None where its assumptions do not hold)
+    from sarplan.solvers.large.dispersal import colour_capacity
+
+    colour = colour_capacity(problem, T)
+    if colour is not None:
+        ub = np.minimum(ub, colour)
+    # ---
     return at0 + ub
 
 
