@@ -242,11 +242,12 @@ def test_100x100_runs_within_a_work_budget_near_the_bound():
 
 
 def test_fan_out_sends_robots_of_a_shared_start_to_their_own_sectors_along_quickest_routes():
-    """Four robots in the corner of an open 20 x 20 grid: each goes to a distinct cell of its own sector on one
-    ring around the start, along a quickest route, the robots apart as soon as the grid has room."""
+    """Four robots in the corner of an open 20 x 20 grid, the ring fan-out: each goes to a distinct cell of its
+    own sector on one ring around the start, along a quickest route, the robots apart as soon as the grid has
+    room (the opening, the default mode, is tested in test_corner_starts.py)."""
     p = _problem(20, [(0, 0)] * 4)
     f, target, reg = _regions(p)
-    launches, owner = fan_out(p, f.epochs_from, reg.owner)
+    launches, owner = fan_out(p, f.epochs_from, reg.owner, "ring")
     cells = [ln.start for ln in launches]
     field = f.epochs_from[0]
     ring = field[launches[0].start]

@@ -51,6 +51,7 @@ HOME_PIECE = 2.0  # a region's piece at its seed stays its main piece unless ano
 STALL = 50  # balancing transfers without a lower squared error before it stops
 FAN_REACH = 0.5  # a shared start's fan ring lies at most this share of a robot's cells (in quickest moves) away
 FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
+FAN_MODES = ("opening", "ring")  # how robots sharing a start leave it (``fan_out``)
 
 
 @dataclass
@@ -70,8 +71,59 @@ class Launch:
     prefix: list[int]  # cells walked from the start cell to ``start`` (inclusive); empty: ``start`` is the start cell
 
 
-def fan_out(problem: Problem, epochs_from: list[np.ndarray], owner: np.ndarray) -> tuple[list[Launch], np.ndarray]:
+def fan_out(problem: Problem, epochs_from: list[np.ndarray], owner: np.ndarray,
+            mode: str = "opening") -> tuple[list[Launch], np.ndarray]:
     """Each robot's launch, and the owners without the cells explored on the way out of shared starts.
+
+    ``mode`` (one of ``FAN_MODES``): "opening", the fine-grid opening (``opening``: front by front
+    until the robots stand apart, then regions redone from where they are; the ring where it finds
+    no such front); "ring", the ring fan-out into the given regions (``ring_fan_out``).
+    """
+    if mode not in FAN_MODES:
+        raise ValueError(f"fan-out mode {mode!r}: expected one of {FAN_MODES}")
+    opened = open_shared(problem, epochs_from, owner) if mode == "opening" else None
+    return opened if opened is not None else ring_fan_out(problem, epochs_from, owner)
+
+
+def open_shared(problem: Problem, epochs_from: list[np.ndarray],
+                owner: np.ndarray) -> tuple[list[Launch], np.ndarray] | None:
+    """Launches after the fine-grid opening of every shared start, with the regions redone from the
+    launch cells (``opening.launch_regions``); None when there is no shared start or some group has
+    no front on which its robots stand apart."""
+    from sarplan.solvers.large import opening as op
+
+    robots = problem.robots
+    groups = [g for g in _groups([r.start_cell for r in robots]) if len(g) > 1]
+    if not groups:
+        return None
+    held = np.bincount(owner[owner >= 0], minlength=len(robots)).astype(float)
+    taken = problem.explored_at_start.copy()
+    todo = (owner >= 0) & ~taken
+    cells = [r.start_cell for r in robots]
+    out = stay(problem)
+    for g in groups:
+        s = robots[g[0]].start_cell
+        q = problem.costs[robots[g[0]].profile].quickest_steps
+        reach = op.OPENING_REACH * q * float((owner >= 0).sum()) / len(robots)
+        paths = op.opening(problem, g, epochs_from[g[0]], todo, reach)
+        if paths is None:
+            return None
+        wait = bool(owner[s] >= 0) and not taken[s]  # the start itself to explore: the first robot waits there
+        todo[s] = False
+        for r, path in zip(g, paths):
+            out[r] = Launch(path[-1], ([s] if wait else []) + path)
+            wait = False
+            todo[path] = False
+            cells[r] = path[-1]
+    target = todo.copy()
+    target[cells] = True
+    moves = [len(ln.prefix) for ln in out]
+    return out, op.launch_regions(problem, cells, moves, target, held)
+
+
+def ring_fan_out(problem: Problem, epochs_from: list[np.ndarray], owner: np.ndarray) -> tuple[list[Launch], np.ndarray]:
+    """Each robot's launch on the ring around its shared start, and the owners without the cells
+    explored on the way out.
 
     For robots sharing a start (their regions angular sectors around it): the ring is the band
     one quickest move wide, at the least distance from the start (at most ``FAN_REACH`` of a

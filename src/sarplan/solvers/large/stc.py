@@ -614,24 +614,43 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
     """A DARP partition of ``target`` by capacity, walked by STC: (owner of every cell, raw legs).
 
     Where robots share a start, the first round walks the regions both from the start and
-    fanned out (``fan_out``), and the better of the two goes on. The walks lose a little where
+    fanned out (``fan_out``), and the better of the two goes on; the fine-grid opening
+    (``darp.open_shared``) is tried as well, in rounds of its own, and the better walks are kept.
+    The walks lose a little where
     regions are partly blocked, more in some regions than in others; so the partition is
     redone ``rounds`` times with each robot's share scaled by the cells per step its walk
     achieved, and the walks that finish first (longest robot route, in steps) are kept, then
     polished (``polish``: detour cells moved to walks that pass them).
     """
-    rng = np.random.default_rng(seed)
-    cap = np.asarray(capacity, dtype=float).copy()
     finders = route_finders(problem)  # built once: every candidate's legs and the trim use them
+    shared = len({r.start_cell for r in problem.robots}) < len(problem.robots)
+    best = _rounds(problem, epochs_from, target, capacity, np.random.default_rng(seed), finders,
+                   ["ring", None] if shared else [None], rounds)
+    if shared:
+        opened = _rounds(problem, epochs_from, target, capacity, np.random.default_rng(seed + 1), finders,
+                         ["opening"], rounds)
+        if opened[0] < best[0]:
+            best = opened
+    _, owner, raw, seqs, launches = best
+    seqs = polish(problem, seqs, [_fixed(problem, i, ln, sq) for i, (ln, sq) in enumerate(zip(launches, seqs))])
+    polished = _legs_of(problem, seqs, finders)
+    if max(sum(leg[2] for leg in legs) for legs in polished) <= best[0]:
+        owner, raw = _owners(problem, seqs, owner), polished
+    return owner, battery_trim(problem, raw, finders)
+
+
+def _rounds(problem: Problem, epochs_from, target, capacity, rng, finders, fans: list, rounds: int):
+    """The partition and its walks, redone ``rounds`` times (``darp_stc_routes``); ``fans``: the ways
+    out of shared starts the first round tries (``fan_out`` modes; None: from the start). The best
+    walks: (longest route in steps, owner, raw legs, cell sequences, launches)."""
+    cap = np.asarray(capacity, dtype=float).copy()
     best = None
     work = [TRADE_WORK]  # shared by the rounds' trades
-    shared = len({r.start_cell for r in problem.robots}) < len(problem.robots)
-    fans = [True, False] if shared else [False]  # the first round tries both; the better one goes on
     for _ in range(max(1, rounds)):
         regions = darp_regions(problem, epochs_from, target, cap)
         tried = []
         for fan in fans:
-            launches, owner = fan_out(problem, epochs_from, regions.owner) if fan else \
+            launches, owner = fan_out(problem, epochs_from, regions.owner, fan) if fan else \
                 (stay(problem), regions.owner)
             seqs = [launch_walk(problem, owner, i, ln, rng) for i, ln in enumerate(launches)]
             owner, seqs = trade_cells(problem, owner, launches, seqs, TRADES, work)
@@ -647,12 +666,7 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
             break
         rate = np.where(steps > 0, held / np.maximum(steps, 1.0), 1.0)  # cells explored per step of walk
         cap = cap * rate / rate.mean()
-    _, owner, raw, seqs, launches = best
-    seqs = polish(problem, seqs, [_fixed(problem, i, ln, sq) for i, (ln, sq) in enumerate(zip(launches, seqs))])
-    polished = _legs_of(problem, seqs, finders)
-    if max(sum(leg[2] for leg in legs) for legs in polished) <= best[0]:
-        owner, raw = _owners(problem, seqs, owner), polished
-    return owner, battery_trim(problem, raw, finders)
+    return best
 
 
 def _fixed(problem: Problem, robot: int, launch: Launch, seq: list[int]) -> int:

@@ -1,0 +1,264 @@
+"""The opening of robots that share a start: a fan-out on the fine grid, then regions from where they are.
+
+Robots that start in one cell cannot all explore at once: from a corner of a 4-connected
+grid the cells ``d`` quickest moves away number ``d + 1`` (the wavefront), so until the
+front holds as many cells as the group some robots must waste moves (the dispersal the
+bound counts with its reach term). ``opening`` moves the group out front by front, every
+robot one quickest move outward per front, in angular order (robot ``j`` never crosses robot
+``j + 1``), covering as many of the front's cells as the robots can reach (all of them while
+the front is smaller than the group), spread evenly along it, and stops at the first front
+on which the robots stand on distinct cells. In a corner of an open grid that is exactly the
+bound's dispersal: after ``d`` moves every cell within ``d`` is explored, the most the reach
+term allows (docs/large-areas.md, "Corner starts").
+
+``launch_regions`` then shares the cells still to explore between the robots as if each
+started where its opening ends, its share the time it has left after its opening (robot
+``r`` of capacity weight ``w_r`` gets ``w_r (T - p_r)`` cells, ``p_r`` its opening's moves,
+``T`` solving for the cells left): DARP's balance with fine cells as units (mega-cells are
+too coarse beside launch cells one cell apart on a diagonal front), then every mega-cell
+wholly to explore goes whole to the robot holding most of it, so that spanning-tree cycles
+cover the regions away from the opening.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from sarplan.solvers.large.graph import epochs_field
+from sarplan.types import Problem
+
+# an opening stops after this share of a robot's cells (in quickest moves) even when the robots
+# are not yet apart (then the ring fan-out of ``darp.ring_fan_out`` is used instead)
+OPENING_REACH = 0.5
+# launch fields blend the fewest steps with this share of the straight-line distance (in quickest moves):
+# from launch cells side by side on a front, 4-connected step counts tie over whole quadrants, and the
+# balance's offsets cannot split ties
+STRAIGHT = 0.5
+COVER, APART = 1e7, 1e4  # score of a front assignment: cells to explore covered, then robots in different mega-cells
+LAUNCH_WEIGHT = 1e-3  # a launch cell's weight in the shares (explored on the way out)
+UNREACHABLE = 1e12
+FOUR = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
+SNAP = True  # mega-cells wholly to explore go whole to one region (spanning-tree cycles need them whole)
+REBALANCE_AT = 2.0  # cells: a region further than this from its share after the balance is evened out cell by cell
+
+
+def opening(problem: Problem, group: list[int], field: np.ndarray, todo: np.ndarray,
+            reach: float) -> list[list[int]] | None:
+    """Per robot of ``group`` (sharing a start), the cells it walks front by front until the robots
+    stand on distinct cells (None: no such front within ``reach`` steps, or a robot has no outward
+    move). ``field``: the group's fewest steps from the start; ``todo``: the cells to explore (front
+    cells outside it count nothing covered)."""
+    from sarplan.solvers.large.darp import mega_layout
+
+    grid = problem.grid
+    costs = problem.costs[problem.robots[group[0]].profile]
+    q = costs.quickest_steps
+    _, _, unit_of = mega_layout(grid.rows, grid.cols)
+    s = problem.robots[group[0]].start_cell
+    pos = [s] * len(group)
+    paths: list[list[int]] = [[] for _ in group]
+    level = 0
+    while (level + 1) * q <= reach:
+        level += 1
+        front = _front(grid, costs, field, pos, level * q)
+        if front.size == 0:
+            return None
+        picks = _assign(grid, costs, field, pos, front, unit_of, s, todo)
+        if picks is None:
+            return None
+        pos = picks
+        for p, c in zip(paths, pos):
+            p.append(c)
+        if len(set(pos)) == len(group):
+            return paths
+    return None
+
+
+def _front(grid, costs, field: np.ndarray, pos: list[int], at: float) -> np.ndarray:
+    """The cells ``at`` steps from the start that some robot reaches by one quickest outward move."""
+    out = set()
+    for p in set(pos):
+        for c in _outward(costs, field, p, grid):
+            out.add(c)
+    cells = np.array(sorted(out), dtype=np.int64)
+    return cells[np.abs(field[cells] - at) < 1e-6] if cells.size else cells
+
+
+def _outward(costs, field: np.ndarray, p: int, grid) -> list[int]:
+    """Cells one quickest move from ``p``, one such move farther from the start."""
+    rows, cols = grid.rows, grid.cols
+    r, c = divmod(p, cols)
+    out = []
+    for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        x, y = r + dr, c + dc
+        if 0 <= x < rows and 0 <= y < cols:
+            v = x * cols + y
+            arc = costs.index.get((p, v))
+            if arc is not None and costs.epochs[arc] == costs.quickest_steps \
+                    and abs(field[v] - field[p] - costs.quickest_steps) < 1e-6:
+                out.append(v)
+    return out
+
+
+def _assign(grid, costs, field: np.ndarray, pos: list[int], front: np.ndarray, unit_of: np.ndarray, centre: int,
+            todo: np.ndarray) -> list[int] | None:
+    """Robots (in angular order) to front cells (in angular order), order kept, each one quickest move
+    on: the most cells to explore covered, then the most robots apart in mega-cells, then spread evenly."""
+    from sarplan.solvers.large.partition import _unwrap
+
+    r, c = np.divmod(front, grid.cols)
+    cr, cc = divmod(int(centre), grid.cols)
+    front = front[np.argsort(_unwrap(np.arctan2(r - cr, c - cc)), kind="stable")]
+    g, m = len(pos), front.size
+    fresh = todo[front].astype(float)
+    step = {p: set(_outward(costs, field, p, grid)) for p in set(pos)}
+    ok = np.array([[v in step[p] for v in front.tolist()] for p in pos])  # (g, m)
+    ideal = np.arange(g) * (m - 1) / max(g - 1, 1) if m >= g else np.arange(g) * m / g
+    pen = (np.arange(m)[None, :] - ideal[:, None]) ** 2 / max(m, 1) ** 2
+    apart = (unit_of[front][:, None] != unit_of[front][None, :]).astype(float)
+    lower = np.tril(np.ones((m, m), dtype=bool), -1)  # [i, i']: i' < i
+    score = np.where(ok[0], COVER * fresh - pen[0], -np.inf)
+    back = np.zeros((g, m), dtype=np.int64)
+    back[0] = np.arange(m)
+    for j in range(1, g):
+        move = np.where(lower, score[None, :] + COVER * fresh[:, None] + APART * apart, -np.inf)  # (i, i')
+        move[np.arange(m), np.arange(m)] = score  # the same cell as robot j - 1: nothing new
+        best = np.argmax(move, axis=1)
+        score = np.where(ok[j], move[np.arange(m), best] - pen[j], -np.inf)
+        back[j] = best
+    if not np.isfinite(score).any():
+        return None
+    i = int(np.argmax(score))
+    out = [0] * g
+    for j in range(g - 1, -1, -1):
+        out[j] = int(front[i])
+        i = int(back[j, i])
+    return out
+
+
+def launch_regions(problem: Problem, cells: list[int], moves: list[int], target: np.ndarray,
+                   weight: np.ndarray) -> np.ndarray:
+    """Owners of ``target``: balanced regions grown from the launch ``cells`` (robot ``r``'s share its
+    capacity weight times the time it has left after its ``moves[r]`` opening moves)."""
+    w = np.asarray(weight, dtype=float)
+    w = w / w.mean() if w.mean() > 0 else np.ones_like(w)
+    p = np.asarray(moves, dtype=float)
+    T = (float(target.sum()) + float((w * p).sum())) / float(w.sum())
+    return fine_regions(problem, cells, target, np.maximum(w * (T - p), 1.0), launch_fields(problem, cells))
+
+
+def fine_regions(problem: Problem, cells: list[int], target: np.ndarray, cap: np.ndarray,
+                 fields: list[np.ndarray]) -> np.ndarray:
+    """Regions of ``target`` grown from ``cells`` by DARP's balance over mixed units: every mega-cell
+    wholly to explore is one unit (spanning-tree cycles need whole mega-cells), every other cell its
+    own (beside the opening, where launch cells stand one cell apart); each launch cell and a cell
+    beside it stay with their robot (``_pins``). Then one piece per region and, if the balance fell
+    short, connected transfers of cells to the shares."""
+    from sarplan.solvers.large.darp import TOLERANCE, _shares, balance, fine_connected, mega_layout, rebalance
+
+    grid = problem.grid
+    k = len(cells)
+    R, C, unit_of = mega_layout(grid.rows, grid.cols)
+    pins = _pins(grid, cells, target)
+    pinned = np.zeros(grid.n_cells, dtype=bool)
+    pinned[[c for p in pins for c in p]] = True
+    whole = np.bincount(unit_of[target & ~pinned], minlength=R * C) == 4
+    if not SNAP:
+        whole[:] = False
+    cell_units = np.flatnonzero(target & ~whole[unit_of])
+    mega = np.flatnonzero(whole)
+    of_cell = np.full(grid.n_cells, -1, dtype=np.int64)  # unit index of every target cell
+    of_cell[cell_units] = np.arange(cell_units.size)
+    in_mega = target & whole[unit_of]
+    of_cell[in_mega] = cell_units.size + np.searchsorted(mega, unit_of[in_mega])
+    n_units = cell_units.size + mega.size
+    w = np.bincount(of_cell[target], minlength=n_units).astype(float)
+    w[of_cell[np.asarray(cells)]] = LAUNCH_WEIGHT  # launch cells are explored on the way
+    shares = _shares(cap, w.sum())
+    cost = np.full((k, n_units), np.inf)
+    for r, f in enumerate(fields):
+        np.minimum.at(cost[r], of_cell[target], f[target])
+    cost = np.where(np.isfinite(cost), cost, UNREACHABLE)
+    for r, p in enumerate(pins):
+        col = of_cell[np.asarray(p)]
+        cost[:, col] = UNREACHABLE
+        cost[r, col] = 0.0
+    assign, _, worst = balance(cost, w, shares, TOLERANCE)
+    owner = np.full(grid.n_cells, -1, dtype=np.int64)
+    owner[target] = assign[of_cell[target]]
+    owner = fine_connected(owner, grid.rows, grid.cols, [np.array(p) for p in pins])
+    held = np.bincount(owner[owner >= 0], minlength=k).astype(float)
+    if np.abs(held - shares).max() <= REBALANCE_AT:
+        return owner
+    weight = np.where(target, 1.0, 0.0)
+    weight[np.asarray(cells)] = LAUNCH_WEIGHT
+    dist = np.stack([np.where(np.isfinite(f), f, UNREACHABLE) for f in fields]).reshape(k, grid.rows, grid.cols)
+    return rebalance(owner.reshape(grid.rows, grid.cols), list(cells), weight.reshape(grid.rows, grid.cols),
+                     shares, TOLERANCE, dist).reshape(-1)
+
+
+def _pins(grid, cells: list[int], target: np.ndarray) -> list[list[int]]:
+    """Per robot, its launch cell and (a matching, so no two robots share one) a cell to explore beside
+    it: its region's way in, kept by the balance."""
+    from scipy.optimize import linear_sum_assignment
+
+    fresh = target.copy()
+    fresh[np.asarray(cells)] = False
+    beside = [[v for v in _four(grid, c) if fresh[v]] for c in cells]
+    options = sorted({v for b in beside for v in b})
+    out = [[int(c)] for c in cells]
+    if not options:
+        return out
+    col = {v: i for i, v in enumerate(options)}
+    cost = np.ones((len(cells), len(options)))
+    for i, b in enumerate(beside):
+        cost[i, [col[v] for v in b]] = 0.0
+    for i, j in zip(*linear_sum_assignment(cost)):
+        if cost[i, j] == 0.0:
+            out[i].append(options[j])
+    return out
+
+
+def _four(grid, c: int) -> list[int]:
+    r, k = divmod(int(c), grid.cols)
+    return [x * grid.cols + y for x, y in ((r + 1, k), (r - 1, k), (r, k + 1), (r, k - 1))
+            if 0 <= x < grid.rows and 0 <= y < grid.cols]
+
+
+def launch_fields(problem: Problem, cells: list[int]) -> list[np.ndarray]:
+    """Per robot, the fewest steps from its launch cell blended with the straight-line distance
+    (``STRAIGHT``), in steps."""
+    n, cols = problem.grid.n_cells, problem.grid.cols
+    y, x = np.divmod(np.arange(n), cols)
+    out, cache = [], {}
+    for r, c in zip(problem.robots, cells):
+        key = (r.profile, int(c))
+        if key not in cache:
+            costs = problem.costs[r.profile]
+            line = np.hypot(y - c // cols, x - c % cols) * costs.quickest_steps
+            cache[key] = (1 - STRAIGHT) * epochs_field(costs, n, [int(c)]) + STRAIGHT * line
+        out.append(cache[key])
+    return out
+
+
+def _snap(owner: np.ndarray, rows: int, cols: int, pinned: list[int]) -> np.ndarray:
+    """Every mega-cell whose four cells are all to explore goes whole to the robot holding most of it
+    (spanning-tree cycles need whole mega-cells); the partly explored ones near the opening, and those
+    holding a ``pinned`` cell (a launch cell and its way into its region), stay as cut."""
+    from sarplan.solvers.large.darp import mega_layout
+
+    R, C, unit_of = mega_layout(rows, cols)
+    out = owner.copy()
+    held = owner >= 0
+    full = np.bincount(unit_of[held], minlength=R * C) == 4
+    launch = np.zeros(R * C, dtype=bool)
+    launch[unit_of[np.asarray(pinned)]] = True
+    k = int(owner.max()) + 1
+    votes = np.zeros((R * C, k))
+    np.add.at(votes, (unit_of[held], owner[held]), 1.0)
+    major = np.argmax(votes, axis=1)
+    snap = full & ~launch
+    sel = held & snap[unit_of]
+    out[sel] = major[unit_of[sel]]
+    return out
