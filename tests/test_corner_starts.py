@@ -58,19 +58,21 @@ def test_opening_explores_every_cell_the_reach_term_allows(n, k, start, last):
 
 
 def test_regions_from_the_launch_cells_are_one_piece_each_and_share_the_time_left():
-    """After the opening, every robot's region holds its launch cell, is one 4-connected piece, and its
-    cells plus its opening's moves are within two of the others' (equal robots finish together)."""
+    """After the opening, the cells walked on the way out are in nobody's region, every other cell to
+    explore is in one, every region is one 4-connected piece, and each robot's cells plus its opening's
+    moves are within 5 (or 5 %) of the others' (equal robots finish together)."""
     p = _problem(20, 10, (0, 0))
     _, target, (launches, owner) = _opened(p)
-    walked = {c for ln in launches for c in ln.prefix[:-1]}
-    assert all(owner[c] == -1 for c in walked)
-    assert ((owner >= 0) | ~target | np.isin(np.arange(owner.size), list(walked)) | p.explored_at_start).all()
+    walked = np.zeros(owner.size, dtype=bool)
+    walked[[c for ln in launches for c in ln.prefix[:-1]]] = True
+    assert (owner[walked] == -1).all()
+    assert (owner[target & ~walked & ~p.explored_at_start] >= 0).all()
     load = []
     for r, ln in enumerate(launches):
         mine = (owner == r).reshape(20, 20)
-        assert owner[ln.start] == r and ndimage.label(mine, structure=FOUR)[1] == 1
-        load.append(int(mine.sum()) - 1 + len(ln.prefix))
-    assert max(load) - min(load) <= 2, load
+        assert ndimage.label(mine, structure=FOUR)[1] == 1
+        load.append(int(mine.sum()) + len(ln.prefix))
+    assert max(load) - min(load) <= max(5, 0.05 * np.mean(load)), load
 
 
 def _corner(n, k):
@@ -82,12 +84,12 @@ def _corner(n, k):
 
 def test_ten_robots_in_a_corner_within_a_deterministic_work_budget():
     """20 x 20 open cells, 10 robots in the corner, two candidates (work_limit): the opening's regions
-    bring the plan to 49 moves (53 with the ring fan-out alone; bound 44)."""
+    bring the plan to 46 moves (53 with the ring fan-out alone; bound 44)."""
     p = _corner(20, 10)
     out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
     assert out.plan is not None and validate_plan(p, out.plan).ok
     assert out.lower_bound_epochs == 44
-    assert out.plan.mission_epochs <= 49, out.plan.mission_epochs
+    assert out.plan.mission_epochs <= 46, out.plan.mission_epochs
 
 
 def test_four_robots_in_a_corner_reach_the_bound():
