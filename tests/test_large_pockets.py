@@ -85,12 +85,12 @@ def test_rotated_walk_finds_cells_and_positions_after_many_rotations():
 
 def test_obstacle_instance_within_a_deterministic_work_budget_ends_walks_in_dead_ends():
     """30 x 30 cells, 10 % blocked, 4 robots apart, two candidates (work_limit: the same plan on any machine):
-    203 moves against a bound of 201 (207 when the walks walked back out of their dead ends)."""
+    203 moves against a bound of 202 (the colour term; 201 without it) (207 when the walks walked back out of their dead ends)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from darp_compare import instance
 
     p, _, _ = instance(30, 4, "distinct", True)
     out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
     assert out.plan is not None and validate_plan(p, out.plan).ok
-    assert out.lower_bound_epochs == 201
+    assert out.lower_bound_epochs == 202
     assert out.plan.mission_epochs <= 203, out.plan.mission_epochs
