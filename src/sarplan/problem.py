@@ -55,12 +55,9 @@ def resolve_cell(mission: Mission, grid: Grid, point: Point, field: str) -> int:
     if grid.blocked[row, col]:
         raise InputError(f"{mission.source}: field '{field}': cell [{row}, {col}] is blocked: "
                          f"{blocked_why(grid, (row, col))}; {nearest_free(grid, (row, col))}")
-    from sarplan.terrain.zones import edge_zone_at
+    from sarplan.terrain.zones import refuse_edge_zone
 
-    edge = edge_zone_at(grid, (row, col))
-    if edge is not None:
-        raise InputError(f"{mission.source}: field '{field}': cell [{row}, {col}] is inside zone {edge.name!r} "
-                         f"({edge.reason}), an area explored from its edge, which no robot enters")
+    refuse_edge_zone(mission, grid, (row, col), field)
     return grid.cell_of(row, col)
 
 
@@ -237,7 +234,18 @@ def err_basis_cells(mission: Mission, grid: Grid, costs: dict[str, ArcCosts]) ->
 
 
 def _start_field(mission: Mission, member) -> str:
-    return "start" if member.start is mission.spec.start else f"fleet.start (robot {member.robot_id})"
+    """The mission field a robot's start comes from: ``start``, ``fleet.N.start`` or
+    ``fleet.N.robots.M.start`` (the robot named where several share the field)."""
+    spec = mission.spec
+    if member.start is spec.start:
+        return "start"
+    group = spec.fleet[member.group]
+    if member.start is group.start:
+        return f"fleet.{member.group}.start"
+    for j, entry in enumerate(group.robots or ()):
+        if entry.start is member.start:
+            return f"fleet.{member.group}.robots.{j}.start"
+    return f"fleet.{member.group}.start"
 
 
 def build_problem(

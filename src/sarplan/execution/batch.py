@@ -149,7 +149,7 @@ def summarise(ex, problem, plan, job: SimJob, digest: str, report_s: float | Non
     robots = []
     for spec, route, r in zip(problem.robots, plan.routes, ex.robots):
         robots.append({"robot": r.rid, "status": r.status, "planned_energy_J": round(float(route.energy_J), 3),
-                       "energy_J": round(float(spec.battery_J - r.battery_J), 3),
+                       "energy_J": round(float(spec.battery_J - r.battery_J + r.swapped_in_J), 3),
                        "cells_after_online": r.cells_after_online})
     times = ex.coverage_times()
     steps = report_steps(plan, step, report_s or step)

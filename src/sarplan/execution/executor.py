@@ -91,6 +91,7 @@ class Robot:
     off_s: float = math.inf  # the plan's power-down time (off_epoch): once done, it pays nothing
     swap_end_s: float = -1.0  # end of the battery swap under way (-1: none)
     swap_J: float = 0.0  # charge when that swap ends
+    swapped_in_J: float = 0.0  # charge the swaps so far added (energy spent = start - now + this)
 
     @property
     def active(self) -> bool:
@@ -236,6 +237,7 @@ class Executor:
         if r.swap_end_s >= 0:
             label = "swap"
             if self.t + dt >= r.swap_end_s - EPS:
+                r.swapped_in_J += r.swap_J - r.battery_J
                 r.battery_J, r.swap_end_s = r.swap_J, -1.0
         elif self.t >= r.off_s - EPS and r.leg is None and not r.tasks and r.sensing < 0 and r.upload_left_s <= 0:
             label = "off"

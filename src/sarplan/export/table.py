@@ -2,7 +2,7 @@
 
 Columns: waypoint, time_s, time (h:mm:ss), lat, lon (WGS84 degrees; left out on an abstract
 area, which is not placed on the map), x_m, y_m (planning CRS), elevation_m, action
-(start, move, explore, wait), battery_J and battery_percent (of the full battery) on
+(start, move, explore, wait, swap), battery_J and battery_percent (of the full battery) on
 arrival, reserve_percent (the charge the plan keeps).
 """
 

@@ -10,13 +10,16 @@ Each sample holds
   an abstract area, where ``lon``/``lat`` are None) and WGS84 ``lon``/``lat`` on a placed one;
 - ``elevation_m`` of the cell (the grid's mean elevation; 0 on an abstract area);
 - ``battery_J`` left on arrival and ``energy_J`` spent since the start (every component:
-  motion, reception, idle, sensing, transmission: the battery's drop);
+  motion, reception, idle, sensing, transmission: the battery's drops, a battery swap's fresh
+  charge not counted back, so it ends at the route's ``energy_J``);
 - ``heading_rad``: the yaw of the leg arriving there, ENU (0 = east, counter-clockwise
   positive, as ROS REP 103); a wait keeps the heading it had, the start takes the first
   move's heading;
 - ``speed_mps`` of the leg arriving there (length / duration; 0 for a wait or the start);
-- ``action``: ``start``, ``explore`` (senses a new cell on arrival, also the start cell
-  when it is explored in place), ``move`` (over explored ground, sensors off) or ``wait``.
+- ``action``: ``start``, ``explore`` (senses a new cell on arrival: its own, or cells of an
+  area explored from its edge; also the start cell when it is explored in place), ``move``
+  (over explored ground, sensors off), ``wait`` (a wait, also for a free swap bay) or ``swap``
+  (a battery swap at a depot: full when it ends).
 """
 
 from __future__ import annotations
@@ -77,6 +80,26 @@ def _legs_with_end(route: RobotRoute, mission_steps: int) -> list[tuple[int, int
     return legs
 
 
+def _action(leg) -> str:
+    """What a leg's arrival does (module docs)."""
+    if leg.swap:
+        return "swap"
+    if leg.senses:
+        return "explore"
+    return "wait" if leg.src == leg.dst else "move"
+
+
+def spent_J(route: RobotRoute) -> np.ndarray:
+    """Energy spent from the start to each step (J): the battery's drops; the jump to a full
+    battery at the end of a swap leg is a new battery, not energy gained back."""
+    battery = np.asarray(route.battery_J, dtype=float)
+    drop = np.concatenate([[0.0], battery[:-1] - battery[1:]])
+    for g in route.legs:
+        if g.swap and g.start_epoch + g.epochs < drop.size:
+            drop[g.start_epoch + g.epochs] = 0.0
+    return np.cumsum(drop)
+
+
 def _headings(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     """Yaw of each arriving leg; waits keep the previous one, the start the first move's."""
     moved = (dx != 0) | (dy != 0)
@@ -106,12 +129,12 @@ def robot_samples(route: RobotRoute, grid: Grid, step_s: float, mission_steps: i
         ll = local_to_lonlat(grid, xy)
         lon, lat = ll[:, 0], ll[:, 1]
     battery = np.asarray(route.battery_J, dtype=float)[steps]
-    actions = ("start",) + tuple("explore" if g[4] else "wait" if g[1] == g[2] else "move" for g in legs)
+    actions = ("start",) + tuple(_action(g) for g in route.legs) + ("wait",) * (len(legs) - len(route.legs))
     return RouteSamples(
         robot_id=route.robot_id, profile=route.profile, step=steps, time_s=steps * step_s, cell=cells,
         x_m=xy[:, 0] + grid.origin_xy[0], y_m=xy[:, 1] + grid.origin_xy[1], lon=lon, lat=lat,
         elevation_m=grid.elevation_m.reshape(-1)[cells].astype(float),
-        battery_J=battery, energy_J=battery[0] - battery,
+        battery_J=battery, energy_J=spent_J(route)[steps],
         heading_rad=_headings(dxy[:, 0], dxy[:, 1]), speed_mps=np.where(dist > 0, dist / dur, 0.0),
         action=actions,
     )

@@ -136,10 +136,17 @@ def _check_edge_points(mission, grid: Grid) -> None:
         points += [(f"return.to.{i}", p) for i, p in enumerate(to)]
     for field, point in points:
         rc = point_rc(mission, grid, point, field)
-        z = inside(grid, rc) and edge_zone_at(grid, rc)
-        if z:
-            raise InputError(f"{mission.source}: field '{field}': cell [{rc[0]}, {rc[1]}] is inside zone {z.name!r} "
-                             f"({z.reason}), an area explored from its edge, which no robot enters")
+        if inside(grid, rc):
+            refuse_edge_zone(mission, grid, rc, field)
+
+
+def refuse_edge_zone(mission, grid: Grid, rc: tuple[int, int], field: str) -> None:
+    """InputError when cell ``rc`` (of the mission field ``field``: a start, the base station, a
+    depot) lies in an area explored from its edge, which no robot enters."""
+    z = edge_zone_at(grid, rc)
+    if z is not None:
+        raise InputError(f"{mission.source}: field '{field}': cell [{rc[0]}, {rc[1]}] is inside zone {z.name!r} "
+                         f"({z.reason}), an area explored from its edge, which no robot enters")
 
 
 def edge_zone_at(grid: Grid, rc: tuple[int, int]) -> Zone | None:
@@ -177,6 +184,11 @@ def _rasterise(shape: _Shape, grid: Grid, known: set[str]) -> Zone | None:
     if not inside.any():
         if shape.from_osm:
             return None  # tagged ground near the area, not in it
+        box = shapely.box(0, 0, grid.cols * grid.cell_size_m, grid.rows * grid.cell_size_m)
+        if not cells.any() and shapely.area(shapely.intersection(shape.geometry, box)) > 0:
+            raise InputError(f"{shape.where}: field '{shape.field}': the zone closes no cell: it overlaps none "
+                             f"by more than {ZONE_OVERLAP_TOL:g} of the cell's area ({shapely.area(shape.geometry):.3g} "
+                             "m^2 in all); draw it round the ground it closes")
         x0, y0, x1, y1 = shape.geometry.bounds
         raise InputError(f"{shape.where}: field '{shape.field}': the zone lies outside the area (its bounds "
                          f"x {x0:.1f} .. {x1:.1f} m, y {y0:.1f} .. {y1:.1f} m from the grid's south-west corner; "

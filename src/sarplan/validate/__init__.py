@@ -92,6 +92,10 @@ def _check_finish(problem: Problem, plan: Plan, err) -> None:
     """0. the plan's end and power-down steps are the kind the mission allows (docs/return.md)."""
     if plan.end_epochs is not None and not problem.returns:
         err(f"plan.end_epochs: {plan.end_epochs} given, but the mission has no return: routes end at the mission end")
+    elif plan.end_epochs is None and problem.returns:
+        err("plan.end_epochs: missing: the mission brings every robot back to a depot, so the plan must say "
+            "when the last one is back")
+        return
     if plan.end < plan.mission_epochs:
         err(f"plan.end_epochs: {plan.end} is before the mission end {plan.mission_epochs}")
     for ri, route in enumerate(plan.routes):
