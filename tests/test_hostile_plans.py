@@ -253,3 +253,37 @@ def test_simulate_counts_the_energy_of_every_battery(run, tmp_path):
     assert len(robots) == 2
     for r in robots:
         assert r["energy_J"] == pytest.approx(r["planned_energy_J"], rel=0.1), r
+
+
+# --- the most-coverage best effort that meets ERR -------------------------------------------------
+def _no_plan(problem, options, progress=None):
+    """A solver whose searches all end on their limit without a plan (as the large-area planner did on
+    a quarter of Barcelona's buildings searched from their edge)."""
+    from sarplan.solvers import SolveOutcome
+    from sarplan.types import Status
+
+    return SolveOutcome(Status.TIME_LIMIT, None, None, 0.0, "no plan found in the time limit", "test")
+
+
+@pytest.mark.parametrize("changes", [{}, {"return": {"to": "base", "swap_s": 30}}])
+def test_most_coverage_walks_that_meet_err_answer_and_the_file_validates(tmp_path, changes):
+    """When no search finds a plan but the greedy most-coverage walks explore ERR's cells by TRT, those
+    walks answer (cut at ERR): the file said 'undecided' beside a best effort exploring more than ERR,
+    claiming required_cells above ERR, and ``sarplan validate`` refused the file sarplan had written."""
+    import yaml
+
+    from conftest import mission_dict
+    from sarplan.fleet import plan_mission
+    from sarplan.mission import load_mission
+    from sarplan.report import write_outputs
+
+    path = tmp_path / "m.yaml"
+    path.write_text(yaml.safe_dump(mission_dict(tfs=3, **changes)))
+    result = plan_mission(load_mission(path), solver=_no_plan)
+    assert result.answer is not None and result.verdict == "feasible" and result.max_coverage is None
+    plan = result.answer.outcome.plan
+    assert plan.meets_err and plan.done_by(result.mission.trt_epochs)
+    assert int(plan.coverage[-1]) == result.answer.problem.required_cells  # cut at ERR, not at the most it covers
+    write_outputs(result, tmp_path / "out")
+    code, stderr = T.validate(path, json.loads((tmp_path / "out" / "plan.json").read_text()), tmp_path)
+    assert code == T.VALID, stderr

@@ -375,10 +375,42 @@ def _explain_and_best_efforts(result: MissionResult, sizing: Sizing, options: So
     if out.plan is not None:
         result.best_effort = FleetSizeResult(tfs, problem, out)
         if out.plan.done_by(trt):  # the sizing loop ran out of time; this plan answers
-            result.answer = _without_idle(result.best_effort)
-            result.reason = ""
+            _answered_by(result, result.best_effort, trt)
             return
     result.max_coverage, result.coverage_bound_cells = most_coverage(sizing.problem(tfs), options, deadline, solver)
+    found = _coverage_meets_err(sizing.problem(tfs), result.max_coverage, options.seed)
+    if found is not None:  # the most-coverage walks meet ERR by TRT where the searches found nothing: they answer
+        result.best_effort, result.max_coverage, result.coverage_bound_cells = found, None, None
+        _answered_by(result, found, trt)
+
+
+def _answered_by(result: MissionResult, entry: FleetSizeResult, trt: int) -> None:
+    """A best effort answers after all: every fleet size tried before the last one proven too small
+    proves the fleet minimal (and, from the composition search, its own proof)."""
+    result.answer, result.reason = _without_idle(entry), ""
+    result.minimal_proven = all(_proven_too_small(e.outcome, trt) for e in result.tried[:-1]) and \
+        (result.composition is None or result.composition.minimal_proven)
+
+
+def _coverage_meets_err(problem: Problem, most: FleetSizeResult | None, seed: int) -> FleetSizeResult | None:
+    """When the most-coverage plan explores ERR's cells by the horizon (TRT), the same greedy walks cut at
+    ERR: a plan of the mission (a most-coverage plan must not claim more cells than ERR needs)."""
+    if most is None or int(most.outcome.plan.coverage[-1]) < problem.required_cells:
+        return None
+    rng, info = random.Random(seed), SolveInfo(Status.FEASIBLE, "constructive", None, 0.0)
+    wide = replace(problem, required_cells=int(most.outcome.plan.coverage[-1]))
+    for run in range(COVERAGE_RUNS):
+        plan = assemble_plan(problem, greedy_walks(wide, problem.horizon_epochs, rng, noise=0.0 if run == 0 else 1.0),
+                             info)
+        if plan.meets_err and plan.done_by(problem.horizon_epochs) and battery_ok(problem, plan):
+            bound = lower_bound(problem).lower_bound_epochs
+            status = Status.OPTIMAL if bound == plan.mission_epochs else Status.FEASIBLE
+            reason = "" if status is Status.OPTIMAL else \
+                f"greedy covering walks; mission time is at least {problem.span(bound)}" if bound is not None else ""
+            out = SolveOutcome(status, plan, bound, 0.0, reason, "constructive")
+            check_plan(problem, out)
+            return FleetSizeResult(len(problem.robots), problem, out)
+    return None
 
 
 def most_coverage(problem: Problem, options: SolverOptions, deadline: float,
