@@ -287,3 +287,47 @@ def test_most_coverage_walks_that_meet_err_answer_and_the_file_validates(tmp_pat
     write_outputs(result, tmp_path / "out")
     code, stderr = T.validate(path, json.loads((tmp_path / "out" / "plan.json").read_text()), tmp_path)
     assert code == T.VALID, stderr
+
+
+# --- the map of a return plan ------------------------------------------------------------------------
+def _map_of(mission_file, out):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from sarplan.grid import build_grid
+    from sarplan.io import read_text_file
+    from sarplan.mission import load_mission
+    from sarplan.problem import build_problem, fleet_costs
+    from sarplan.report.document import read_plan_document
+    from sarplan.report.plots import map_figure
+    from sarplan.report.samples import document_view
+
+    mission = load_mission(mission_file)
+    grid, _ = build_grid(mission)
+    full = build_problem(mission, mission.spec.tfs, grid, fleet_costs(mission, grid))
+    doc = read_plan_document(read_text_file(out / "plan.json", "plan file"), "plan.json")
+    return map_figure(document_view(doc, mission, grid, full.basis_cells, full.costs))
+
+
+def _legend(fig) -> tuple[list[str], bool]:
+    """The map legend's labels, and whether the legend lies wholly below the map (hiding none of it)."""
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    box, area = ax.get_legend().get_window_extent(), ax.get_window_extent()
+    return [t.get_text() for t in ax.get_legend().get_texts()], box.y1 <= area.y0
+
+
+def test_the_map_names_the_depot_and_its_swaps_and_hides_nothing(run, tmp_path):
+    mission, out, doc, _ = run
+    swaps = sum(len(r.get("swap_legs", [])) for r in doc["plan"]["robots"])
+    labels, below = _legend(_map_of(mission, out))
+    assert f"the base station is the depot: {swaps} battery swap(s) in all" in labels and below, labels
+    # depots of their own are drawn where they are
+    two = tmp_path / "two.yaml"
+    two.write_text(MISSION.replace("return: {to: base, swap_s: 30, capacity: 1}",
+                                   "return: {to: [{cell: [0, 0], capacity: 1}, {cell: [4, 4]}], swap_s: 30}"))
+    assert _run("plan", two, "--out", tmp_path / "out", "--quiet").returncode == 0
+    fig = _map_of(two, tmp_path / "out")
+    labels, below = _legend(fig)
+    depot = next(line for line in fig.axes[0].get_lines() if line.get_label().startswith("depot"))
+    assert sorted(zip(depot.get_xdata(), depot.get_ydata())) == [(5.0, 5.0), (45.0, 45.0)] and below

@@ -31,6 +31,8 @@ PLOT_FILES = tuple(f"{p}.{f}" for p in PLOTS for f in FORMATS)
 DPI = 100
 COVERAGE_SIZE_IN = (8.0, 4.5)  # 800 x 450 px
 MAP_SIZE_IN = (8.0, 8.0)  # 800 x 800 px
+MAP_LEGEND_BELOW = -0.085  # the map legend's top, in axes heights below the map (under the x label)
+MAP_LEGEND_COLUMNS = 4
 CURVES_WIDTH_IN, CURVES_PANEL_IN = 8.0, 2.2
 CURVES_LEGEND_ROOM = 1.35  # the speed panel's height over the top speed: the robots' legend sits above the lines
 MAX_LABELS = 12  # numbered waypoints per robot on the map (every n-th when there are more)
@@ -245,6 +247,18 @@ def _no_return_marks(ax, view, x0: float, y0: float) -> None:
                 zorder=6)
 
 
+def _depot_marks(ax, view, x0: float, y0: float) -> None:
+    """Return plans: the depots of ``return.to`` and how many battery swaps the plan makes (docs/return.md)."""
+    swaps = sum(1 for r in (view.plan.routes if view.plan is not None else ()) for g in r.legs if g.swap)
+    said = f": {swaps} battery swap(s) in all" if swaps else ""
+    if view.depot_xy:
+        xy = np.array(view.depot_xy)
+        ax.plot(xy[:, 0] + x0, xy[:, 1] + y0, "s", ms=13, mfc="none", mec="black", mew=2, label="depot" + said,
+                zorder=5)
+    elif swaps:
+        ax.plot([], [], " ", label=f"the base station is the depot{said}")
+
+
 def map_figure(view):
     """The paths over the terrain in the planning CRS."""
     grid, s = view.grid, view.summary
@@ -263,6 +277,7 @@ def map_figure(view):
         ax.plot(starts[:, 0] + x0, starts[:, 1] + y0, "*", ms=14, mfc="gold", mec="black", label="start", zorder=6)
     if grid.blocked.any():
         ax.plot([], [], "s", color=BLOCKED_COLOUR, ms=8, label="blocked")
+    _depot_marks(ax, view, x0, y0)
     _no_return_marks(ax, view, x0, y0)
     ext = _extent(grid)
     ax.set_xlim(ext[0], ext[1])
@@ -277,7 +292,9 @@ def map_figure(view):
     _north_arrow(ax)
     if im is not None:
         fig.colorbar(im, ax=ax, shrink=0.7, pad=0.02, label="time the cell is explored (s)")
-    ax.legend(loc="upper left", fontsize=7, framealpha=0.85, markerscale=0.6)
+    # below the map, not on it: a legend inside the axes hid the paths and cells under it
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, MAP_LEGEND_BELOW), ncol=MAP_LEGEND_COLUMNS, fontsize=7,
+              frameon=False, markerscale=0.6)
     answer = _label(s["fleet_size"]) if s["feasible"] else "best effort (goal not met)"
     ax.set_title(f"{view.name}: {answer}\nnumbered markers: order of the places each robot visits", fontsize=10)
     if grid.crs is not None:

@@ -188,6 +188,7 @@ class RunView:
     notes: tuple[str, ...] = ()
     unreachable: np.ndarray | None = None  # (rows, cols) bool: explorable cells no robot of the fleet can reach
     start_time: datetime | None = None  # the mission's wall-clock start (mission ``start_time``), if given
+    depot_xy: tuple[tuple[float, float], ...] = ()  # depots of ``return.to`` (a list; local metres), docs/return.md
 
     @property
     def name(self) -> str:
@@ -240,7 +241,18 @@ def _view(s: dict, mission, grid: Grid, plan: Plan | None, curves, base_xy, cost
                    samples=route_samples(plan, grid, mission.step_s) if plan else None,
                    curves=tuple(curves), robots=_robot_infos(mission), base_xy=tuple(map(float, base_xy)),
                    start_xy=starts, notes=tuple(s.get("notes", ())), unreachable=_unreachable(mission, grid, costs),
-                   start_time=mission.spec.start_time)
+                   start_time=mission.spec.start_time, depot_xy=_depots_xy(mission, grid))
+
+
+def _depots_xy(mission, grid: Grid) -> tuple[tuple[float, float], ...]:
+    """Cell centres of the mission's depots (``return.to`` as a list; ``base`` is the base station)."""
+    from sarplan.problem import resolve_cell
+
+    to = mission.spec.finish.to if mission.spec.finish is not None else None
+    if not isinstance(to, list):
+        return ()
+    centres = grid.centres_xy()
+    return tuple(tuple(map(float, centres[resolve_cell(mission, grid, d, f"return.to.{i}")])) for i, d in enumerate(to))
 
 
 def document_view(doc, mission, grid: Grid, basis_cells: int, costs=None) -> RunView:
