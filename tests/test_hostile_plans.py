@@ -331,3 +331,26 @@ def test_the_map_names_the_depot_and_its_swaps_and_hides_nothing(run, tmp_path):
     labels, below = _legend(fig)
     depot = next(line for line in fig.axes[0].get_lines() if line.get_label().startswith("depot"))
     assert sorted(zip(depot.get_xdata(), depot.get_ydata())) == [(5.0, 5.0), (45.0, 45.0)] and below
+
+
+def test_commands_refuse_a_tampered_plan_naming_the_file_on_every_line(run, tmp_path):
+    """``simulate``, ``report`` and ``physics`` on a plan whose edge sensing was moved to another leg:
+    exit 2, every line naming the plan file (simulate named it on the first line only)."""
+    import shutil
+
+    mission, out, doc, _ = run
+    folder = tmp_path / "run"
+    shutil.copytree(out, folder)
+    d = copy.deepcopy(doc)
+    ri = _robot_with(d, "sensed_legs")
+    li, cells = d["plan"]["robots"][ri]["sensed_legs"][0]
+    d["plan"]["robots"][ri]["sensed_legs"] = [[li + 1, cells]]
+    (folder / "plan.json").write_text(json.dumps(d))
+    plan = folder / "plan.json"
+    for args in (("simulate", mission, "--plan", plan, "--quiet"), ("report", folder, "--mission", mission, "--quiet"),
+                 ("physics", mission, "--plan", plan)):
+        res = _run(*args)
+        lines = [line for line in res.stderr.splitlines() if line.strip()]
+        assert res.returncode == BAD_INPUT and len(lines) >= 2 and "Traceback" not in res.stderr, (args[0], res.stderr)
+        assert all(line.startswith(f"error: {plan}: ") for line in lines), (args[0], res.stderr)
+        assert f"plan.robots.{ri}.sensed_legs" in res.stderr

@@ -664,7 +664,8 @@ def simulate(
     try:
         load_inputs(jobs[0])  # bad input is reported here, once, naming the file and field
     except InputError as exc:
-        raise InputError(str(exc).replace("events:", f"{events_file}:", 1).replace("plan file:", f"{plan_file or 'plan'}:", 1)) from None
+        raise InputError(_name_sources(str(exc), {"events:": f"{events_file}:",
+                                                  "plan file:": f"{plan_file or 'plan'}:"})) from None
     with _busy(f"flying {runs} run{'s' if runs > 1 else ''}", quiet):  # progress on stderr (see _busy)
         summaries = run_many(jobs, scheduler)
     agg = aggregate(summaries)
@@ -681,6 +682,14 @@ def simulate(
         sys.stdout.write(json.dumps({"aggregate": agg, "runs": summaries}, sort_keys=True, default=str) + "\n")
         return
     _print_simulation(summaries, agg, out_dir)
+
+
+def _name_sources(text: str, names: dict[str, str]) -> str:
+    """Every line of an error that starts with a placeholder (``plan file:``) names the real file."""
+    def one(line: str) -> str:
+        return next((names[k] + line[len(k):] for k in names if line.startswith(k)), line)
+
+    return "\n".join(one(line) for line in text.splitlines())
 
 
 def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
