@@ -354,3 +354,18 @@ def test_commands_refuse_a_tampered_plan_naming_the_file_on_every_line(run, tmp_
         assert res.returncode == BAD_INPUT and len(lines) >= 2 and "Traceback" not in res.stderr, (args[0], res.stderr)
         assert all(line.startswith(f"error: {plan}: ") for line in lines), (args[0], res.stderr)
         assert f"plan.robots.{ri}.sensed_legs" in res.stderr
+
+
+def test_a_late_best_effort_prints_no_departure_before_the_turn(tmp_path):
+    """ERR only after the TRT: the points of no return past which no robot is back by the TRT say so, instead
+    of a 'leave by' step before the robot even gets there."""
+    import re
+
+    path = tmp_path / "late.yaml"
+    path.write_text(MISSION.replace("trt_s: 1000", "trt_s: 200"))
+    res = _run("plan", path, "--quiet")
+    text = " ".join(res.stdout.split())
+    assert res.returncode == 3, res.stderr
+    pairs = re.findall(r"(\d+) epochs in cell \[\d+, \d+\] \(leave by (\d+) epochs\)", text)
+    assert pairs and all(int(late) >= int(t) for t, late in pairs), text
+    assert "(too late to be back by TRT with the reserve)" in text

@@ -173,7 +173,8 @@ def _print_return(result) -> None:
               f"{_clock(t0, p.trt_epochs * p.epoch_s)}) with >= {low:.0f} % charge"
               + (f", after {swaps} battery swap(s)" if swaps else ""))
     for r in plan.routes:
-        turns = "; ".join(f"{p.span(t)} in cell {list(divmod(c, p.grid.cols))} (leave by {p.span(late)})"
+        turns = "; ".join(f"{p.span(t)} in cell {list(divmod(c, p.grid.cols))} "
+                          + (f"(leave by {p.span(late)})" if late >= t else "(too late to be back by TRT with the reserve)")
                           for t, c, late in r.no_return)
         out.print(f"  {_u(r.robot_id)}: turns for home at {turns}")
 
