@@ -199,3 +199,23 @@ def test_a_footprint_over_the_whole_area_but_the_start_is_answered_with_the_reas
                        text=True)
     assert r.returncode == 3, r.stderr
     assert "only 4 of 25 explorable cells can be reached" in r.stdout + r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("base", [{"base_station": {"cell": [2, 2]}}, {"start": {"cell": [2, 2]}}])
+def test_a_blocked_base_of_return_base_names_the_base_field(base):
+    """``return: base`` with the base station (or the start standing for it) in a no-go zone: the field to
+    fix is the base, not a made-up 'return.to: base (...)'."""
+    gas = {"name": "gas", "reason": "gas leak", "xy_m": SQ(20, 20, 30, 30)}
+    msg = _refused(zones={"areas": [gas]}, **{"return": "base"}, **base)
+    field = next(iter(base))
+    assert f"field '{field}': cell [2, 2] is blocked: in no-go zone 'gas'" in msg, msg
+
+
+def test_an_area_explored_from_its_edge_that_a_no_go_zone_covers_is_noted():
+    m = parse_mission(mission_dict(zones={"areas": [EDGE, {"name": "gas", "reason": "gas leak",
+                                                           "xy_m": SQ(15, 15, 35, 35)}]}), source=SRC)
+    grid, report = build_grid(m)
+    notes = [n for n in report.notes if "explored from its edge, but none of its cells is left" in n]
+    assert notes == [f"zone 'collapsed' (zones.areas.0): explored from its edge, but none of its cells is left to "
+                     "explore (no-go zones, obstacles or the outside of the area cover them all); it changes nothing"]
+    assert not any(z.from_edge and (z.cells & ~grid.blocked).any() for z in grid.zones)

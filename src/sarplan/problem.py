@@ -337,7 +337,7 @@ def finish_fields(mission: Mission, grid: Grid, keys: tuple[str, ...], members) 
     if rule.to == "base":
         spec = mission.spec
         point, name = (spec.base_station, "base_station") if spec.base_station else (spec.start, "start")
-        depots = [resolve_cell(mission, grid, point, f"return.to: base ({name})")]
+        depots = [resolve_cell(mission, grid, point, name)]  # the field to fix: the base station (or start)
     else:
         depots = [resolve_cell(mission, grid, p, f"return.to.{i}") for i, p in enumerate(rule.to)]
     out["depots"] = tuple(sorted(set(depots)))

@@ -96,9 +96,18 @@ def apply_zones(mission, grid: Grid, report: TerrainReport | None) -> tuple[Grid
                  f"{int(typed.sum())} open cell(s) passable only to some robot types"
                  + (f", {int(edge.sum())} cell(s) explored from their edge ({reopened} of them footprint cells "
                     "the buildings had blocked)" if edge.any() else "") + " (docs/zones.md)")
+    notes += _swallowed(zones, edge)
     grid = replace(grid, blocked=reason != BLOCK_FREE, block_reason=reason, zones=tuple(zones))
     _check_edge_points(mission, grid)
     return grid, _with_notes(report, notes)
+
+
+def _swallowed(zones, edge: np.ndarray) -> list[str]:
+    """Notes for the areas explored from their edge none of whose cells is left to explore (a no-go zone,
+    an obstacle or the outside of the area covers them all)."""
+    return [f"zone {z.name!r} ({z.source}): explored from its edge, but none of its cells is left to explore "
+            "(no-go zones, obstacles or the outside of the area cover them all); it changes nothing"
+            for z in zones if z.from_edge and not (z.cells & edge).any()]
 
 
 def _union(zones, pick, grid: Grid) -> np.ndarray:
