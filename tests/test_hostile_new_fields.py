@@ -219,3 +219,20 @@ def test_an_area_explored_from_its_edge_that_a_no_go_zone_covers_is_noted():
     assert notes == [f"zone 'collapsed' (zones.areas.0): explored from its edge, but none of its cells is left to "
                      "explore (no-go zones, obstacles or the outside of the area cover them all); it changes nothing"]
     assert not any(z.from_edge and (z.cells & ~grid.blocked).any() for z in grid.zones)
+
+
+@pytest.mark.parametrize("where", ["folder", "under a file"])
+def test_calibrate_refuses_an_unwritable_out_before_its_reference_runs(tmp_path, where):
+    """``sarplan physics PROFILE --calibrate --out`` a folder, or below a file: exit 2 at once (it failed
+    with an internal error after minutes of engine runs)."""
+    import subprocess
+    import sys
+    import time
+
+    (tmp_path / "f.yaml").write_text("x")
+    out = tmp_path if where == "folder" else tmp_path / "f.yaml" / "p.yaml"
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "physics", "wheeled", "--calibrate", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.startswith(f"error: --out {out}") and "Traceback" not in r.stderr, r.stderr
+    assert time.perf_counter() - t0 < 30  # refused before the engine runs

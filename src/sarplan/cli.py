@@ -827,18 +827,34 @@ def _print_physics(res, tot: dict, written: list[Path]) -> None:
         out.print(f"wrote {_u(p)}")
 
 
+def _check_out_file(path: Path, option: str) -> None:
+    """InputError unless ``path`` can be written as a file: not a folder, in a folder that exists or can be made
+    and that we may write into."""
+    if str(path).strip() == "":
+        raise InputError(f"{option}: the file name is empty")
+    if path.is_dir():
+        raise InputError(f"{option} {path}: is a folder, give a file name (e.g. {path / 'profile.yaml'})")
+    folder = next((q for q in [path.parent, *path.parent.parents] if q.exists()), Path("."))
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {path}: cannot write into {folder}")
+
+
 def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: bool, quiet: bool = False) -> None:
     from sarplan.physics.calibrate import calibrate, write_calibrated
     from sarplan.profiles import load_profile
 
     profile = load_profile(target)
+    path = out_file or Path(f"{profile.name}-calibrated.yaml")
+    _check_out_file(path, "--out")  # before the minutes of reference runs, not after
     try:
         with _busy("calibrating against reference runs in the MuJoCo engine", quiet):
             fit = calibrate(profile, engine=engine)
     except ValueError as exc:
         raise InputError(f"{target}: {exc}") from None
-    path = out_file or Path(f"{profile.name}-calibrated.yaml")
-    write_calibrated(profile, fit, engine, target, path)
+    try:
+        write_calibrated(profile, fit, engine, target, path)
+    except OSError as exc:
+        raise InputError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
     if as_json:
         sys.stdout.write(json.dumps({"profile": str(path), "mu": fit.mu, "efficiency": fit.efficiency,
                                      "flat_J_per_m": fit.rolling_J_per_m, "motor_power_W": fit.motor_power_W,
