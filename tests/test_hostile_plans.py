@@ -20,6 +20,7 @@ import sys
 import pytest
 
 import test_plan_tampering as T
+from test_report_html import browser  # noqa: F401  (the headless browser fixture)
 
 INVALID, BAD_INPUT = T.INVALID, T.BAD_INPUT
 MISSION = """name: edge-bays
@@ -369,3 +370,27 @@ def test_a_late_best_effort_prints_no_departure_before_the_turn(tmp_path):
     pairs = re.findall(r"(\d+) epochs in cell \[\d+, \d+\] \(leave by (\d+) epochs\)", text)
     assert pairs and all(int(late) >= int(t) for t, late in pairs), text
     assert "(too late to be back by TRT with the reserve)" in text
+
+
+
+def test_the_report_page_slides_to_the_last_return_and_outlines_the_edge_zone(run, browser):
+    """The page's slider ended at the mission end, with the robots still out; it now runs to the last
+    robot's return (``end_epochs``), the coverage staying the mission's, and the area explored from its
+    edge is outlined."""
+    from test_report_html import _errors, _slide
+
+    _, out, doc, _ = run
+    plan = doc["plan"]
+    browser.get((out / "report.html").as_uri())
+    assert _errors(browser) == []
+    find = lambda i: browser.find_element("id", i)  # noqa: E731
+    slider, label = find("time"), find("coverage-label")
+    _slide(browser, slider, int(slider.get_attribute("max")))
+    assert find("time-label").text == f"t = {plan['end_epochs'] * doc['summary']['step_s']:.1f} s"
+    assert int(label.get_attribute("data-step")) == plan["mission_epochs"]
+    assert int(label.get_attribute("data-cells")) == plan["coverage"][-1]
+    dots = browser.execute_script("return Array.from(document.querySelectorAll('#map circle'))"
+                                  ".map(c => [Number(c.getAttribute('cx')), Number(c.getAttribute('cy'))])")
+    assert dots and all(abs(x - 5) < 1e-6 and abs(y - 5) < 1e-6 for x, y in dots)  # every robot home at the base
+    assert browser.execute_script("return document.querySelectorAll('#map rect.zone-1').length") == 1
+    assert "explored from its edge" in browser.find_element("css selector", "p.legend").text

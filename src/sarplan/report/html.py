@@ -55,6 +55,10 @@ for (let i = 0; i < D.grid.rows * D.grid.cols; i++) {
     height: D.grid.cell, fill: '#43a047', 'fill-opacity': 0.45, visibility: 'hidden'}, cellLayer)]);
 }
 const lw = Math.max(W, H) / 250;
+const ZONE_STROKE = {1: '#7b1fa2', 2: '#ef6c00'};  // explored from its edge; passable only to some robot types
+D.zones.forEach(function(z, i){ if (!z) return; const r = Math.floor(i / D.grid.cols), c = i % D.grid.cols;
+  el('rect', {x: c * D.grid.cell, y: r * D.grid.cell, width: D.grid.cell, height: D.grid.cell, fill: 'none',
+    stroke: ZONE_STROKE[z], 'stroke-width': lw / 2, 'stroke-dasharray': lw + ',' + lw, 'class': 'zone-' + z}, flip); });
 const robots = D.robots.map(function(rb){
   const line = el('polyline', {fill: 'none', stroke: rb.colour, 'stroke-width': lw, 'stroke-linejoin': 'round'}, flip);
   const dot = el('circle', {r: lw * 2.2, fill: rb.colour, stroke: '#000', 'stroke-width': lw / 3}, flip);
@@ -74,18 +78,25 @@ function at(rb, t){  // position and the points passed at time t (linear between
 const slider = document.getElementById('time'), tl = document.getElementById('time-label'),
       cl = document.getElementById('coverage-label');
 function show(){
-  const step = Math.min(Number(slider.value) * D.slider_every, D.mission_steps), t = step * D.step_s;
+  const step = Math.min(Number(slider.value) * D.slider_every, D.end_steps), t = step * D.step_s;
   for (const c of cells) c[1].setAttribute('visibility', c[0] <= step ? 'visible' : 'hidden');
   for (const r of robots) { const p = at(r.rb, t); r.line.setAttribute('points', p.map(q => q.join(',')).join(' '));
     const e = p[p.length - 1]; r.dot.setAttribute('cx', e[0]); r.dot.setAttribute('cy', e[1]); }
-  const n = D.coverage[step];
+  const k = Math.min(step, D.mission_steps), n = D.coverage[k];  // after the mission end: the way home
   tl.textContent = 't = ' + t.toFixed(1) + ' s';
-  cl.dataset.cells = n; cl.dataset.step = step;
+  cl.dataset.cells = n; cl.dataset.step = k;
   cl.textContent = 'explored ' + n + ' of ' + D.basis_cells + ' cells (' + (100 * n / D.basis_cells).toFixed(1) + ' %)';
 }
 slider.addEventListener('input', show); show();
 })();
 """
+
+
+def _zone_legend(grid) -> str:
+    kinds = {1 if z.from_edge else 2 for z in grid.zones if not z.no_go}
+    names = {1: ("#7b1fa2", "explored from its edge"), 2: ("#ef6c00", "passable only to some robot types")}
+    return "".join(f'<span><i style="border:2px dashed {names[k][0]};background:none"></i>{names[k][1]}</span>'
+                   for k in sorted(kinds))
 
 
 def _e(text) -> str:
@@ -117,14 +128,15 @@ def _data(view) -> dict:
     grid, plan = view.grid, view.plan
     x0, y0 = grid.origin_xy
     rgb = colours(len(view.samples.robots))
-    steps = plan.mission_epochs
+    steps = plan.end  # the slider runs to the last robot's return (return plans), else the mission end
     return {
         "grid": {"rows": grid.rows, "cols": grid.cols, "cell": grid.cell_size_m,
                  "blocked": grid.blocked.reshape(-1).astype(int).tolist()},
         "explored_step": plan.explored_epoch.tolist(),
         "coverage": plan.coverage.tolist(),
         "basis_cells": max(plan.n_explorable, 1),
-        "mission_steps": steps,
+        "mission_steps": plan.mission_epochs,
+        "end_steps": steps,
         "step_s": view.step_s,
         "slider_every": max(1, -(-steps // MAX_SLIDER_STEPS)),
         "robots": [{"id": rs.robot_id, "colour": "#%02x%02x%02x" % tuple(int(255 * v) for v in c[:3]),
@@ -133,7 +145,20 @@ def _data(view) -> dict:
         "starts": [list(p) for p in dict.fromkeys(view.start_xy)],
         "base": list(view.base_xy),
         "hillshade": _hillshade_uri(grid),
+        "zones": _zone_codes(grid),
     }
+
+
+def _zone_codes(grid) -> list[int]:
+    """Per cell: 1 in an area explored from its edge, 2 passable only to some robot types, else 0 (no-go
+    zones block their cells, drawn as blocked)."""
+    import numpy as np
+
+    code = np.zeros(grid.n_cells, dtype=int)
+    for z in grid.zones:
+        if not z.no_go:
+            code[(z.cells.reshape(-1) & ~grid.blocked.reshape(-1)) & (code == 0)] = 1 if z.from_edge else 2
+    return code.tolist()
 
 
 def _answer(s: dict) -> str:
@@ -202,7 +227,7 @@ def report_html(view, plots_dir) -> str:
     data = json.dumps(_data(view), allow_nan=False, separators=(",", ":")).replace("</", "<\\/")
     legend = "".join(f'<span><i style="background:{r["colour"]}"></i>{_e(r["id"])}</span>'
                      for r in _data_robots_legend(view))
-    last = -(-view.plan.mission_epochs // max(1, -(-view.plan.mission_epochs // MAX_SLIDER_STEPS)))
+    last = -(-view.plan.end // max(1, -(-view.plan.end // MAX_SLIDER_STEPS)))
     plots = "".join(f'<p><img class="plot" alt="{_e(alt)}" src="{_data_uri(plots_dir / name, "image/svg+xml")}"></p>'
                     for name, alt in (("coverage.svg", "explored area over time"),
                                       ("robot_curves.svg", "per robot speed, elevation, energy and battery")))
@@ -219,7 +244,7 @@ def report_html(view, plots_dir) -> str:
 <svg id="map" xmlns="http://www.w3.org/2000/svg" role="img" aria-label="map of the paths"></svg>
 <p class="legend">{legend}<span><i style="background:#43a047;opacity:.5"></i>explored by then</span>
 <span><i style="background:#5b3a29"></i>blocked</span><span><i style="background:gold"></i>start</span>
-<span><i style="background:red"></i>base station</span></p>
+<span><i style="background:red"></i>base station</span>{_zone_legend(view.grid)}</p>
 <p class="small">North is up (grid north of the planning CRS); the map is {s['grid']['cols'] * s['grid']['cell_size_m']:g} m
 wide.</p>
 <h2>Curves</h2>
