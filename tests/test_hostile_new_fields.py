@@ -236,3 +236,21 @@ def test_calibrate_refuses_an_unwritable_out_before_its_reference_runs(tmp_path,
                        capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.startswith(f"error: --out {out}") and "Traceback" not in r.stderr, r.stderr
     assert time.perf_counter() - t0 < 30  # refused before the engine runs
+
+
+def test_robots_that_cannot_reach_a_depot_are_named_in_a_note():
+    """A no-go wall between the start and the only depot: the answer's reason speaks of round trips;
+    a note says which robots cannot get home at all, and from where."""
+    from sarplan.fleet import plan_mission
+    from sarplan.report import summary
+
+    wall = {"name": "wall", "reason": "collapsed wall", "xy_m": SQ(30, 0, 40, 50)}
+    m = parse_mission(mission_dict(tfs=2, zones={"areas": [wall]}, solver={"work_limit": 1},
+                                   **{"return": {"to": [{"cell": [0, 4]}], "swap_s": 30}}), source=SRC)
+    s = summary(plan_mission(m))
+    assert not s["feasible"]
+    assert "return: no depot can be reached from the start of wheeled-1 (cell [0, 0]), wheeled-2 (cell [0, 0]) " \
+           "(the way is closed): no plan can send them and bring them back (docs/return.md)" in s["notes"], s["notes"]
+    ok = summary(plan_mission(parse_mission(mission_dict(tfs=2, solver={"work_limit": 1},
+                                                         **{"return": {"to": [{"cell": [0, 4]}]}}), source=SRC)))
+    assert not any(n.startswith("return: no depot") for n in ok["notes"])

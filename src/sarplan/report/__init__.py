@@ -195,7 +195,26 @@ def _notes(result: MissionResult) -> list[str]:
         else:
             notes.append(f"{cut_off} of {explorable} explorable cells cannot be reached from the start; ERR is a "
                          f"share of the {result.reachable_cells} reachable ones (conventions.err_of: reachable)")
-    return notes
+    return notes + _homeless_note(result)
+
+
+def _homeless_note(result: MissionResult) -> list[str]:
+    """Return plans: the robots that cannot reach any depot from their start (no plan can send them)."""
+    from sarplan.costs import epochs_from
+
+    entries = [e for e in (*result.tried, result.best_effort, result.max_coverage) if e is not None]
+    robots = {r.robot_id: (e.problem, r) for e in entries for r in e.problem.robots}
+    stuck = []
+    for rid, (problem, r) in robots.items():
+        if problem.returns and problem.depots and r.start_cell not in problem.depots:
+            steps = epochs_from(problem.costs[r.profile], problem.grid.n_cells, r.start_cell)
+            if not np.isfinite(steps[list(problem.depots)]).any():
+                stuck.append(f"{rid} (cell {list(problem.grid.row_col(r.start_cell))})")
+    if not stuck:
+        return []
+    them = "it" if len(stuck) == 1 else "them"
+    return [f"return: no depot can be reached from the start of {', '.join(stuck[:6])}{' ...' if len(stuck) > 6 else ''} "
+            f"(the way is closed): no plan can send {them} and bring {them} back (docs/return.md)"]
 
 
 def plan_document(result: MissionResult) -> dict:
