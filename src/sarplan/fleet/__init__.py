@@ -393,24 +393,32 @@ def _answered_by(result: MissionResult, entry: FleetSizeResult, trt: int) -> Non
 
 
 def _coverage_meets_err(problem: Problem, most: FleetSizeResult | None, seed: int) -> FleetSizeResult | None:
-    """When the most-coverage plan explores ERR's cells by the horizon (TRT), the same greedy walks cut at
-    ERR: a plan of the mission (a most-coverage plan must not claim more cells than ERR needs)."""
+    """When the most-coverage plan explores ERR's cells by the horizon (TRT), a plan of the mission cut at ERR
+    (a most-coverage plan must not claim more cells than ERR needs): its own routes re-assembled, else the
+    greedy covering walks that found it, replayed as ``_greedy_coverage`` drew them."""
     if most is None or int(most.outcome.plan.coverage[-1]) < problem.required_cells:
         return None
-    rng, info = random.Random(seed), SolveInfo(Status.FEASIBLE, "constructive", None, 0.0)
-    wide = replace(problem, required_cells=int(most.outcome.plan.coverage[-1]))
-    for run in range(COVERAGE_RUNS):
-        plan = assemble_plan(problem, greedy_walks(wide, problem.horizon_epochs, rng, noise=0.0 if run == 0 else 1.0),
-                             info)
+    info = SolveInfo(Status.FEASIBLE, "constructive", None, 0.0)
+    for raw in _covering_routes(problem, most.outcome.plan, seed):
+        plan = assemble_plan(problem, raw, info)
         if plan.meets_err and plan.done_by(problem.horizon_epochs) and battery_ok(problem, plan):
             bound = lower_bound(problem).lower_bound_epochs
             status = Status.OPTIMAL if bound == plan.mission_epochs else Status.FEASIBLE
-            reason = "" if status is Status.OPTIMAL else \
-                f"greedy covering walks; mission time is at least {problem.span(bound)}" if bound is not None else ""
+            reason = f"covering walks; mission time is at least {problem.span(bound)}" \
+                if status is Status.FEASIBLE and bound is not None else ""
             out = SolveOutcome(status, plan, bound, 0.0, reason, "constructive")
             check_plan(problem, out)
             return FleetSizeResult(len(problem.robots), problem, out)
     return None
+
+
+def _covering_routes(problem: Problem, plan: Plan, seed: int):
+    """Raw routes to cut at ERR: the plan's own, then the greedy walks of ``_greedy_coverage`` in its order."""
+    yield legs_of(plan)
+    wide = replace(problem, required_cells=max(1, int(coverage_upper_bound(problem, problem.horizon_epochs).max())))
+    rng = random.Random(seed)
+    for run in range(COVERAGE_RUNS):
+        yield greedy_walks(wide, problem.horizon_epochs, rng, noise=0.0 if run == 0 else 1.0)
 
 
 def most_coverage(problem: Problem, options: SolverOptions, deadline: float,
