@@ -103,7 +103,8 @@ def test_new_profile_overrides_name_the_mission_and_the_override(field, value):
 def test_borderline_new_values_are_accepted():
     ok = parse_mission(_mission_with("zones.areas.0.sensing_range_m", ZONES, limits.MAX_SENSING_RANGE_M))
     assert ok.spec.zones.areas[0].sensing_range_m == limits.MAX_SENSING_RANGE_M
-    assert parse_mission(_mission_with("return.capacity", BAYS, limits.MAX_BAYS)).spec.finish.capacity == limits.MAX_BAYS
+    bays = parse_mission(_mission_with("return.capacity", BAYS, limits.MAX_BAYS)).spec.finish.capacity
+    assert bays == limits.MAX_BAYS
     p = _profile("wheeled")
     p.update(max_tilt_deg=60, max_attitude_deg=90, move_overhead_s=limits.MAX_DWELL_S)
     p["motion"]["side_slip"] = 0

@@ -225,15 +225,19 @@ def test_report_and_exports_follow_swaps_and_edge_sensing(run, tmp_path):
     res = _run("report", out, "--mission", mission, "--quiet")
     assert res.returncode == 0, res.stderr
     plan = plan_from_document(read_plan_document((out / "plan.json").read_text(), "plan.json"))
-    for k, route in enumerate(plan.routes):
+    sensing = 0
+    for route in plan.routes:
         spent = spent_J(route)
         assert spent[-1] == pytest.approx(route.energy_J, abs=1e-6)
         assert (spent[1:] >= spent[:-1] - 1e-9).all()  # no regeneration on flat ground: never falls
         table = list(csv.DictReader((out / "robots" / f"{route.robot_id}.waypoints.csv").open()))
-        swaps = [g for g in route.legs if g.swap]
-        assert sum(row["action"] == "swap" for row in table) == len(swaps) > 0
-        senses = [g for g in route.legs if g.sensed and not g.explores]
-        assert all(table[1 + route.legs.index(g)]["action"] == "explore" for g in senses)
+        actions = [row["action"] for row in table[1:1 + len(route.legs)]]  # row 0 is the start
+        assert [a == "swap" for a in actions] == [g.swap for g in route.legs] and "swap" in actions
+        for g, a in zip(route.legs, actions):
+            if g.sensed:
+                sensing += 1
+                assert a == "explore", (g, a)
+    assert sensing > 0
     # the samples every plot and export reads (robot curves, the KML's "kJ spent") end at the plan's energy
     from sarplan.grid import build_grid
     from sarplan.mission import load_mission

@@ -158,6 +158,9 @@ def _clock(t0, seconds: float) -> str:
     return f" ({t:%H:%M}{'' if t.date() == t0.date() else f' on {t:%Y-%m-%d}'})"
 
 
+TOO_LATE = "(too late to be back by TRT with the reserve)"  # a point of no return past its latest departure
+
+
 def _print_return(result) -> None:
     """Return plans: when the robots are back, the charge they keep, and where each turns for home."""
     answer = result.chosen  # the answer, else the best effort shown
@@ -174,7 +177,7 @@ def _print_return(result) -> None:
               + (f", after {swaps} battery swap(s)" if swaps else ""))
     for r in plan.routes:
         turns = "; ".join(f"{p.span(t)} in cell {list(divmod(c, p.grid.cols))} "
-                          + (f"(leave by {p.span(late)})" if late >= t else "(too late to be back by TRT with the reserve)")
+                          + (f"(leave by {p.span(late)})" if late >= t else TOO_LATE)
                           for t, c, late in r.no_return)
         out.print(f"  {_u(r.robot_id)}: turns for home at {turns}")
 

@@ -212,9 +212,9 @@ def _homeless_note(result: MissionResult) -> list[str]:
                 stuck.append(f"{rid} (cell {list(problem.grid.row_col(r.start_cell))})")
     if not stuck:
         return []
-    them = "it" if len(stuck) == 1 else "them"
-    return [f"return: no depot can be reached from the start of {', '.join(stuck[:6])}{' ...' if len(stuck) > 6 else ''} "
-            f"(the way is closed): no plan can send {them} and bring {them} back (docs/return.md)"]
+    them, names = "it" if len(stuck) == 1 else "them", ", ".join(stuck[:6]) + (" ..." if len(stuck) > 6 else "")
+    return [f"return: no depot can be reached from the start of {names} (the way is closed): no plan can send "
+            f"{them} and bring {them} back (docs/return.md)"]
 
 
 def plan_document(result: MissionResult) -> dict:

@@ -195,9 +195,10 @@ def _rasterise(shape: _Shape, grid: Grid, known: set[str]) -> Zone | None:
             return None  # tagged ground near the area, not in it
         box = shapely.box(0, 0, grid.cols * grid.cell_size_m, grid.rows * grid.cell_size_m)
         if not cells.any() and shapely.area(shapely.intersection(shape.geometry, box)) > 0:
+            area = shapely.area(shape.geometry)
             raise InputError(f"{shape.where}: field '{shape.field}': the zone closes no cell: it overlaps none "
-                             f"by more than {ZONE_OVERLAP_TOL:g} of the cell's area ({shapely.area(shape.geometry):.3g} "
-                             "m^2 in all); draw it round the ground it closes")
+                             f"by more than {ZONE_OVERLAP_TOL:g} of the cell's area ({area:.3g} m^2 in all); "
+                             "draw it round the ground it closes")
         x0, y0, x1, y1 = shape.geometry.bounds
         raise InputError(f"{shape.where}: field '{shape.field}': the zone lies outside the area (its bounds "
                          f"x {x0:.1f} .. {x1:.1f} m, y {y0:.1f} .. {y1:.1f} m from the grid's south-west corner; "
