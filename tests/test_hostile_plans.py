@@ -398,3 +398,25 @@ def test_the_report_page_slides_to_the_last_return_and_outlines_the_edge_zone(ru
     assert dots and all(abs(x - 5) < 1e-6 and abs(y - 5) < 1e-6 for x, y in dots)  # every robot home at the base
     assert browser.execute_script("return document.querySelectorAll('#map rect.zone-1').length") == 1
     assert "explored from its edge" in browser.find_element("css selector", "p.legend").text
+
+
+def test_a_large_fleets_map_legend_stays_inside_the_picture(tmp_path):
+    """Twelve robots, three kinds of zone, two depots: the legend below the map takes more columns rather
+    than running off the bottom of the 800 x 800 picture."""
+    path = tmp_path / "many.yaml"
+    path.write_text(MISSION.replace("tfs: 2", "tfs: 12").replace("err_percent: 84", "err_percent: 90")
+                    .replace("trt_s: 1000", "trt_s: 120").replace("area: {width_m: 50, height_m: 50",
+                                                                  "area: {width_m: 100, height_m: 100")
+                    .replace("return: {to: base, swap_s: 30, capacity: 1}",
+                             "return: {to: [{cell: [0, 0]}, {cell: [9, 9]}], swap_s: 30}")
+                    .replace("zones:\n  areas:\n", "zones:\n  areas:\n"
+                             "    - {name: s, reason: steps, passable_to: [quadruped], xy_m: [[0, 80], [20, 80], "
+                             "[20, 100], [0, 100]]}\n"
+                             "    - {name: g, reason: gas, xy_m: [[80, 0], [100, 0], [100, 20], [80, 20]]}\n"))
+    res = _run("plan", path, "--out", tmp_path / "out", "--quiet")
+    assert res.returncode in (0, 3), res.stderr
+    fig = _map_of(path, tmp_path / "out")
+    labels, below = _legend(fig)
+    box, whole = fig.axes[0].get_legend().get_window_extent(), fig.bbox
+    assert len(labels) >= 17 and below
+    assert box.y0 >= whole.y0 and box.x0 >= whole.x0 and box.x1 <= whole.x1, (box, whole)

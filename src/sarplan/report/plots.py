@@ -32,7 +32,8 @@ DPI = 100
 COVERAGE_SIZE_IN = (8.0, 4.5)  # 800 x 450 px
 MAP_SIZE_IN = (8.0, 8.0)  # 800 x 800 px
 MAP_LEGEND_BELOW = -0.085  # the map legend's top, in axes heights below the map (under the x label)
-MAP_LEGEND_COLUMNS = 4
+MAP_LEGEND_COLUMNS = 4  # at least; more when the rows would not fit
+MAP_LEGEND_ROWS = 4  # at most: the room between the x label and the footnote
 CURVES_WIDTH_IN, CURVES_PANEL_IN = 8.0, 2.2
 CURVES_LEGEND_ROOM = 1.35  # the speed panel's height over the top speed: the robots' legend sits above the lines
 MAX_LABELS = 12  # numbered waypoints per robot on the map (every n-th when there are more)
@@ -293,7 +294,11 @@ def map_figure(view):
     if im is not None:
         fig.colorbar(im, ax=ax, shrink=0.7, pad=0.02, label="time the cell is explored (s)")
     # below the map, not on it: a legend inside the axes hid the paths and cells under it
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, MAP_LEGEND_BELOW), ncol=MAP_LEGEND_COLUMNS, fontsize=7,
+    # (at most MAP_LEGEND_ROWS rows, so that a large fleet stays inside the picture: more columns, smaller text)
+    n = len(ax.get_legend_handles_labels()[1])
+    cols = max(MAP_LEGEND_COLUMNS, -(-n // MAP_LEGEND_ROWS))
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, MAP_LEGEND_BELOW), ncol=cols,
+              fontsize=7 if cols <= MAP_LEGEND_COLUMNS else 6 if cols <= MAP_LEGEND_COLUMNS + 1 else 5,
               frameon=False, markerscale=0.6)
     answer = _label(s["fleet_size"]) if s["feasible"] else "best effort (goal not met)"
     ax.set_title(f"{view.name}: {answer}\nnumbered markers: order of the places each robot visits", fontsize=10)
