@@ -203,7 +203,9 @@ def test_time_limit_is_the_whole_runs_not_each_fleet_sizes():
     t0 = time.perf_counter()
     r = plan_mission(m, SolverOptions(time_limit_s=2.0), solver=uses_all_its_time)
     wall = time.perf_counter() - t0
-    assert r.verdict == "undecided" and [e.fleet_size for e in r.tried] == [1, 2, 3, 4, 5, 6]
+    assert [e.fleet_size for e in r.tried] == [1, 2, 3, 4, 5, 6]
+    # no search found a plan; the most-coverage walks meet ERR by TRT, so they answer (cut at ERR)
+    assert r.verdict == "feasible" and r.answer.outcome.method == "constructive"
     assert len(calls) >= 6 and wall < 2.0 + 2.0
 
 
