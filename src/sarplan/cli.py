@@ -158,6 +158,9 @@ def _clock(t0, seconds: float) -> str:
     return f" ({t:%H:%M}{'' if t.date() == t0.date() else f' on {t:%Y-%m-%d}'})"
 
 
+TOO_LATE = "(too late to be back by TRT with the reserve)"  # a point of no return past its latest departure
+
+
 def _print_return(result) -> None:
     """Return plans: when the robots are back, the charge they keep, and where each turns for home."""
     answer = result.chosen  # the answer, else the best effort shown
@@ -173,7 +176,8 @@ def _print_return(result) -> None:
               f"{_clock(t0, p.trt_epochs * p.epoch_s)}) with >= {low:.0f} % charge"
               + (f", after {swaps} battery swap(s)" if swaps else ""))
     for r in plan.routes:
-        turns = "; ".join(f"{p.span(t)} in cell {list(divmod(c, p.grid.cols))} (leave by {p.span(late)})"
+        turns = "; ".join(f"{p.span(t)} in cell {list(divmod(c, p.grid.cols))} "
+                          + (f"(leave by {p.span(late)})" if late >= t else TOO_LATE)
                           for t, c, late in r.no_return)
         out.print(f"  {_u(r.robot_id)}: turns for home at {turns}")
 
@@ -664,7 +668,8 @@ def simulate(
     try:
         load_inputs(jobs[0])  # bad input is reported here, once, naming the file and field
     except InputError as exc:
-        raise InputError(str(exc).replace("events:", f"{events_file}:", 1).replace("plan file:", f"{plan_file or 'plan'}:", 1)) from None
+        raise InputError(_name_sources(str(exc), {"events:": f"{events_file}:",
+                                                  "plan file:": f"{plan_file or 'plan'}:"})) from None
     with _busy(f"flying {runs} run{'s' if runs > 1 else ''}", quiet):  # progress on stderr (see _busy)
         summaries = run_many(jobs, scheduler)
     agg = aggregate(summaries)
@@ -681,6 +686,14 @@ def simulate(
         sys.stdout.write(json.dumps({"aggregate": agg, "runs": summaries}, sort_keys=True, default=str) + "\n")
         return
     _print_simulation(summaries, agg, out_dir)
+
+
+def _name_sources(text: str, names: dict[str, str]) -> str:
+    """Every line of an error that starts with a placeholder (``plan file:``) names the real file."""
+    def one(line: str) -> str:
+        return next((names[k] + line[len(k):] for k in names if line.startswith(k)), line)
+
+    return "\n".join(one(line) for line in text.splitlines())
 
 
 def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
@@ -817,18 +830,34 @@ def _print_physics(res, tot: dict, written: list[Path]) -> None:
         out.print(f"wrote {_u(p)}")
 
 
+def _check_out_file(path: Path, option: str) -> None:
+    """InputError unless ``path`` can be written as a file: not a folder, in a folder that exists or can be made
+    and that we may write into."""
+    if str(path).strip() == "":
+        raise InputError(f"{option}: the file name is empty")
+    if path.is_dir():
+        raise InputError(f"{option} {path}: is a folder, give a file name (e.g. {path / 'profile.yaml'})")
+    folder = next((q for q in [path.parent, *path.parent.parents] if q.exists()), Path("."))
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {path}: cannot write into {folder}")
+
+
 def _physics_calibrate(target: str, out_file: Optional[Path], engine, as_json: bool, quiet: bool = False) -> None:
     from sarplan.physics.calibrate import calibrate, write_calibrated
     from sarplan.profiles import load_profile
 
     profile = load_profile(target)
+    path = out_file or Path(f"{profile.name}-calibrated.yaml")
+    _check_out_file(path, "--out")  # before the minutes of reference runs, not after
     try:
         with _busy("calibrating against reference runs in the MuJoCo engine", quiet):
             fit = calibrate(profile, engine=engine)
     except ValueError as exc:
         raise InputError(f"{target}: {exc}") from None
-    path = out_file or Path(f"{profile.name}-calibrated.yaml")
-    write_calibrated(profile, fit, engine, target, path)
+    try:
+        write_calibrated(profile, fit, engine, target, path)
+    except OSError as exc:
+        raise InputError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
     if as_json:
         sys.stdout.write(json.dumps({"profile": str(path), "mu": fit.mu, "efficiency": fit.efficiency,
                                      "flat_J_per_m": fit.rolling_J_per_m, "motor_power_W": fit.motor_power_W,

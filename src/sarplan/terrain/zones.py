@@ -96,9 +96,18 @@ def apply_zones(mission, grid: Grid, report: TerrainReport | None) -> tuple[Grid
                  f"{int(typed.sum())} open cell(s) passable only to some robot types"
                  + (f", {int(edge.sum())} cell(s) explored from their edge ({reopened} of them footprint cells "
                     "the buildings had blocked)" if edge.any() else "") + " (docs/zones.md)")
+    notes += _swallowed(zones, edge)
     grid = replace(grid, blocked=reason != BLOCK_FREE, block_reason=reason, zones=tuple(zones))
     _check_edge_points(mission, grid)
     return grid, _with_notes(report, notes)
+
+
+def _swallowed(zones, edge: np.ndarray) -> list[str]:
+    """Notes for the areas explored from their edge none of whose cells is left to explore (a no-go zone,
+    an obstacle or the outside of the area covers them all)."""
+    return [f"zone {z.name!r} ({z.source}): explored from its edge, but none of its cells is left to explore "
+            "(no-go zones, obstacles or the outside of the area cover them all); it changes nothing"
+            for z in zones if z.from_edge and not (z.cells & edge).any()]
 
 
 def _union(zones, pick, grid: Grid) -> np.ndarray:
@@ -136,10 +145,17 @@ def _check_edge_points(mission, grid: Grid) -> None:
         points += [(f"return.to.{i}", p) for i, p in enumerate(to)]
     for field, point in points:
         rc = point_rc(mission, grid, point, field)
-        z = inside(grid, rc) and edge_zone_at(grid, rc)
-        if z:
-            raise InputError(f"{mission.source}: field '{field}': cell [{rc[0]}, {rc[1]}] is inside zone {z.name!r} "
-                             f"({z.reason}), an area explored from its edge, which no robot enters")
+        if inside(grid, rc):
+            refuse_edge_zone(mission, grid, rc, field)
+
+
+def refuse_edge_zone(mission, grid: Grid, rc: tuple[int, int], field: str) -> None:
+    """InputError when cell ``rc`` (of the mission field ``field``: a start, the base station, a
+    depot) lies in an area explored from its edge, which no robot enters."""
+    z = edge_zone_at(grid, rc)
+    if z is not None:
+        raise InputError(f"{mission.source}: field '{field}': cell [{rc[0]}, {rc[1]}] is inside zone {z.name!r} "
+                         f"({z.reason}), an area explored from its edge, which no robot enters")
 
 
 def edge_zone_at(grid: Grid, rc: tuple[int, int]) -> Zone | None:
@@ -177,6 +193,12 @@ def _rasterise(shape: _Shape, grid: Grid, known: set[str]) -> Zone | None:
     if not inside.any():
         if shape.from_osm:
             return None  # tagged ground near the area, not in it
+        box = shapely.box(0, 0, grid.cols * grid.cell_size_m, grid.rows * grid.cell_size_m)
+        if not cells.any() and shapely.area(shapely.intersection(shape.geometry, box)) > 0:
+            area = shapely.area(shape.geometry)
+            raise InputError(f"{shape.where}: field '{shape.field}': the zone closes no cell: it overlaps none "
+                             f"by more than {ZONE_OVERLAP_TOL:g} of the cell's area ({area:.3g} m^2 in all); "
+                             "draw it round the ground it closes")
         x0, y0, x1, y1 = shape.geometry.bounds
         raise InputError(f"{shape.where}: field '{shape.field}': the zone lies outside the area (its bounds "
                          f"x {x0:.1f} .. {x1:.1f} m, y {y0:.1f} .. {y1:.1f} m from the grid's south-west corner; "
