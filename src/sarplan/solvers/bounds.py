@@ -91,41 +91,113 @@ class _Prices:
     potential: np.ndarray  # (n_cells,) feasible potential P (J)
 
 
-_CACHE: dict[int, tuple[ArcCosts, list[_Prices], np.ndarray]] = {}
+@dataclass(frozen=True)
+class _Entries:
+    """Per profile and time potential: each cell's cheapest reduced entry and the potential
+    (module docstring, *Time potentials*); the first has the potential 0 (the plain entries)."""
+
+    steps: np.ndarray  # (n_cells,) cheapest reduced entry (steps; inf if no arc enters)
+    potential: np.ndarray  # (n_cells,) feasible time potential (steps)
+
+
+@dataclass(frozen=True)
+class _Tables:
+    """A profile's bound tables, kept with its cost table (``_tables_of``)."""
+
+    costs: ArcCosts  # kept alive so that its id stays its own
+    prices: list[_Prices]  # energy potentials
+    entry_ep: np.ndarray  # (n_cells,) quickest entry (bound durations; inf if no arc enters)
+    entries: list[_Entries]  # time potentials, the plain entries first
+
+
+_CACHE: dict[int, _Tables] = {}
+# time potentials lambda x elevation tried: these multiples of the median half climbing penalty
+# (steps per metre; module docstring); the plain entries (lambda = 0) are always kept
+TIME_POTENTIALS = (0.5, 1.0, 1.5)
+_EPS_STEPS = 1e-6  # slack against rounding in the reduced durations (steps)
 
 
 def _profile_prices(problem: Problem, costs: ArcCosts) -> tuple[list[_Prices], np.ndarray]:
     """Cell prices under a few feasible potentials, and the quickest entry epochs per cell."""
+    tab = _tables_of(problem, costs)
+    return tab.prices, tab.entry_ep
+
+
+def _time_entries(problem: Problem, costs: ArcCosts) -> list[_Entries]:
+    """Cheapest reduced entries under a few feasible time potentials, the plain entries first."""
+    return _tables_of(problem, costs).entries
+
+
+def _tables_of(problem: Problem, costs: ArcCosts) -> _Tables:
     hit = _CACHE.get(id(costs))
-    if hit is not None and hit[0] is costs:
-        return hit[1], hit[2]
-    grid = problem.grid
-    n = grid.n_cells
+    if hit is not None and hit.costs is costs:
+        return hit
+    n = problem.grid.n_cells
     moving = costs.src != costs.dst
     src, dst = costs.src[moving], costs.dst[moving]
-    e = costs.energy_J[moving].astype(float)
+    steps = costs.bound_durations[moving].astype(float)
     entry_ep = np.full(n, np.inf)
-    np.minimum.at(entry_ep, dst, costs.bound_durations[moving].astype(float))
+    np.minimum.at(entry_ep, dst, steps)
+    h = _elevation(problem)
+    e = costs.energy_J[moving].astype(float)
+    prices = [_Prices(costs.explore_J + _cheapest_entry(P, src, dst, e, n, _EPS_J), P)
+              for P in _potentials(h, src, dst, e, _energy_lambdas(h, src, dst, e))]
+    entries = [_Entries(entry_ep, np.zeros(n))]
+    entries += [_Entries(_cheapest_entry(P, src, dst, steps, n, _EPS_STEPS), P)
+                for P in _potentials(h, src, dst, steps, _time_lambdas(costs, h, moving))]
+    if len(_CACHE) > 32:  # the cache keeps cost tables alive: bound it
+        _CACHE.clear()
+    _CACHE[id(costs)] = tab = _Tables(costs, prices, entry_ep, entries)
+    return tab
+
+
+def _elevation(problem: Problem) -> np.ndarray:
+    grid = problem.grid
     try:
-        h = sample_elevation(grid, grid.centres_xy())
+        return sample_elevation(grid, grid.centres_xy())
     except Exception:  # pragma: no cover - abstract grids without elevation
-        h = np.zeros(n)
+        return np.zeros(grid.n_cells)
+
+
+def _energy_lambdas(h: np.ndarray, src: np.ndarray, dst: np.ndarray, e: np.ndarray) -> list[float]:
+    """Energy potentials tried (J per metre): 0, and fractions of the cheapest climb's J per metre."""
     dh = h[dst] - h[src]
     up = dh > 1e-9
     lam_max = float(np.min(e[up] / dh[up])) if up.any() else 0.0
-    lams = [0.0] if lam_max <= 0 else [0.0, 0.5 * lam_max, lam_max, 1.25 * lam_max]
-    out = []
-    for lam in lams:
-        P = _feasible(lam * h, src, dst, e)
-        red = e - P[dst] + P[src]
-        red = np.maximum(red - _EPS_J, 0.0)  # >= 0 up to rounding; lowering it keeps it valid
-        entry = np.full(n, np.inf)
-        np.minimum.at(entry, dst, red)
-        out.append(_Prices(costs.explore_J + entry, P))
-    if len(_CACHE) > 32:  # the cache keeps cost tables alive: bound it
-        _CACHE.clear()
-    _CACHE[id(costs)] = (costs, out, entry_ep)
-    return out, entry_ep
+    return [0.0] if lam_max <= 0 else [0.0, 0.5 * lam_max, lam_max, 1.25 * lam_max]
+
+
+def _time_lambdas(costs: ArcCosts, h: np.ndarray, moving: np.ndarray) -> list[float]:
+    """Time potentials tried (steps per metre): TIME_POTENTIALS x the median half climbing
+    penalty ``(t(u->v) - t(v->u)) / (2 (h(v) - h(u)))`` over the climbing arcs that have a
+    way back; none on the flat (or when climbing costs no time)."""
+    t = costs.bound_durations.astype(float)
+    idx = np.flatnonzero(moving)
+    up = idx[h[costs.dst[idx]] - h[costs.src[idx]] > 1e-6]
+    if up.size == 0:
+        return []
+    index = costs.index
+    back = np.array([index.get((d, s), -1) for s, d in zip(costs.src[up].tolist(), costs.dst[up].tolist())])
+    up, back = up[back >= 0], back[back >= 0]
+    pen = (t[up] - t[back]) / (2 * (h[costs.dst[up]] - h[costs.src[up]]))
+    pen = pen[pen > 0]
+    if pen.size == 0:
+        return []
+    mid = float(np.median(pen))
+    return [f * mid for f in TIME_POTENTIALS]
+
+
+def _potentials(h, src, dst, w, lams) -> list[np.ndarray]:
+    """Feasible potentials ``lambda x h`` (Johnson's correction) for arc weights ``w``."""
+    return [_feasible(lam * h, src, dst, w) for lam in lams]
+
+
+def _cheapest_entry(P: np.ndarray, src, dst, w, n: int, eps: float) -> np.ndarray:
+    """Per cell, the cheapest reduced weight ``w - P(dst) + P(src)`` of an arc into it (inf if none)."""
+    red = np.maximum(w - P[dst] + P[src] - eps, 0.0)  # >= 0 up to rounding; lowering it keeps it valid
+    out = np.full(n, np.inf)
+    np.minimum.at(out, dst, red)
+    return out
 
 
 def _feasible(P0: np.ndarray, src: np.ndarray, dst: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -170,7 +242,7 @@ def _without_edges(problem: Problem, horizon: int) -> tuple[Problem, np.ndarray 
     return plain, _edge_capacity(problem, edge, horizon)
 
 
-def _time_upper_bound(problem: Problem, horizon: int, caps: "_RobotCaps | None" = None) -> np.ndarray:
+def _time_upper_bound(problem: Problem, horizon: int, caps: "_RobotCaps") -> np.ndarray:
     """Explored at 0 plus the minimum of the time terms (fan-out, per-robot and fleet time), per epoch."""
     grid = problem.grid
     explorable = grid.explorable
@@ -197,7 +269,6 @@ def _time_upper_bound(problem: Problem, horizon: int, caps: "_RobotCaps | None" 
         cand = reach[t] + slots[: horizon + 1 - t]
         np.minimum(fan[t:], cand, out=fan[t:])
     np.minimum(fan, reach, out=fan)
-    caps = caps or _RobotCaps(problem)
     per_robot = np.zeros(horizon + 1)
     for r in problem.robots:
         per_robot += _robot_capacity(problem, r, T, False, caps)
@@ -206,12 +277,11 @@ def _time_upper_bound(problem: Problem, horizon: int, caps: "_RobotCaps | None" 
     return at0 + ub
 
 
-def _apply_battery(problem: Problem, ub: np.ndarray, lo: int, hi: int, caps: "_RobotCaps | None" = None) -> None:
+def _apply_battery(problem: Problem, ub: np.ndarray, lo: int, hi: int, caps: "_RobotCaps") -> None:
     """Lower ``ub[lo..hi]`` (in place) by the battery terms: per-robot time and battery, the
     fleet's pooled batteries and the mixed sets. They are evaluated only on the epochs asked
     for: each is a bound on its own epoch, so any subset of epochs gives a valid bound."""
     T = np.arange(lo, hi + 1)
-    caps = caps or _RobotCaps(problem)
     per_robot = np.zeros(T.size)
     for r in problem.robots:
         per_robot += _robot_capacity(problem, r, T, True, caps)
@@ -348,17 +418,26 @@ def _fleet_time_capacity(problem: Problem, T: np.ndarray) -> np.ndarray:
     cells it explores add up to at most ``T``; the fleet's explored cells are distinct, so
     the ``N`` cheapest entries add up to at most ``k T``. Stronger than one cell per
     quickest move when some cells can only be entered slowly (uphill, rough terrain).
+    With a time potential (the same index for every profile; module docstring) the entries
+    are the reduced ones and each robot's time grows by its offset; the least over the
+    potentials is kept (the first, potential 0, is the plain argument).
     """
     cells = np.flatnonzero(_counted(problem))
-    ent = np.full(cells.size, np.inf)
-    for key in {r.profile for r in problem.robots}:
-        _, entry_ep = _profile_prices(problem, problem.costs[key])
-        ent = np.minimum(ent, entry_ep[cells])
-    ent = np.where(_start_waits(problem, cells), 1.0, ent)
-    ent = np.sort(ent[np.isfinite(ent)])
-    need = np.concatenate([[0.0], np.cumsum(ent)])
-    time_left = sum(np.maximum(T - _lag(r), 0) for r in problem.robots)
-    return np.searchsorted(need, time_left + 1e-9, side="right") - 1.0
+    keys = {r.profile for r in problem.robots}
+    tables = {key: _time_entries(problem, problem.costs[key]) for key in keys}
+    waits = _start_waits(problem, cells)
+    best = np.full(T.size, np.inf)
+    for j in range(min(len(v) for v in tables.values())):
+        ent = np.min([tables[key][j].steps[cells] for key in keys], axis=0)
+        ent = np.where(waits, 1.0, ent)
+        ent = np.sort(ent[np.isfinite(ent)])
+        need = np.concatenate([[0.0], np.cumsum(ent)])
+        time_left = np.zeros(T.size)
+        for r in problem.robots:
+            left = T - _lag(r)
+            time_left += np.where(left > 0, left - _walk_offset(problem, r, tables[r.profile][j].potential), 0.0)
+        best = np.minimum(best, np.searchsorted(need, time_left + 1e-9, side="right") - 1.0)
+    return best
 
 
 def _fleet_energy_capacity(problem: Problem, T: np.ndarray, pool: "_FleetPool | None" = None) -> np.ndarray:
@@ -439,9 +518,17 @@ def _wait_base_J(problem: Problem, key: str) -> float:
 
 
 def _offset(problem: Problem, robot, P: np.ndarray) -> float:
-    """``min_reach P - P(start)`` (<= 0): the most a walk from the start gains from the potential."""
+    """Energy: ``min_reach P - P(start)`` (<= 0), the most a walk from the start gains from the
+    potential; 0 when the robot must keep the energy to return (its walk is then closed)."""
     if problem.return_to_start:
         return 0.0
+    return _walk_offset(problem, robot, P)
+
+
+def _walk_offset(problem: Problem, robot, P: np.ndarray) -> float:
+    """``min_reach P - P(start)`` (<= 0) over the cells reachable from the robot's start: the
+    most any walk from there gains from the potential (time: the walk up to the mission's end,
+    which ends anywhere, whether or not the robot returns afterwards)."""
     reach = _reachable(problem.costs[robot.profile], problem.grid.n_cells, robot.start_cell)
     return float(min(0.0, P[reach].min() - P[robot.start_cell]))
 
@@ -459,7 +546,7 @@ def _reachable(c, n_cells: int, start: int) -> np.ndarray:
 
 
 def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool,
-                    caps: "_RobotCaps | None" = None) -> np.ndarray:
+                    caps: "_RobotCaps") -> np.ndarray:
     """Most cells ``robot`` can explore in a mission of ``T`` epochs (per epoch of ``T``).
 
     Time: the cells it explores are distinct and each is entered by a moving arc of at
@@ -470,7 +557,6 @@ def _robot_capacity(problem: Problem, robot, T: np.ndarray, battery: bool,
     potential, its walk gaining at most the potential offset; so ``n`` cells need at least
     the ``n`` cheapest prices. Valid for every candidate potential; the minimum is kept.
     """
-    caps = caps or _RobotCaps(problem)
     if not battery:
         return caps.time_cap(robot, T)
     time_cap, energy_cap, dead = caps(robot, T)
@@ -487,42 +573,40 @@ class _RobotCaps:
     def __init__(self, problem: Problem):
         self.problem = problem
         self.cells = np.flatnonzero(_counted(problem))
-        self._sorted: dict[tuple[str, int], tuple[np.ndarray, list[np.ndarray]]] = {}
+        self.at = {int(c): j for j, c in enumerate(self.cells.tolist())}  # counted cell -> position
+        self._profiles: dict[str, _CountedTables] = {}
+        self._sorted: dict[tuple[str, int], tuple[list[np.ndarray], list[np.ndarray]]] = {}
         self._done: dict[tuple[int, int], tuple] = {}
-        self._base: dict[str, tuple[np.ndarray, list[np.ndarray]]] = {}
-        self._entry: dict[str, np.ndarray] = {}
-        self._price: dict[str, list[np.ndarray]] = {}
-        self._at: dict[int, int] = {}
 
-    def _tables(self, robot) -> tuple[np.ndarray, list[np.ndarray]]:
-        """Cumulative sorted entries and prices (one per potential) of the robot's counted cells."""
+    def _tables(self, robot) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Cumulative sorted entries (one per time potential) and prices (one per energy
+        potential) of the robot's counted cells."""
         problem = self.problem
         wait = None if problem.start_explored else robot.start_cell
         key = (robot.profile, -1 if wait is None else wait)
         if key not in self._sorted:
-            ent, prices, at = self._profile_sorted(robot.profile)
-            if wait is not None and wait in at:  # its own unexplored start: explored by a one-step wait
-                c, j = problem.costs[robot.profile], at[wait]
-                ent = _swap_sorted(ent, self._entry[robot.profile][j], 1.0)
-                wait_J = float(c.explore_J[wait]) + _wait_base_J(problem, robot.profile)
-                prices = [_swap_sorted(a, float(raw[j]), wait_J) for a, raw in zip(prices, self._price[robot.profile])]
+            tab = self._profile(robot.profile)
+            entries, prices = tab.entries_sorted, tab.prices_sorted
+            if wait is not None and wait in self.at:  # its own unexplored start: explored by a one-step wait
+                j = self.at[wait]
+                wait_J = float(problem.costs[robot.profile].explore_J[wait]) + _wait_base_J(problem, robot.profile)
+                entries = [_swap_sorted(a, float(raw[j]), 1.0) for a, raw in zip(entries, tab.entries)]
+                prices = [_swap_sorted(a, float(raw[j]), wait_J) for a, raw in zip(prices, tab.prices)]
             cum = lambda a: np.concatenate([[0.0], np.cumsum(a)])  # noqa: E731
-            self._sorted[key] = (cum(ent), [cum(a) for a in prices])
+            self._sorted[key] = ([cum(a) for a in entries], [cum(a) for a in prices])
         return self._sorted[key]
 
-    def _profile_sorted(self, profile: str):
-        """The profile's sorted finite entries and prices over the counted cells (no start waits),
-        and the position of each counted cell in ``self.cells``."""
-        if profile not in self._base:
+    def _profile(self, profile: str) -> "_CountedTables":
+        """The profile's entries and prices over the counted cells (no start waits), raw and sorted."""
+        if profile not in self._profiles:
             problem, cells = self.problem, self.cells
-            tables, entry_ep = _profile_prices(problem, problem.costs[profile])
-            self._entry[profile] = entry_ep[cells]
-            self._price[profile] = [tab.price_J[cells] + _powered_J(problem, profile)[cells] for tab in tables]
+            costs = problem.costs[profile]
+            powered = _powered_J(problem, profile)[cells]
+            entries = [tab.steps[cells] for tab in _time_entries(problem, costs)]
+            prices = [tab.price_J[cells] + powered for tab in _profile_prices(problem, costs)[0]]
             fin = lambda a: np.sort(a[np.isfinite(a)])  # noqa: E731
-            self._base[profile] = (fin(self._entry[profile]), [fin(a) for a in self._price[profile]])
-            if not self._at:
-                self._at.update({int(c): j for j, c in enumerate(cells.tolist())})
-        return (*self._base[profile], self._at)
+            self._profiles[profile] = _CountedTables(entries, prices, [fin(a) for a in entries], [fin(a) for a in prices])
+        return self._profiles[profile]
 
     def __call__(self, robot, T: np.ndarray):
         key = (id(robot), id(T))  # asked once per robot by the per-robot sum and once by _mixed_capacity
@@ -531,9 +615,16 @@ class _RobotCaps:
         return self._done[key][1]
 
     def time_cap(self, robot, T: np.ndarray) -> np.ndarray:
-        """The time capacity alone: the robot's quickest entries that fit in ``T`` (less its lag)."""
-        need_t, _ = self._tables(robot)
-        return np.searchsorted(need_t, np.maximum(T - _lag(robot), 0) + 1e-9, side="right") - 1.0
+        """The time capacity alone: the most of the robot's cheapest reduced entries that fit in
+        ``T`` (less its lag) plus its potential offset, the least over the time potentials."""
+        needs, _ = self._tables(robot)
+        left = T - _lag(robot)
+        best = np.full(T.size, np.inf)
+        for tab, need_t in zip(_time_entries(self.problem, self.problem.costs[robot.profile]), needs):
+            off = _walk_offset(self.problem, robot, tab.potential)
+            budget = np.where(left > 0, left - off, 0.0)  # no arc ends by T: nothing explored
+            best = np.minimum(best, np.searchsorted(need_t, budget + 1e-9, side="right") - 1.0)
+        return best
 
     def _caps(self, robot, T: np.ndarray):
         problem = self.problem
@@ -549,6 +640,17 @@ class _RobotCaps:
         return cap, by_energy, avail < 0
 
 
+@dataclass(frozen=True)
+class _CountedTables:
+    """One profile's reduced entries (per time potential) and prices (per energy potential) of
+    the counted cells, in ``_RobotCaps.cells`` order and sorted (finite values only)."""
+
+    entries: list[np.ndarray]
+    prices: list[np.ndarray]
+    entries_sorted: list[np.ndarray]
+    prices_sorted: list[np.ndarray]
+
+
 def _swap_sorted(a: np.ndarray, old: float, new: float) -> np.ndarray:
     """Sorted finite ``a`` with one ``old`` (if finite) replaced by ``new`` (dropped if not finite)."""
     if np.isfinite(old):
@@ -556,7 +658,7 @@ def _swap_sorted(a: np.ndarray, old: float, new: float) -> np.ndarray:
     return np.insert(a, int(np.searchsorted(a, new)), new) if np.isfinite(new) else a
 
 
-def _mixed_capacity(problem: Problem, T: np.ndarray, caps: "_RobotCaps | None" = None,
+def _mixed_capacity(problem: Problem, T: np.ndarray, caps: "_RobotCaps",
                     pool: "_FleetPool | None" = None) -> np.ndarray:
     """Most cells by ``T`` when some robots are short of time and others of battery.
 
@@ -569,7 +671,6 @@ def _mixed_capacity(problem: Problem, T: np.ndarray, caps: "_RobotCaps | None" =
     robots with full batteries cannot make up for robots with half-empty ones: the cheap
     cells near the base are shared between them, not doubled.
     """
-    caps = caps or _RobotCaps(problem)
     per = [caps(r, T) for r in problem.robots]
     time_cap = np.array([c[0] for c in per])
     dead = np.any([c[2] for c in per], axis=0)
@@ -606,7 +707,8 @@ def lower_bound(problem: Problem, horizon: int | None = None) -> BoundResult:
     need = problem.required_cells
     plain, edge_ub = _without_edges(problem, horizon)
     caps = _RobotCaps(plain)
-    ub = _time_upper_bound(plain, horizon, caps)
+    time_ub = _time_upper_bound(plain, horizon, caps)
+    ub = time_ub.copy()
     battery = plain.swap_steps is None
     lo = _first_at_least(ub + edge_ub, need, 0)
     while battery and lo is not None:
@@ -618,8 +720,11 @@ def lower_bound(problem: Problem, horizon: int | None = None) -> BoundResult:
         lo = _first_at_least(ub + edge_ub, need, hi + 1)
     if not battery and lo is not None:
         return BoundResult(lo, "", ub + edge_ub)
-    ub = coverage_upper_bound(problem, horizon)  # every term at every epoch, for the reason
-    reason = explain_unreachable(problem, horizon, ub) or f"the bound rules out ERR within {problem.span(horizon)}"
+    if battery:  # every term at every epoch, for the reason (the time terms are not computed again)
+        _apply_battery(plain, ub, 0, horizon, caps)
+    ub, time_ub = ub + edge_ub, time_ub + edge_ub
+    reason = (explain_unreachable(problem, horizon, ub, time_ub)
+              or f"the bound rules out ERR within {problem.span(horizon)}")
     return BoundResult(None, reason, ub)
 
 
@@ -656,10 +761,12 @@ def bound_or_infeasible(problem: Problem, horizon: int, t0: float):
     return bound.lower_bound_epochs, None
 
 
-def explain_unreachable(problem: Problem, horizon: int, ub: np.ndarray | None = None) -> str:
+def explain_unreachable(problem: Problem, horizon: int, ub: np.ndarray | None = None,
+                        time_ub: np.ndarray | None = None) -> str:
     """Why the required coverage cannot be reached by ``horizon`` epochs: blocked, time, battery.
 
-    ``ub``: ``coverage_upper_bound(problem, horizon)`` when the caller has it (not computed again)."""
+    ``ub`` and ``time_ub``: ``coverage_upper_bound(problem, horizon)`` and its time terms alone
+    (``battery=False``) when the caller has them (not computed again)."""
     need = problem.required_cells
     grid = problem.grid
     reachable = np.zeros(grid.n_cells, dtype=bool)
@@ -678,7 +785,9 @@ def explain_unreachable(problem: Problem, horizon: int, ub: np.ndarray | None = 
         if trip + int(problem.explored_at_start.sum()) < need:
             return (f"return: only {trip} cells can be explored on a round trip back to a depot within "
                     f"{problem.span(horizon)} and a battery (ERR needs {need})")
-    no_batt = int(max(coverage_upper_bound(problem, horizon, battery=False).max(), 0))
+    if time_ub is None:
+        time_ub = coverage_upper_bound(problem, horizon, battery=False)
+    no_batt = int(max(time_ub.max(), 0))
     with_batt = int(max((coverage_upper_bound(problem, horizon) if ub is None else ub).max(), 0))
     if no_batt < need:
         if with_batt < no_batt:
