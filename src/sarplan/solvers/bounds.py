@@ -172,14 +172,17 @@ def _time_lambdas(costs: ArcCosts, h: np.ndarray, moving: np.ndarray) -> list[fl
     penalty ``(t(u->v) - t(v->u)) / (2 (h(v) - h(u)))`` over the climbing arcs that have a
     way back; none on the flat (or when climbing costs no time)."""
     t = costs.bound_durations.astype(float)
-    idx = np.flatnonzero(moving)
-    up = idx[h[costs.dst[idx]] - h[costs.src[idx]] > 1e-6]
-    if up.size == 0:
-        return []
-    index = costs.index
-    back = np.array([index.get((d, s), -1) for s, d in zip(costs.src[up].tolist(), costs.dst[up].tolist())])
-    up, back = up[back >= 0], back[back >= 0]
-    pen = (t[up] - t[back]) / (2 * (h[costs.dst[up]] - h[costs.src[up]]))
+    src, dst = costs.src[moving], costs.dst[moving]
+    n = int(max(src.max(initial=0), dst.max(initial=0))) + 1
+    keys = src.astype(np.int64) * n + dst
+    order = np.argsort(keys)
+    up = np.flatnonzero(h[dst] - h[src] > 1e-6)
+    back_keys = dst[up].astype(np.int64) * n + src[up]
+    pos = np.clip(np.searchsorted(keys, back_keys, sorter=order), 0, max(keys.size - 1, 0))
+    has_back = keys[order[pos]] == back_keys if keys.size else np.zeros(0, dtype=bool)
+    up, back = up[has_back], order[pos[has_back]]
+    tm = t[moving]
+    pen = (tm[up] - tm[back]) / (2 * (h[dst[up]] - h[src[up]]))
     pen = pen[pen > 0]
     if pen.size == 0:
         return []
