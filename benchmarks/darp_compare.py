@@ -25,8 +25,9 @@ environment; sarplan neither depends on it nor copies it).
 ``--terrain N K``: N x N cells of Barcelona's Eixample (4 m cells, DEM slopes, OSM buildings
 blocked), K robots at distinct street cells, real wheeled batteries, continuous timing
 (``terrain_instance``): sarplan alone; a table of the time of each stage of ``solve_large``
-in the run (``StageTimer``), its mission time, bound and gap, and the gap split by where
-the plan's time goes (``gap_parts``).
+in the run (``StageTimer``), its mission time, bound and gap, the gap split by where
+the plan's time goes (``gap_parts``), the bound without its time potentials, and how many
+cells a run of quick moves can explore (``quick_runs``) against the cells each robot needs.
 
 Columns: instance, lower bound (``bounds.lower_bound``), then per method makespan, gap
 (makespan / bound - 1) and wall time (s). Every plan is run through the validator.
@@ -204,6 +205,80 @@ def gap_parts(p: Problem, plan, lb: int) -> dict[str, float]:
     return {key: v / (k * lb) for key, v in parts.items()}
 
 
+# quick moves for ``quick_runs``: at most these multiples of the quickest move
+QUICK_FACTORS = (1.05, 1.2, 1.45)
+
+
+def quick_runs(p: Problem, factor: float) -> tuple[np.ndarray, np.ndarray]:
+    """(per explorable cell, per robot start) an upper estimate of the most explorable cells on one
+    run of *quick* moves (at most ``factor`` x the quickest move) from there: the longest path in
+    the strongly connected components of the quick moves, each component counted whole.
+
+    A robot whose runs are short must make slower moves between them; the bound prices every
+    explored cell at its quickest entry, as if a robot could chain quick moves for its whole walk."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    c = p.costs[p.robots[0].profile]
+    n = p.grid.n_cells
+    quick = (c.src != c.dst) & (c.bound_durations <= factor * c.quickest_steps)
+    graph = csr_matrix((np.ones(int(quick.sum())), (c.src[quick], c.dst[quick])), shape=(n, n))
+    n_comp, comp = connected_components(graph, directed=True, connection="strong")
+    size = np.bincount(comp, weights=p.grid.explorable.ravel().astype(float), minlength=n_comp)
+    a, b = comp[c.src[quick]], comp[c.dst[quick]]
+    between = a != b
+    succ: dict[int, set[int]] = {}
+    for u, v in zip(a[between].tolist(), b[between].tolist()):
+        succ.setdefault(u, set()).add(v)
+    longest = size.copy()
+    for u in _topological(n_comp, succ)[::-1]:  # successors first
+        for v in succ.get(u, ()):
+            longest[u] = max(longest[u], size[u] + longest[v])
+    per_cell = longest[comp]
+    return per_cell[p.grid.explorable.ravel()], per_cell[[r.start_cell for r in p.robots]]
+
+
+def _topological(n: int, succ: dict[int, set[int]]) -> list[int]:
+    indeg = np.zeros(n, dtype=np.int64)
+    for vs in succ.values():
+        for v in vs:
+            indeg[v] += 1
+    order, stack = [], [int(u) for u in np.flatnonzero(indeg == 0)]
+    while stack:
+        u = stack.pop()
+        order.append(u)
+        for v in succ.get(u, ()):
+            indeg[v] -= 1
+            if indeg[v] == 0:
+                stack.append(v)
+    return order
+
+
+def plain_bound(p: Problem) -> int | None:
+    """The bound without its time potentials (``bounds.TIME_POTENTIALS`` emptied for the call)."""
+    import sarplan.solvers.bounds as bounds
+
+    saved, cache = bounds.TIME_POTENTIALS, dict(bounds._CACHE)
+    bounds.TIME_POTENTIALS, bounds._CACHE = (), {}
+    try:
+        return lower_bound(p).lower_bound_epochs
+    finally:
+        bounds.TIME_POTENTIALS, bounds._CACHE = saved, cache
+
+
+def print_terrain_diagnostics(p: Problem, lb: int) -> None:
+    """The bound with and without time potentials, and how long runs of quick moves can be."""
+    plain = plain_bound(p)
+    print(f"bound {p.span(lb)}; without time potentials {p.span(plain) if plain is not None else '-'}")
+    print(f"| run of quick moves (cells) | cells: median | 90 % | max | robot starts: median | max |\n"
+          f"|---|---:|---:|---:|---:|---:|")
+    for f in QUICK_FACTORS:
+        cells, starts = quick_runs(p, f)
+        print(f"| moves <= {f:g} x the quickest | {np.median(cells):.0f} | {np.quantile(cells, 0.9):.0f} | "
+              f"{cells.max():.0f} | {np.median(starts):.0f} | {starts.max():.0f} |")
+    print(f"cells to explore per robot: {p.required_cells / len(p.robots):.0f}")
+
+
 def run_terrain(n: int, k: int, time_limit: float) -> None:
     """The large terrain instance: sarplan only (DARP knows neither batteries nor terrain).
 
@@ -236,6 +311,7 @@ def run_terrain(n: int, k: int, time_limit: float) -> None:
     print("| where the gap goes (share of the bound) | % |\n|---|---:|")
     for key, v in gap_parts(p, out.plan, lb).items():
         print(f"| {key} | {100 * v:.1f} |")
+    print_terrain_diagnostics(p, lb)
 
 
 def previous(problem: Problem, options: SolverOptions):
