@@ -57,6 +57,21 @@ Bellman-Ford correction of Johnson's algorithm (``P = P0 + phi``, ``phi`` the sh
 reduced distance from a virtual source; no negative cycle exists since motion energies
 are >= 0), so validity does not depend on the cost model. The bound takes the minimum
 over a few candidates (each is valid).
+
+**Time potentials.** The time terms use the same device on durations: with a potential
+``P`` (steps per cell) feasible for the bound durations (``t(u, v) - P(v) + P(u) >= 0`` on
+every moving arc; Johnson's correction as above), a robot's moving arcs up to ``T`` form a
+walk from its start ``s`` to some ``z``, whose duration is the sum of its reduced durations
+plus ``P(z) - P(s)``; waits keep their durations. So the reduced quickest entries of the
+cells it explores fit in ``T - lag + (P(s) - min_reach P)`` (the walk up to the mission's end
+ends anywhere, whether or not the robot returns later). ``P = lambda x elevation`` with
+``lambda`` about half the time a climb costs per metre over the way back
+(``TIME_POTENTIALS``) charges every cell that can be entered only by climbing or descending
+half of that: a robot cannot descend all the time. Each robot's time capacity is the least
+over the plain entries and these potentials (so never weaker than the plain one); the fleet's
+time term takes the same index of potential for every profile. On ground where most cells
+can be entered along the contour (the Eixample's streets) it changes nothing; from the foot
+of a slope it raised the bound by up to 27 % in tests/test_bound_terrain.py (all below the optima).
 """
 
 from __future__ import annotations
