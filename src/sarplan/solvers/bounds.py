@@ -153,7 +153,7 @@ def _tables_of(problem: Problem, costs: ArcCosts) -> _Tables:
     steps = costs.bound_durations[moving].astype(float)
     entry_ep = np.full(n, np.inf)
     np.minimum.at(entry_ep, dst, steps)
-    h = _elevation(problem)
+    h = elevation(problem)
     e = costs.energy_J[moving].astype(float)
     prices = [_Prices(costs.explore_J + _cheapest_entry(P, src, dst, e, n, _EPS_J), P)
               for P in _potentials(h, src, dst, e, _energy_lambdas(h, src, dst, e))]
@@ -166,7 +166,14 @@ def _tables_of(problem: Problem, costs: ArcCosts) -> _Tables:
     return tab
 
 
-def _elevation(problem: Problem) -> np.ndarray:
+def climb_lambda(problem: Problem, costs: ArcCosts, h: np.ndarray | None = None) -> float:
+    """The median half climbing penalty (steps per metre of climb; 0 on the flat): see ``_time_lambdas``."""
+    h = elevation(problem) if h is None else h
+    return _half_climb_penalty(costs, h, costs.src != costs.dst)
+
+
+def elevation(problem: Problem) -> np.ndarray:
+    """Elevation (m) of every cell centre (0 on grids without elevation)."""
     grid = problem.grid
     try:
         return sample_elevation(grid, grid.centres_xy())
@@ -184,8 +191,14 @@ def _energy_lambdas(h: np.ndarray, src: np.ndarray, dst: np.ndarray, e: np.ndarr
 
 def _time_lambdas(costs: ArcCosts, h: np.ndarray, moving: np.ndarray) -> list[float]:
     """Time potentials tried (steps per metre): TIME_POTENTIALS x the median half climbing
-    penalty ``(t(u->v) - t(v->u)) / (2 (h(v) - h(u)))`` over the climbing arcs that have a
-    way back; none on the flat (or when climbing costs no time)."""
+    penalty; none on the flat (or when climbing costs no time)."""
+    mid = _half_climb_penalty(costs, h, moving)
+    return [f * mid for f in TIME_POTENTIALS] if mid > 0 else []
+
+
+def _half_climb_penalty(costs: ArcCosts, h: np.ndarray, moving: np.ndarray) -> float:
+    """The median of ``(t(u->v) - t(v->u)) / (2 (h(v) - h(u)))`` over the climbing arcs that
+    have a way back and climb slower than they descend (0 if none)."""
     t = costs.bound_durations.astype(float)
     src, dst = costs.src[moving], costs.dst[moving]
     n = int(max(src.max(initial=0), dst.max(initial=0))) + 1
@@ -199,10 +212,7 @@ def _time_lambdas(costs: ArcCosts, h: np.ndarray, moving: np.ndarray) -> list[fl
     tm = t[moving]
     pen = (tm[up] - tm[back]) / (2 * (h[dst[up]] - h[src[up]]))
     pen = pen[pen > 0]
-    if pen.size == 0:
-        return []
-    mid = float(np.median(pen))
-    return [f * mid for f in TIME_POTENTIALS]
+    return float(np.median(pen)) if pen.size else 0.0
 
 
 def _potentials(h, src, dst, w, lams) -> list[np.ndarray]:

@@ -36,7 +36,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from sarplan.solvers.bounds import bound_or_infeasible, stop_bound
+from sarplan.solvers.bounds import bound_or_infeasible, climb_lambda, stop_bound
 from sarplan.solvers.budget import Budget
 from sarplan.solvers.large.graph import adjacency_cache
 from sarplan.solvers.large.partition import capacities, partition, robot_fields, target_cells
@@ -61,6 +61,10 @@ CLOSE_GAP, CLOSE_PATIENCE = 0.03, 2
 # candidate at 128 x 128 cells with 25 robots, 85 s at 256 x 256 with 100 (2-core machine under
 # load); beyond this size the walks get the time instead
 DARP_MAX_CELL_ROBOTS = 1_000_000
+# on sloped ground some candidates walk by reduced travel times, a descent charged this multiple of
+# the median half climbing penalty (walker.walk's ``descent``; 64 x 64 cells of the Eixample with 8
+# robots, 6 start seeds, 20 candidates, and 128 x 128 with 25: 0.5 did better than 1, docs/performance.md)
+DESCENT = 0.5
 
 
 def exact_is_practical(problem: Problem, horizon: int | None = None) -> bool:
@@ -101,6 +105,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     max_runs, patience = budget.loop_steps(MAX_CANDIDATES), PATIENCE
     configs = [c for c in _configs() if c[0] != "darp" or darp_practical(problem)]
     fails = _Failures(problem.required_cells, problem.span)
+    sloped = bool(problem.robots) and climb_lambda(problem, problem.costs[problem.robots[0].profile]) > 0
     # multi-start: until the bound is met, or (once a plan exists) patience runs out; while no
     # plan exists it keeps trying, with ever more diverse configurations, until the time limit
     while not budget.over(runs, margin_s=0.05):
@@ -120,6 +125,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
                 # for short ones, no battery surprise for long ones), low values more often
                 T_plan = min(horizon, lb + int((horizon - lb) * rng.random() ** 2))
                 weights_adj = np.exp(np.array([rng.uniform(-0.4, 0.4) for _ in problem.robots]))
+        descent = _descent(runs, len(configs), rng) if sloped else 0.0
         runs += 1
         caps = capacities(problem, T_plan, fields) * weights_adj
         target = target_cells(problem, fields, slack)
@@ -128,7 +134,8 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
             owner, raw = darp_stc_routes(problem, fields.epochs_from, target, caps, rng.randrange(2**31))
         else:
             owner = partition(problem, fields, target, caps)
-            raw = walk(problem, adj, owner, T_plan, horizon, rng, noise, deadline, order, mode == "shared", diag_w, stats)
+            raw = walk(problem, adj, owner, T_plan, horizon, rng, noise, deadline, order, mode == "shared", diag_w, stats,
+                       descent)
         if raw is None:
             break
         plan = assemble_plan(problem, raw, SolveInfo(Status.FEASIBLE, METHOD, lb, 0.0))
@@ -233,6 +240,14 @@ def _configs():
         ("shared", 1.0, 1.5, "shuffle", 0.0),
         ("shared", 1.0, 0.5, "fixed", 0.5),
     ]
+
+
+def _descent(run: int, n_configs: int, rng: random.Random) -> float:
+    """On sloped ground, the walk's ``descent`` weight (``walker.walk``): every other first
+    candidate, then drawn (after the candidate's other draws, so flat ground draws as before)."""
+    if run < n_configs:
+        return DESCENT if run % 2 else 0.0
+    return rng.choice((0.0, DESCENT))
 
 
 def _retune(problem: Problem, plan: Plan, owner: np.ndarray, w: np.ndarray) -> np.ndarray:

@@ -45,6 +45,7 @@ from sarplan.types import Problem
 
 INF = math.inf
 REGION_REACH = 64  # quickest moves the field into a robot's region is first searched out to (see _region_fields)
+DESCENT_BUCKET = 0.1  # with ``descent``: reduced times this share of the quickest move apart count as equal
 STRAIGHT_SLACK = 1.2  # moves up to this times the quickest count as straight (diagonals take sqrt(2) times)
 
 
@@ -61,8 +62,15 @@ def walk(
     shared: bool = False,
     diag_w: float = 1.0,
     stats: dict | None = None,
+    descent: float = 0.0,
 ) -> list[list[RawLeg]] | None:
     """Simulate the fleet's walks; each robot's raw legs, or None if the deadline passed.
+
+    ``descent`` (on sloped ground): the fresh neighbour is chosen by its reduced travel time
+    ``t + lambda (h(here) - h(next))``, lambda this multiple of the median half climbing
+    penalty (``bounds.climb_lambda``), times within DESCENT_BUCKET of the quickest move taken
+    as equal (Warnsdorff's rule breaks the tie): a descent is charged the climb it makes
+    necessary later. 0 (or flat ground): the travel time itself.
 
     ``stats`` (if given) receives ``explored`` (cells explored when the walks stopped),
     ``epochs`` (when they stopped) and ``battery_stuck`` (robots that at some point could
@@ -108,6 +116,8 @@ def walk(
     entered = [False] * k
     need = problem.required_cells
     rand = rng.random
+    height, lower = _heights(problem, descent)
+    per_bucket = 1.0 / max(1.0, DESCENT_BUCKET * min(g.quick for g in adj.values()))
 
     def fresh(c: int) -> bool:
         return explorable[c] and not explored[c] and claim_at[c] < 0
@@ -141,6 +151,7 @@ def walk(
             ex = g.explore
             out = g.out
             straight = g.quick * STRAIGHT_SLACK  # a neighbour this quick is a straight move, not a diagonal
+            hh = height[here] if lower else 0.0
 
             home = homes[i] if homes is not None else None
             queue = ways[i].wait_J if ways is not None and ways[i].queue else None  # limited swap bays
@@ -194,7 +205,8 @@ def walk(
                     for d2, e2, _ in out[d]:
                         if d2 != d and d2 != here and (own[d2] == o if o >= 0 else is_target[d2]) and fresh(d2):
                             deg += 1.0 if e2 <= straight else diag_w
-                    key = (ep, 0 if o >= 0 else 1, deg + noise * rand(), en)
+                    tk = int((ep + lower * (hh - height[d])) * per_bucket) if lower else ep
+                    key = (tk, 0 if o >= 0 else 1, deg + noise * rand(), en)
                     if best is None or key < best[0]:
                         best = (key, d, ep, en)
                 if best is not None:
@@ -257,6 +269,18 @@ def walk(
     if stats is not None:
         stats.update(explored=n_explored, epochs=t, battery_stuck=sum(stuck))
     return legs
+
+
+def _heights(problem: Problem, descent: float) -> tuple[list[float], float]:
+    """(elevation of every cell, lambda in steps per metre) for ``walk``'s ``descent``; lambda 0
+    when ``descent`` is 0 or the ground is flat."""
+    from sarplan.solvers.bounds import climb_lambda, elevation
+
+    if descent <= 0:
+        return [], 0.0
+    h = elevation(problem)
+    lam = climb_lambda(problem, problem.costs[problem.robots[0].profile], h) if np.any(h) else 0.0
+    return (h.tolist(), descent * lam) if lam > 0 else ([], 0.0)
 
 
 def _region_fields(problem: Problem, own: np.ndarray, reg: list[int], horizon: int) -> list[list[float]]:
