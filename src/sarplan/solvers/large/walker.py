@@ -278,9 +278,13 @@ def _heights(problem: Problem, descent: float) -> tuple[list[float], float]:
 
     if descent <= 0:
         return [], 0.0
-    h = elevation(problem)
-    lam = climb_lambda(problem, problem.costs[problem.robots[0].profile], h) if np.any(h) else 0.0
-    return (h.tolist(), descent * lam) if lam > 0 else ([], 0.0)
+    costs = problem.costs[problem.robots[0].profile]
+    cache = costs.__dict__.setdefault("_walk_heights", {})
+    if problem.grid.n_cells not in cache:  # once per cost table (every walk candidate asks)
+        h = elevation(problem)
+        cache[problem.grid.n_cells] = (h.tolist(), climb_lambda(problem, costs, h) if np.any(h) else 0.0)
+    height, lam = cache[problem.grid.n_cells]
+    return (height, descent * lam) if lam > 0 else ([], 0.0)
 
 
 def _region_fields(problem: Problem, own: np.ndarray, reg: list[int], horizon: int) -> list[list[float]]:
