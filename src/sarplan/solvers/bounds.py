@@ -84,6 +84,7 @@ from scipy.sparse.csgraph import breadth_first_order, dijkstra
 
 from sarplan.costs import sample_elevation, step_graph
 from sarplan.problem import observed_by, sight_rows
+from sarplan.solvers import colour_bound
 from sarplan.types import ArcCosts, Problem
 
 _EPS_J = 1e-6  # slack against rounding in the reduced costs (J)
@@ -302,14 +303,11 @@ def _time_upper_bound(problem: Problem, horizon: int, caps: "_RobotCaps") -> np.
         per_robot += _robot_capacity(problem, r, T, False, caps)
     ub = np.minimum(fan, per_robot)
     ub = np.minimum(ub, _fleet_time_capacity(problem, T))
-    # --- the grid's colouring and the robots' first cells (robots sharing a start; the proof is in
-    # solvers/large/dispersal.py; None where its assumptions do not hold)
-    from sarplan.solvers.large.dispersal import colour_capacity
-
-    colour = colour_capacity(problem, T)
+    # the grid's colouring and the robots' first cells (robots sharing a start; the proof is in
+    # solvers/colour_bound.py; None where its assumptions do not hold)
+    colour = colour_bound.colour_capacity(problem, T)
     if colour is not None:
         ub = np.minimum(ub, colour)
-    # ---
     return at0 + ub
 
 

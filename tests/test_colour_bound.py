@@ -1,4 +1,4 @@
-"""The colour bound of robots sharing a start (solvers/large/dispersal.py) against exact optima."""
+"""The colour bound of robots sharing a start (solvers/colour_bound.py) against exact optima."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import sarplan.solvers.large.dispersal as dispersal
+import sarplan.solvers.colour_bound as dispersal
 from sarplan.grid import build_grid
 from sarplan.mission import parse_mission
 from sarplan.problem import build_problem
