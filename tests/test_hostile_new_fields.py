@@ -112,6 +112,21 @@ def test_borderline_new_values_are_accepted():
     assert (prof.max_tilt_deg, prof.max_attitude_deg, prof.motion.side_slip) == (60, 90, 0)
 
 
+
+@pytest.mark.parametrize("changes, named", [({"max_tilt_deg": 30, "max_attitude_deg": 5}, "max_tilt_deg"),
+                                            ({"max_climb_deg": 20, "max_attitude_deg": 19.5}, "max_climb_deg")])
+def test_a_body_limit_below_the_ground_the_robot_may_drive_on_is_refused(changes, named):
+    """The body tilts at least as much as the ground under it: an attitude limit below the tilt (or
+    climb) limit would let the planner send the robot where the engine must stop it."""
+    p = _profile("wheeled")
+    p.pop("max_tilt_deg", None)
+    p.update(changes)
+    with pytest.raises(InputError) as e:
+        parse_profile(p, source="p.yaml")
+    assert "p.yaml" in str(e.value) and "max_attitude_deg" in str(e.value) and named in str(e.value)
+    p["max_attitude_deg"] = p.get("max_tilt_deg", p["max_climb_deg"])  # equal: accepted
+    assert parse_profile(p).attitude_limit_deg == p["max_attitude_deg"]
+
 # --- what a type check cannot see: the zones against the grid and the mission's points ---------------
 def _problem(**changes):
     """Build the grid and the problem of the paper's 50 m mission (5 x 5 cells of 10 m) with changes."""

@@ -133,6 +133,16 @@ class RobotProfile(_Strict):
                     )
         return self
 
+    @model_validator(mode="after")
+    def _attitude_above_ground(self) -> "RobotProfile":
+        if self.max_attitude_deg is not None and self.max_attitude_deg < self.tilt_limit_deg:
+            name = "max_tilt_deg" if self.max_tilt_deg is not None else "max_climb_deg"
+            raise ValueError(
+                f"max_attitude_deg ({self.max_attitude_deg:g}) is below {name} ({self.tilt_limit_deg:g}): on ground "
+                f"the robot may drive on, its body tilts at least as much as the ground"
+            )
+        return self
+
     @property
     def tilt_limit_deg(self) -> float:
         """Steepest ground (deg, full gradient) the robot can stand on: ``max_tilt_deg`` or the climb limit."""
