@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import io
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -45,3 +50,45 @@ def make_problem(k: int = 1, horizon: int | None = None, **changes):
 @pytest.fixture
 def examples_dir() -> Path:
     return EXAMPLES
+
+
+def sarplan_in_process(*args) -> subprocess.CompletedProcess:
+    """``sarplan ARGS`` run in this process through the CLI's ``main`` (the same exit codes and
+    output as the command), for tests that are not about the process boundary: no interpreter
+    start-up and imports per run. At least one real subprocess run per command stays elsewhere."""
+    from sarplan import cli
+
+    argv, handler = sys.argv, signal.getsignal(signal.SIGINT)
+    sys.argv = ["sarplan", *map(str, args)]
+    out, err = io.StringIO(), io.StringIO()
+    code = 0
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                cli.main()
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    finally:
+        sys.argv = argv
+        signal.signal(signal.SIGINT, handler)
+    return subprocess.CompletedProcess(sys.argv, code, out.getvalue(), err.getvalue())
+
+
+def plan_file(mission_path, out_dir: Path, **option_changes):
+    """(result, plan document) of the Mission Planner on a mission file, its plan.json written into
+    ``out_dir`` as ``sarplan plan --out`` writes it (the plots, report and exports, which the
+    caller does not read, are not drawn). ``option_changes`` replace solver options (work_limit=...)."""
+    import json
+    from dataclasses import replace
+
+    from sarplan.fleet import options_of, plan_mission
+    from sarplan.mission import load_mission
+    from sarplan.report import plan_document
+
+    mission = load_mission(mission_path)
+    result = plan_mission(mission, replace(options_of(mission), **option_changes))
+    doc = plan_document(result)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "plan.json").write_text(json.dumps(doc, indent=1, allow_nan=False), encoding="utf-8")
+    return result, doc
