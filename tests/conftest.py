@@ -59,7 +59,7 @@ def sarplan_in_process(*args) -> subprocess.CompletedProcess:
     from sarplan import cli
 
     argv, handler = sys.argv, signal.getsignal(signal.SIGINT)
-    sys.argv = ["sarplan", *map(str, args)]
+    sys.argv = command = ["sarplan", *map(str, args)]
     out, err = io.StringIO(), io.StringIO()
     code = 0
     try:
@@ -71,7 +71,7 @@ def sarplan_in_process(*args) -> subprocess.CompletedProcess:
     finally:
         sys.argv = argv
         signal.signal(signal.SIGINT, handler)
-    return subprocess.CompletedProcess(sys.argv, code, out.getvalue(), err.getvalue())
+    return subprocess.CompletedProcess(command, code, out.getvalue(), err.getvalue())
 
 
 def plan_file(mission_path, out_dir: Path, **option_changes):

@@ -14,7 +14,7 @@ from sarplan.execution.batch import SimJob, run_many, simulate_run
 from sarplan.execution.faults import draw_events
 from sarplan.mission.schema import FaultRates
 
-from conftest import EXAMPLES, make_problem
+from conftest import EXAMPLES, make_problem, plan_file, sarplan_in_process
 
 PAPER = EXAMPLES / "paper-50m-wheeled.yaml"
 
@@ -58,8 +58,8 @@ def test_draws_repeat_for_a_seed_and_follow_the_rates():
 
 
 def test_the_mission_rates_fault_the_runs(tmp_path):
-    plan = _cli("plan", PAPER, "--out", tmp_path / "p", "--quiet", "--work-limit", "2000")
-    assert plan.returncode == 0
+    result, _ = plan_file(PAPER, tmp_path / "p", work_limit=2000)
+    assert result.feasible
     plan_json = (tmp_path / "p" / "plan.json").read_text()
     lossy = _mission_file(tmp_path, {"robot_loss_per_h": 60.0})
     calm = _mission_file(tmp_path, {"robot_loss_per_h": 0.0}, "calm.yaml")
@@ -80,20 +80,36 @@ def test_bad_fault_rates_are_exit_2_naming_the_file_and_field(tmp_path, where, f
            "faults.robot_loss_per_h": {"robot_loss_per_h": -1}, "faults.obstacles": {"obstacles": 1}}[field]
     if where == "mission":
         path = _mission_file(tmp_path, bad)
-        r = _cli("simulate", path, "--nominal")
+        r = sarplan_in_process("simulate", path, "--nominal")
     else:
         path = tmp_path / "events.yaml"
         path.write_text(yaml.safe_dump({"faults": bad}))
-        r = _cli("simulate", PAPER, "--events", path, "--nominal")
+        r = sarplan_in_process("simulate", PAPER, "--events", path, "--nominal")
     assert r.returncode == 2, r.stderr
     assert str(path) in r.stderr and f"field '{field}" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_robust_fleet_takes_one_more_robot_when_robots_are_lost(tmp_path):
+@pytest.fixture(scope="module")
+def lossy(tmp_path_factory):
+    """The paper's mission losing robots at 20 an hour."""
+    return _mission_file(tmp_path_factory.mktemp("lossy"), {"robot_loss_per_h": 20.0})
+
+
+@pytest.fixture
+def serial_runs(monkeypatch):
+    """Seeded runs in this process, one after another (run_many with workers=1: the same summaries,
+    test_execution checks the pool and Dask give the same numbers), not on a freshly spawned pool."""
+    import sarplan.execution.batch as batch
+
+    pooled = batch.run_many
+    monkeypatch.setattr(batch, "run_many", lambda jobs, scheduler=None, workers=2, cluster=None:
+                        pooled(jobs, scheduler, 1, cluster))
+
+
+def test_robust_fleet_takes_one_more_robot_when_robots_are_lost(tmp_path, lossy, serial_runs):
     """Nominal: 3 robots (the paper's answer). Losing robots at 20 an hour, 3 meet ERR within TRT in
     only 60 % of 10 runs, 4 in 80 % (seeded, deterministic work limit); without losses 3 suffice."""
-    lossy = _mission_file(tmp_path, {"robot_loss_per_h": 20.0})
-    r = _cli("plan", lossy, "--robust", 80, "--runs", 10, "--work-limit", 2000, "--json", "--quiet")
+    r = sarplan_in_process("plan", lossy, "--robust", 80, "--runs", 10, "--work-limit", 2000, "--json", "--quiet")
     assert r.returncode == 0, r.stderr
     s = json.loads(r.stdout)
     rob = s["robust"]
@@ -101,15 +117,20 @@ def test_robust_fleet_takes_one_more_robot_when_robots_are_lost(tmp_path):
     shares = {e["fleet_size"]: e["p_meets_trt"] for e in rob["sizes"]}
     assert shares[3] < 0.8 <= shares[4]
     calm = _mission_file(tmp_path, {"robot_loss_per_h": 0.0}, "calm.yaml")
-    r = _cli("plan", calm, "--robust", 80, "--runs", 10, "--work-limit", 2000, "--json", "--quiet")
+    r = sarplan_in_process("plan", calm, "--robust", 80, "--runs", 10, "--work-limit", 2000, "--json", "--quiet")
     assert r.returncode == 0 and json.loads(r.stdout)["robust"]["fleet_size"] == 3
-    # no fleet up to TFS reaches the share: said, exit 3
-    small = _mission_file(tmp_path, {"robot_loss_per_h": 20.0}, "small.yaml", tfs=4)
-    r = _cli("plan", small, "--robust", 100, "--runs", 10, "--work-limit", 2000, "--quiet")
-    assert r.returncode == 3 and "Robust:" in r.stdout and "no fleet up to TFS" in r.stdout
 
 
-def test_robust_runs_are_the_batch_runs_of_the_same_seeds(tmp_path):
+def test_no_robust_fleet_up_to_tfs_is_said_exit_3(tmp_path):
+    """The command itself (a real process): with robots lost at once (3600 an hour) no fleet up to
+    TFS (the nominal 3) meets ERR within TRT in 100 % of the runs: said, exit 3."""
+    small = _mission_file(tmp_path, {"robot_loss_per_h": 3600.0}, "small.yaml", tfs=3)
+    r = _cli("plan", small, "--robust", 100, "--runs", 1, "--work-limit", 2000, "--quiet")
+    assert r.returncode == 3 and "Robust:" in r.stdout and "no fleet up to TFS" in r.stdout, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_robust_runs_are_the_batch_runs_of_the_same_seeds(lossy):
     """The shares are those of run_many on the same jobs: the same numbers for the same seeds."""
     from dataclasses import replace
 
@@ -118,11 +139,10 @@ def test_robust_runs_are_the_batch_runs_of_the_same_seeds(tmp_path):
     from sarplan.mission import load_mission
     from sarplan.report import plan_document
 
-    lossy = _mission_file(tmp_path, {"robot_loss_per_h": 20.0})
     mission = load_mission(lossy)
     options = replace(options_of(mission), work_limit=2000)
     nominal = plan_mission(mission, options)
-    res = robust_fleet(str(lossy), nominal, options, 100.0, 4, seed=7, workers=1)
+    res = robust_fleet(str(lossy), nominal, options, 25.0, 4, seed=7, workers=1)  # 25 %: the first size may do
     jobs = [SimJob(str(lossy), json.dumps(plan_document(nominal)), None, 7 + i, i, work_limit=2000) for i in range(4)]
     direct = run_many(jobs, workers=1)
     assert res.sizes[0]["p_meets_trt"] == np.mean([s["meets_trt"] for s in direct])
@@ -130,5 +150,5 @@ def test_robust_runs_are_the_batch_runs_of_the_same_seeds(tmp_path):
 
 def test_robust_option_is_checked(tmp_path):
     for args in (["--robust", "0"], ["--robust", "101"], ["--robust", "90", "--runs", "0"]):
-        r = _cli("plan", PAPER, *args)
+        r = sarplan_in_process("plan", PAPER, *args)
         assert r.returncode == 2 and args[-2] in r.stderr and "Traceback" not in r.stderr
