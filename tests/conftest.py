@@ -92,3 +92,15 @@ def plan_file(mission_path, out_dir: Path, **option_changes):
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "plan.json").write_text(json.dumps(doc, indent=1, allow_nan=False), encoding="utf-8")
     return result, doc
+
+
+@pytest.fixture
+def serial_runs(monkeypatch):
+    """Seeded runs in this process, one after another (``run_many`` with workers=1: the same
+    summaries; test_execution checks that the process pool and Dask give the same numbers) rather
+    than on a freshly spawned process pool, whose workers each import sarplan anew."""
+    import sarplan.execution.batch as batch
+
+    pooled = batch.run_many
+    monkeypatch.setattr(batch, "run_many", lambda jobs, scheduler=None, workers=2, cluster=None:
+                        pooled(jobs, scheduler, 1, cluster))

@@ -95,17 +95,6 @@ def lossy(tmp_path_factory):
     return _mission_file(tmp_path_factory.mktemp("lossy"), {"robot_loss_per_h": 20.0})
 
 
-@pytest.fixture
-def serial_runs(monkeypatch):
-    """Seeded runs in this process, one after another (run_many with workers=1: the same summaries,
-    test_execution checks the pool and Dask give the same numbers), not on a freshly spawned pool."""
-    import sarplan.execution.batch as batch
-
-    pooled = batch.run_many
-    monkeypatch.setattr(batch, "run_many", lambda jobs, scheduler=None, workers=2, cluster=None:
-                        pooled(jobs, scheduler, 1, cluster))
-
-
 def test_robust_fleet_takes_one_more_robot_when_robots_are_lost(tmp_path, lossy, serial_runs):
     """Nominal: 3 robots (the paper's answer). Losing robots at 20 an hour, 3 meet ERR within TRT in
     only 60 % of 10 runs, 4 in 80 % (seeded, deterministic work limit); without losses 3 suffice."""

@@ -52,7 +52,7 @@ def test_experiments_write_their_figures_and_the_page_links_them(tmp_path):
     assert "### break-even" not in page  # an experiment without pictures gets no heading
 
 
-def test_flat_against_uneven_is_flown_and_drawn(tmp_path):
+def test_flat_against_uneven_is_flown_and_drawn(tmp_path, serial_runs):
     figs = reproduce.Figures(tmp_path)
     figs.experiment = "execution"
     rows = reproduce.execution_terrain(figs, runs=2)
@@ -109,11 +109,10 @@ def test_plan_progress_goes_to_stderr_and_json_keeps_stdout_to_one_object(tmp_pa
 
 
 def _plan_file(tmp_path):
-    from conftest import EXAMPLES
+    from conftest import EXAMPLES, plan_file
 
     out = tmp_path / "run"
-    r = _cli("plan", EXAMPLES / "paper-50m-wheeled.yaml", "--out", out, "--quiet")
-    assert r.returncode == 0, r.stderr
+    assert plan_file(EXAMPLES / "paper-50m-wheeled.yaml", out)[0].feasible
     return EXAMPLES / "paper-50m-wheeled.yaml", out / "plan.json"
 
 
@@ -121,13 +120,16 @@ def test_simulate_and_physics_show_progress_quiet_silences_it_json_prints_one_ob
     import json
 
     mission, plan = _plan_file(tmp_path)
-    for cmd, label, extra in (("simulate", "flying 2 runs", ["--runs", 2, "--out", tmp_path / "sim"]),
-                              ("physics", "driving the plan", [])):
+    # the progress is the same for any number of runs: shown for one run (no process pool to start);
+    # --quiet with two runs on the pool and their plots written, so nothing of those reaches stderr either
+    for cmd, label, extra, quiet_extra in (("simulate", "flying 1 run", ["--runs", 1],
+                                            ["--runs", 2, "--out", tmp_path / "sim"]),
+                                           ("physics", "driving the plan", [], [])):
         shown = _cli(cmd, mission, "--plan", plan, "--json", *extra, terminal=True)
         assert shown.returncode == 0, shown.stderr
         assert label in shown.stderr, f"{cmd}: no progress on stderr"
         json.loads(shown.stdout)  # still one object on stdout, the progress went to stderr
-        quiet = _cli(cmd, mission, "--plan", plan, "--json", "--quiet", *extra, terminal=True)
+        quiet = _cli(cmd, mission, "--plan", plan, "--json", "--quiet", *quiet_extra, terminal=True)
         assert quiet.returncode == 0 and quiet.stderr == "", f"{cmd} --quiet: {quiet.stderr!r}"
         assert quiet.stdout.count("\n") == 1 and isinstance(json.loads(quiet.stdout), dict)
 
