@@ -10,7 +10,7 @@ from dataclasses import replace
 import pytest
 import yaml
 
-from conftest import make_problem, mission_dict
+from conftest import make_problem, mission_dict, plan_file, sarplan_in_process
 from sarplan.solvers import SolverOptions, solve
 from sarplan.solvers.bounds import lower_bound
 from sarplan.solvers.homing import fleet_ways
@@ -136,7 +136,7 @@ def _low_charge_mission(capacity=None) -> dict:
     d = mission_dict(trt_s=150, tfs=3, err_percent=75, conventions={"moves": "physical", "start_explored": False},
                      fleet=[{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0, "battery_J": 9000},
                              "robots": [{"charge_percent": 3}] * 3}],
-                     solver={"time_limit_s": 4})
+                     solver={"time_limit_s": 4, "work_limit": 20})  # deterministic, and quick
     d["return"] = {"to": "base", "swap_s": 30}
     if capacity is not None:
         d["return"]["capacity"] = capacity
@@ -151,10 +151,9 @@ def test_plan_file_swapping_three_at_a_two_bay_depot_is_refused(tmp_path):
 
     free = _write(tmp_path, "free.yaml", _low_charge_mission())
     two = _write(tmp_path, "two.yaml", _low_charge_mission(capacity=2))
-    res = _run("plan", free, "--out", str(tmp_path / "out"))
-    assert res.returncode == 0, res.stderr
+    assert plan_file(free, tmp_path / "out")[0].feasible  # plan.json as `sarplan plan --out` writes it
     doc = json.loads((tmp_path / "out" / "plan.json").read_text())
-    assert _run("validate", free, str(tmp_path / "out" / "plan.json")).returncode == 0
+    assert sarplan_in_process("validate", free, tmp_path / "out" / "plan.json").returncode == 0
     swaps = [(leg[0], leg[0] + leg[3]) for r in doc["plan"]["robots"] for i, leg in enumerate(r["legs"])
              if i in r.get("swap_legs", [])]
     assert max(sum(1 for s, e in swaps if s <= t < e) for t, _ in swaps) == 3  # all three at once
@@ -170,9 +169,8 @@ def test_plan_file_swapping_three_at_a_two_bay_depot_is_refused(tmp_path):
     assert res.returncode == 1 and "3 robots swap at depot cell 0" in said and "2 bay(s)" in said, said
     assert "plan.robots." in said and "mission.fingerprint" not in said
     # planned with two bays, the plan keeps to them and validates
-    res = _run("plan", two, "--out", str(tmp_path / "out2"))
-    assert res.returncode == 0, res.stderr
-    assert _run("validate", two, str(tmp_path / "out2" / "plan.json")).returncode == 0
+    assert plan_file(two, tmp_path / "out2")[0].feasible
+    assert sarplan_in_process("validate", two, tmp_path / "out2" / "plan.json").returncode == 0
 
 
 @pytest.mark.parametrize("ret, field", [
@@ -186,7 +184,7 @@ def test_plan_file_swapping_three_at_a_two_bay_depot_is_refused(tmp_path):
 def test_bad_capacity_exits_2_naming_the_field(tmp_path, ret, field):
     d = mission_dict(**_kw())
     d["return"] = ret
-    res = _run("plan", _write(tmp_path, "m.yaml", d))
+    res = sarplan_in_process("plan", _write(tmp_path, "m.yaml", d))
     assert res.returncode == 2, res.stderr
     assert "m.yaml" in res.stderr and f"'{field}" in res.stderr and "Traceback" not in res.stderr, res.stderr
 

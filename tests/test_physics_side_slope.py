@@ -133,9 +133,10 @@ def test_move_overhead_is_what_the_engine_takes_from_rest_to_rest():
 def test_calibration_writes_the_new_fields(tmp_path):
     """`sarplan physics wheeled --calibrate` writes side_slip, the tilt and body limits and the
     overhead; the engine is deterministic, so they are the bundled calibrated profile's."""
+    from conftest import sarplan_in_process  # in-process: test_physics runs the command as a process
+
     out = tmp_path / "cal.yaml"
-    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "physics", "wheeled", "--calibrate", "--out", str(out),
-                        "--quiet"], capture_output=True, text=True, cwd=ROOT)
+    r = sarplan_in_process("physics", "wheeled", "--calibrate", "--out", out, "--quiet")
     assert r.returncode == 0, r.stderr
     data = yaml.safe_load(out.read_text())
     assert data["motion"]["side_slip"] == CALIBRATED.motion.side_slip > 0
