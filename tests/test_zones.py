@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import shapely
 
-from conftest import EXAMPLES, mission_dict
+from conftest import EXAMPLES, mission_dict, plan_file, sarplan_in_process
 from sarplan.costs import epochs_from
 from sarplan.errors import InputError
 from sarplan.fleet import options_of
@@ -110,9 +110,13 @@ def test_per_type_zone_leaves_only_the_tables_of_types_it_does_not_admit():
     assert np.isinf(epochs_from(wheeled, g.n_cells, 0)[flat]).all()
 
 
-@pytest.mark.parametrize("method", ["auto", "large", "milp"])
-def test_every_planner_keeps_each_type_out_of_what_it_cannot_pass(method):
-    m, g = grid_of(mixed({"areas": [HOLE, RUBBLE]}, solver={"method": method, "time_limit_s": 20}))
+# auto with a work limit plans by the constructive walks (they reach the bound); wall-clock auto would
+# take milp's path here (the MILP, after a short greedy), so the three cover the three planners
+@pytest.mark.parametrize("method, work_limit", [("auto", 2000), ("large", None), ("milp", None)],
+                         ids=["auto", "large", "milp"])
+def test_every_planner_keeps_each_type_out_of_what_it_cannot_pass(method, work_limit):
+    m, g = grid_of(mixed({"areas": [HOLE, RUBBLE]}, solver={"method": method, "time_limit_s": 20,
+                                                            "work_limit": work_limit}))
     p = build_problem(m, 2, g)
     out = solve(p, options_of(m))
     plan = out.plan
@@ -193,9 +197,8 @@ def test_plan_file_made_without_the_zone_is_invalid_for_the_mission_with_it(tmp_
     d["zones"] = {"areas": [HOLE]}
     (tmp_path / "zoned.yaml").write_text(json.dumps(d))
     run = lambda *a: subprocess.run([sys.executable, "-m", "sarplan.cli", *a], capture_output=True, text=True)  # noqa: E731
-    r = run("plan", str(tmp_path / "free.yaml"), "--out", str(tmp_path / "out"))
-    assert r.returncode == 0, r.stderr
-    r = run("validate", str(tmp_path / "free.yaml"), str(tmp_path / "out" / "plan.json"))
+    assert plan_file(tmp_path / "free.yaml", tmp_path / "out", work_limit=2000)[0].feasible  # as plan --out writes it
+    r = sarplan_in_process("validate", tmp_path / "free.yaml", tmp_path / "out" / "plan.json")
     assert r.returncode == 0, r.stdout + r.stderr
     r = run("validate", str(tmp_path / "zoned.yaml"), str(tmp_path / "out" / "plan.json"))
     assert r.returncode == 1, r.stdout + r.stderr
