@@ -104,3 +104,21 @@ def serial_runs(monkeypatch):
     pooled = batch.run_many
     monkeypatch.setattr(batch, "run_many", lambda jobs, scheduler=None, workers=2, cluster=None:
                         pooled(jobs, scheduler, 1, cluster))
+
+
+@pytest.fixture
+def no_plots(monkeypatch):
+    """``sarplan plan --out`` run in-process writes empty placeholders for its plots (PNG, SVG)
+    instead of drawing them, for tests that read none of them (test_plots and test_report_html
+    check the real ones): matplotlib takes seconds per run."""
+    import sarplan.report.plots as plots
+
+    def placeholders(view, folder):
+        if view.samples is None:
+            return []
+        names = [f"{stem}.{ext}" for stem in ("coverage", "map", "robot_curves") for ext in ("png", "svg")]
+        for name in names:
+            (Path(folder) / name).write_bytes(b"")
+        return names
+
+    monkeypatch.setattr(plots, "write_plots", placeholders)

@@ -209,12 +209,13 @@ def test_validator_catches_a_move_shorter_than_its_travel_time():
     assert not rep.ok and any("rounded up" in e for e in rep.errors), rep.errors[:3]
 
 
-def test_continuous_plan_file_speaks_seconds(tmp_path):
+def test_continuous_plan_file_speaks_seconds(tmp_path, no_plots):
+    from conftest import sarplan_in_process
+
     f = tmp_path / "m.yaml"
     f.write_text("area: {width_m: 50, height_m: 50}\nerr_percent: 75\ntrt_s: 400\ntfs: 3\nspeed_mps: 0.4\n"
                  "fleet: [{profile: wheeled}]\nsolver: {work_limit: 500}\n")
-    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(f), "--out", str(tmp_path / "o"), "--json"],
-                       capture_output=True, text=True)
+    r = sarplan_in_process("plan", f, "--out", tmp_path / "o", "--json")
     assert r.returncode == 0, r.stderr
     import json
 
@@ -226,8 +227,7 @@ def test_continuous_plan_file_speaks_seconds(tmp_path):
     times = [float(x.split(",")[1]) for x in rows]
     assert times[-1] == pytest.approx(s["mission_time_s"])  # the mission end
     assert np.allclose(np.diff(times[:-1]), 10.0)  # every epoch_s (10 s) before it: a reporting step
-    v = subprocess.run([sys.executable, "-m", "sarplan.cli", "validate", str(f), str(tmp_path / "o" / "plan.json")],
-                       capture_output=True, text=True)
+    v = sarplan_in_process("validate", f, tmp_path / "o" / "plan.json")
     assert v.returncode == 0 and " s " in v.stdout, v.stdout + v.stderr
 
 
