@@ -299,15 +299,15 @@ def test_cpsat_finds_the_plan_highs_finds_on_the_battery_example(examples_dir):
     assert validate_plan(p, out.plan).ok
 
 
-def test_late_best_effort_comes_with_the_most_coverage_by_trt(tmp_path):
+def test_late_best_effort_comes_with_the_most_coverage_by_trt(tmp_path, no_plots):
     # 2 robots meet ERR 75 % in 10 epochs, after the TRT of 9: the best efforts are that plan
     # and, beside it, the most cells the 2 robots explore by TRT (at least what the late plan
     # has explored by then), both written to plan.json and both re-checked by validate
     import json
-    import subprocess
-    import sys
 
     import yaml
+
+    from conftest import sarplan_in_process as sarplan
 
     r = plan_mission(parse_mission(mission_dict(tfs=2)), SolverOptions(time_limit_s=10))
     late, most = r.best_effort.outcome.plan, r.max_coverage.outcome.plan
@@ -316,28 +316,26 @@ def test_late_best_effort_comes_with_the_most_coverage_by_trt(tmp_path):
     assert int(most.coverage[-1]) <= r.coverage_bound_cells < r.required_cells
     f = tmp_path / "m.yaml"
     f.write_text(yaml.safe_dump(mission_dict(tfs=2)))
-    cli = [sys.executable, "-m", "sarplan.cli"]
-    run = subprocess.run([*cli, "plan", str(f), "--out", str(tmp_path / "o"), "--quiet"], capture_output=True, text=True)
+    run = sarplan("plan", f, "--out", tmp_path / "o", "--quiet")
     assert run.returncode == 3 and "Best with 2 robots: ERR met in 10 epochs" in run.stdout
     assert "Most by TRT with 2 robots" in run.stdout
     doc = json.loads((tmp_path / "o" / "plan.json").read_text())
     assert doc["plan"]["mission_epochs"] == 10 and doc["max_coverage_plan"]["mission_epochs"] <= 9
     plan_json = str(tmp_path / "o" / "plan.json")
-    check = subprocess.run([*cli, "validate", str(f), plan_json], capture_output=True, text=True)
+    check = sarplan("validate", f, plan_json)
     assert check.returncode == 0 and "beyond TRT" in check.stdout, check.stderr  # every claim true, ERR met late
-    check = subprocess.run([*cli, "validate", str(f), plan_json, "--require-trt"], capture_output=True, text=True)
+    check = sarplan("validate", f, plan_json, "--require-trt")
     assert check.returncode == 3 and "after the TRT" in check.stderr
 
 
 def test_an_unknown_err_basis_is_bad_input(tmp_path):
-    import subprocess
-    import sys
-
     import yaml
+
+    from conftest import sarplan_in_process
 
     f = tmp_path / "m.yaml"
     f.write_text(yaml.safe_dump(mission_dict(conventions={"moves": "paper", "err_of": "visible"})))
-    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(f)], capture_output=True, text=True)
+    r = sarplan_in_process("plan", f)
     assert r.returncode == 2 and "m.yaml: field 'conventions.err_of'" in r.stderr and "Traceback" not in r.stderr
 
 
