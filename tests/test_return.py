@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import make_problem, mission_dict
+from conftest import make_problem, mission_dict, sarplan_in_process
 from sarplan.solvers import SolverOptions, solve
 from sarplan.solvers.bounds import lower_bound
 from sarplan.solvers.homing import robot_home
@@ -184,8 +184,9 @@ def test_swap_away_from_a_depot_is_refused(swap_plan):
     assert any("away from a depot" in e for e in errors), errors
 
 
-def _run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "sarplan.cli", *args], capture_output=True, text=True, cwd=cwd)
+def _run(*args):
+    """``sarplan ARGS`` in this process (test_exact_method_refused_with_a_return_section runs the command)."""
+    return sarplan_in_process(*args)
 
 
 def _write(tmp_path, name, data) -> str:
@@ -211,11 +212,12 @@ def test_bad_return_section_exits_2_naming_the_field(tmp_path, ret, field):
 def test_exact_method_refused_with_a_return_section(tmp_path):
     d = mission_dict(**_kw(ret="base"))
     d["solver"] = {"method": "milp"}
-    res = _run("plan", _write(tmp_path, "m.yaml", d))
-    assert res.returncode == 2 and "way back" in res.stderr
+    res = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", _write(tmp_path, "m.yaml", d)],
+                         capture_output=True, text=True)  # the command itself: exit 2, no traceback
+    assert res.returncode == 2 and "way back" in res.stderr and "Traceback" not in res.stderr
 
 
-def test_plan_file_round_trip_and_tampering(tmp_path):
+def test_plan_file_round_trip_and_tampering(tmp_path, no_plots):
     mission = _write(tmp_path, "m.yaml", mission_dict(**_kw(battery_J=SMALL_J, trt_s=1000,
                                                            ret={"to": "base", "swap_s": 30})))
     out = tmp_path / "out"
@@ -398,7 +400,7 @@ def test_robots_power_down_by_default_in_continuous_timing_only():
     assert any("off_epoch" in e and "missing" in e for e in validate_plan(real, missing).errors)
 
 
-def test_start_time_gives_clock_times_in_the_answer_and_the_kml(tmp_path):
+def test_start_time_gives_clock_times_in_the_answer_and_the_kml(tmp_path, no_plots):
     # with the mission's wall-clock start, the return line reads as a commander's clock and the
     # KML track starts then (not at the nominal 2000-01-01)
     import re
