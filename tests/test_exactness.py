@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from conftest import make_problem
+from conftest import make_problem, sarplan_in_process
 from sarplan.solvers import SolverOptions, solve
 from sarplan.solvers.milp import build_cover_model
 from sarplan.solvers.backend import solve_milp
@@ -63,12 +63,12 @@ def _cli(*args):
     return subprocess.run([sys.executable, "-m", "sarplan.cli", *args], capture_output=True, text=True)
 
 
-def test_zero_epoch_plan_reports_the_start_cell(tmp_path):
+def test_zero_epoch_plan_reports_the_start_cell(tmp_path, no_plots):
     f = tmp_path / "m.yaml"
     f.write_text("area: {width_m: 50, height_m: 50}\nerr_percent: 4\ntrt_s: 90\ntfs: 2\n"
                  "fleet: [{profile: wheeled, overrides: {max_speed_mps: 1.0}}]\n"
                  "start: {cell: [0, 0]}\nconventions: {start_explored: true}\n")
-    r = _cli("plan", str(f), "--out", str(tmp_path / "out"), "--json")
+    r = sarplan_in_process("plan", f, "--out", tmp_path / "out", "--json")
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["mission_epochs"] == 0
     rows = (tmp_path / "out" / "paths.csv").read_text().splitlines()
@@ -87,15 +87,15 @@ def test_zero_epoch_plan_reports_the_start_cell(tmp_path):
 def test_impossible_sizes_exit_2(tmp_path, text, needle):
     f = tmp_path / "m.yaml"
     f.write_text(text)
-    r = _cli("plan", str(f))
+    r = sarplan_in_process("plan", f)
     assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
 def test_plan_file_types_are_not_coerced(tmp_path):
-    from conftest import EXAMPLES
+    from conftest import EXAMPLES, plan_file
 
     ex = str(EXAMPLES / "paper-50m-wheeled.yaml")
-    assert _cli("plan", ex, "--out", str(tmp_path)).returncode == 0
+    assert plan_file(ex, tmp_path)[0].feasible  # plan.json as `sarplan plan --out` writes it
     doc = json.loads((tmp_path / "plan.json").read_text())
     doc["plan"]["robots"][0]["legs"][0][4] = "no"
     (tmp_path / "bad.json").write_text(json.dumps(doc))
