@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import shapely
 
-from conftest import EXAMPLES, mission_dict
+from conftest import EXAMPLES, mission_dict, plan_file, sarplan_in_process
 from sarplan.errors import InputError
 from sarplan.fleet import options_of
 from sarplan.grid import build_grid
@@ -243,9 +243,8 @@ def test_validator_recomputes_sight_from_the_zone_geometry_not_the_planners_rela
 def test_plan_file_carries_the_sensed_cells_and_a_tampered_file_is_refused(tmp_path):
     d = mission(footprint(), timing="epochs")
     (tmp_path / "m.yaml").write_text(json.dumps(d))
-    run = lambda *a: subprocess.run([sys.executable, "-m", "sarplan.cli", *a], capture_output=True, text=True)  # noqa: E731
-    r = run("plan", str(tmp_path / "m.yaml"), "--out", str(tmp_path / "out"))
-    assert r.returncode == 0, r.stderr
+    run = sarplan_in_process
+    assert plan_file(tmp_path / "m.yaml", tmp_path / "out")[0].feasible  # as `sarplan plan --out` writes it
     path = tmp_path / "out" / "plan.json"
     doc = json.loads(path.read_text())
     robot = doc["plan"]["robots"][0]
