@@ -52,7 +52,7 @@ def examples_dir() -> Path:
     return EXAMPLES
 
 
-def sarplan_in_process(*args) -> subprocess.CompletedProcess:
+def sarplan_in_process(*args, cwd=None) -> subprocess.CompletedProcess:
     """``sarplan ARGS`` run in this process through the CLI's ``main`` (the same exit codes and
     output as the command), for tests that are not about the process boundary: no interpreter
     start-up and imports per run. At least one real subprocess run per command stays elsewhere."""
@@ -63,7 +63,7 @@ def sarplan_in_process(*args) -> subprocess.CompletedProcess:
     out, err = io.StringIO(), io.StringIO()
     code = 0
     try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        with contextlib.chdir(cwd or "."), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             try:
                 cli.main()
             except SystemExit as exc:
@@ -106,19 +106,30 @@ def serial_runs(monkeypatch):
                         pooled(jobs, scheduler, 1, cluster))
 
 
-@pytest.fixture
-def no_plots(monkeypatch):
-    """``sarplan plan --out`` run in-process writes empty placeholders for its plots (PNG, SVG)
-    instead of drawing them, for tests that read none of them (test_plots and test_report_html
+def _placeholder_plots(view, folder):
+    """``write_plots`` without the drawing: an empty file per plot."""
+    if view.samples is None:
+        return []
+    names = [f"{stem}.{ext}" for stem in ("coverage", "map", "robot_curves") for ext in ("png", "svg")]
+    for name in names:
+        (Path(folder) / name).write_bytes(b"")
+    return names
+
+
+@contextlib.contextmanager
+def plots_skipped():
+    """Within it, ``sarplan plan --out`` run in-process writes empty placeholders for its plots (PNG,
+    SVG) instead of drawing them, for tests that read none of them (test_plots and test_report_html
     check the real ones): matplotlib takes seconds per run."""
     import sarplan.report.plots as plots
 
-    def placeholders(view, folder):
-        if view.samples is None:
-            return []
-        names = [f"{stem}.{ext}" for stem in ("coverage", "map", "robot_curves") for ext in ("png", "svg")]
-        for name in names:
-            (Path(folder) / name).write_bytes(b"")
-        return names
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, "write_plots", _placeholder_plots)
+        yield
 
-    monkeypatch.setattr(plots, "write_plots", placeholders)
+
+@pytest.fixture
+def no_plots():
+    """``plots_skipped`` for one test."""
+    with plots_skipped():
+        yield

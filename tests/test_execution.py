@@ -157,9 +157,10 @@ def test_bad_event_file_is_input_error_exit_2(tmp_path):
 
 @pytest.fixture(scope="module")
 def plan_json(tmp_path_factory):
+    from conftest import plan_file
+
     out = tmp_path_factory.mktemp("plan")
-    subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(EXAMPLES / "paper-50m-wheeled.yaml"), "--out",
-                    str(out), "--quiet", "--work-limit", "2000"], check=True, capture_output=True, timeout=300)
+    assert plan_file(EXAMPLES / "paper-50m-wheeled.yaml", out, work_limit=2000)[0].feasible  # as plan --out writes it
     return (out / "plan.json").read_text()
 
 

@@ -9,15 +9,15 @@ import sys
 import pytest
 import yaml
 
-from conftest import EXAMPLES
+from conftest import EXAMPLES, plots_skipped, sarplan_in_process
 
 WHEELED = {"profile": "wheeled", "overrides": {"max_speed_mps": 1.0}}
 QUADRUPED = {"profile": "quadruped", "overrides": {"max_speed_mps": 1.0}}
 
 
 def _run(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "sarplan.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=600)
+    """``sarplan ARGS`` in ``cwd``, in this process (test_bad_fleet_input_exits_2... runs the command)."""
+    return sarplan_in_process(*args, cwd=cwd)
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +27,8 @@ def mixed(tmp_path_factory):
     d = yaml.safe_load((EXAMPLES / "paper-500m-wheeled.yaml").read_text())
     d.update(name="mixed", tfs=4, fleet=[{**QUADRUPED, "count": 2}, {**WHEELED, "count": 2}])
     (root / "m.yaml").write_text(yaml.safe_dump(d))
-    text = _run("plan", "m.yaml", "--out", "out", "--quiet", cwd=root)
+    with plots_skipped():
+        text = _run("plan", "m.yaml", "--out", "out", "--quiet", cwd=root)
     js = _run("plan", "m.yaml", "--json", "--quiet", cwd=root)
     return root, text, js
 
@@ -94,12 +95,13 @@ def test_bad_fleet_input_exits_2_naming_file_and_field(tmp_path):
     d = yaml.safe_load((EXAMPLES / "paper-500m-wheeled.yaml").read_text())
     d.update(tfs=1, fleet=[{**WHEELED, "robots": [{"name": "w", "charge_percent": 150}]}])
     (tmp_path / "bad.yaml").write_text(yaml.safe_dump(d))
-    r = _run("plan", "bad.yaml", cwd=tmp_path)
+    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", "bad.yaml"], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=600)  # the command itself: exit 2, no traceback
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "bad.yaml" in r.stderr and "fleet.0.robots.0.charge_percent" in r.stderr
 
 
-def test_validator_checks_that_smaller_compositions_are_proven_impossible(tmp_path):
+def test_validator_checks_that_smaller_compositions_are_proven_impossible(tmp_path, no_plots):
     """A pool whose answer is three robots: drop a row ruled out by the bound and the proof has a hole."""
     from test_composition import POOLS
 
@@ -115,7 +117,7 @@ def test_validator_checks_that_smaller_compositions_are_proven_impossible(tmp_pa
     assert r.returncode == 1 and "minimal_proven: plan file says true, but the composition" in r.stdout + r.stderr
 
 
-def test_out_of_time_leaves_compositions_not_reached_and_the_file_valid(tmp_path):
+def test_out_of_time_leaves_compositions_not_reached_and_the_file_valid(tmp_path, no_plots):
     """A time limit too short for any composition's solve: not reached, not proven, still a valid plan file."""
     d = yaml.safe_load((EXAMPLES / "paper-500m-mixed.yaml").read_text())
     d["solver"] = {"time_limit_s": 0.05}
