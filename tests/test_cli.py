@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from conftest import EXAMPLES
+from conftest import EXAMPLES, sarplan_in_process
 
 EX = str(EXAMPLES / "paper-50m-wheeled.yaml")
 
@@ -62,10 +62,10 @@ def test_validate_accepts_the_plan_and_rejects_a_tampered_one(planned, tmp_path)
     _, out = planned
     ok = run("validate", EX, str(out / "plan.json"))
     assert ok.returncode == 0, ok.stderr
-    assert run("validate", EX, str(out / "plan.json"), "--require-trt").returncode == 0
+    assert sarplan_in_process("validate", EX, out / "plan.json", "--require-trt").returncode == 0
     strict = tmp_path / "short-trt.yaml"
     strict.write_text((EXAMPLES / "paper-50m-wheeled.yaml").read_text().replace("trt_s: 90", "trt_s: 60"))
-    late = run("validate", str(strict), str(out / "plan.json"), "--require-trt")
+    late = sarplan_in_process("validate", strict, out / "plan.json", "--require-trt")
     # a plan file belongs to its mission: another TRT is another mission (exit 1, the field named);
     # a valid plan meeting ERR after the TRT (exit 3) is in test_plan_tampering.py
     assert late.returncode == 1 and "summary.trt_s" in late.stderr and "fingerprint" in late.stderr
