@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import EXAMPLES
+from conftest import EXAMPLES, sarplan_in_process
 from sarplan.costs import transmit_factor
 from sarplan.fleet import plan_mission
 from sarplan.grid import flat_grid
@@ -78,10 +78,9 @@ def test_montserrat_side_slopes_cut_off_cells_for_the_bundled_wheeled_robot():
     assert not r.feasible and "only 25 of 36 explorable cells can be reached" in r.reason
 
 
-def test_placed_area_writes_geojson_and_geotiffs(tmp_path):
+def test_placed_area_writes_geojson_and_geotiffs(tmp_path, no_plots):
     mission = EXAMPLES / "paper-terrain-tibidabo-wheeled.yaml"
-    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(mission), "--out", str(tmp_path), "--json"],
-                       capture_output=True, text=True)
+    r = sarplan_in_process("plan", mission, "--out", tmp_path, "--json")
     assert r.returncode == 0, r.stderr
     paths = json.loads((tmp_path / "paths.geojson").read_text())
     assert len(paths["features"]) == json.loads(r.stdout)["fleet_size"]
@@ -92,8 +91,7 @@ def test_placed_area_writes_geojson_and_geotiffs(tmp_path):
     cells = json.loads((tmp_path / "cells.geojson").read_text())
     assert len(cells["features"]) == 36
     assert (tmp_path / "elevation.tif").exists() and (tmp_path / "slope.tif").exists()
-    v = subprocess.run([sys.executable, "-m", "sarplan.cli", "validate", str(mission), str(tmp_path / "plan.json")],
-                       capture_output=True, text=True)
+    v = sarplan_in_process("validate", mission, tmp_path / "plan.json")
     assert v.returncode == 0, v.stderr
 
 
@@ -127,6 +125,6 @@ def test_bad_terrain_input_exits_2(tmp_path, area, message):
     text = text.replace("../data/", str(EXAMPLES.parent / "data") + "/")
     f = tmp_path / "m.yaml"
     f.write_text(text)
-    r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(f)], capture_output=True, text=True)
+    r = sarplan_in_process("plan", f)  # test_terrain_command_and_bad_dem runs the command itself
     assert r.returncode == 2, r.stdout + r.stderr
     assert re.search(message, r.stderr) and "Traceback" not in r.stderr, r.stderr  # file, field and reason
