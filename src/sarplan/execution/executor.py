@@ -72,10 +72,9 @@ class Robot:
     v_cmd: float = 0.0
     status: str = "available"  # available | lost | depleted
     sensing: int = -1  # cell being sensed (data on its way or held)
-    # what that sensing explores: the cell itself (``own``) and the cells of areas explored from
-    # their edge it senses from there (docs/zones.md); delivered with it
-    own: bool = True
-    with_edge: tuple[int, ...] = ()
+    # what that sensing explores, delivered with it: the cell itself (first, where it explores it) and
+    # the cells of areas explored from their edge it senses from there (docs/zones.md)
+    sensed: tuple[int, ...] = ()
     sense_left_s: float = 0.0
     offline_s: float = 0.0  # seconds of the current cell sensed with the link down (that data is held)
     held: list = field(default_factory=list)  # (cell, upload seconds) sensed with the link down
@@ -91,6 +90,7 @@ class Robot:
     off_s: float = math.inf  # the plan's power-down time (off_epoch): once done, it pays nothing
     swap_end_s: float = -1.0  # end of the battery swap under way (-1: none)
     swap_J: float = 0.0  # charge when that swap ends
+    sided: bool = False  # its profile models side slopes (motion.side_slip): the ground's roll is sampled
 
     @property
     def active(self) -> bool:
@@ -134,6 +134,7 @@ class Executor:
         self._level = not np.any(raster)  # ground at 0 m everywhere: no elevation to sample (as sample_elevation)
         self.lost_cells: dict[str, list[int]] = {}
         self.robots = self._robots(variation or {}, lie_down)
+        self._shares = self._part_shares()  # the profiles' sensing breakdowns (fixed for the run)
         for robot, route in zip(self.robots, plan.routes):
             robot.tasks.extend(self._tasks(route.legs, 0))
             robot.off_s = route.off_epoch * self.step_s if route.off_epoch is not None else math.inf
@@ -150,7 +151,7 @@ class Executor:
                                  f["power"], lie_down)
             x, y = self.centres[spec.start_cell]
             out.append(Robot(spec.robot_id, key, model, spec.start_cell, float(x), float(y), spec.battery_J,
-                             spec.reserve_J))
+                             spec.reserve_J, sided=getattr(model.profile.motion, "side_slip", None) is not None))
         return out
 
     def _tasks(self, legs, offset_step: int) -> list[Task]:
@@ -317,7 +318,7 @@ class Executor:
 
     def _sensing_parts(self, cols: dict[str, list]) -> dict[str, list]:
         """The sensing power per payload part (None for a robot whose profile has no breakdown)."""
-        shares = self._part_shares()
+        shares = self._shares
         if not shares:
             return {}
         out = {}
@@ -331,7 +332,7 @@ class Executor:
         """The trace's columns: ``TRACE_COLUMNS``, lon/lat after x, y where the area is placed, and the
         sensing power per payload part after P_sensing_W where a robot's profile breaks it down."""
         cols = TRACE_COLUMNS
-        if self._part_shares():
+        if self._shares:
             at = cols.index("P_sensing_W") + 1
             cols = cols[:at] + tuple(name for _, name in SENSING_PARTS) + cols[at:]
         if self.grid.crs is None:
@@ -355,15 +356,13 @@ class Executor:
             return
         r.leg = task
         target = task.dst
-        fresh = (self.grid.explorable[target] and not self.blocked[target] and self.uploaded[target] < 0
-                 and target not in self.claimed and self.sensed_at[target] < 0)
-        edge = self._edge_cells(target)
+        fresh, edge = self._explores(target)
         r.sense_scale = 1.0
         senses = fresh or bool(edge)  # the robot senses on this arrival
         if senses:
-            cells = ([target] if fresh else []) + list(edge)
+            cells = ((target,) if fresh else ()) + edge
             self.claimed.update((c, r.rid) for c in cells)
-            r.own, r.with_edge = fresh, edge
+            r.sensed = cells
             r.sensing, r.sense_left_s, r.offline_s = target, sum(self._sense_s(r, c) for c in cells), 0.0
         if task.src == task.dst:
             if senses and task.planned_s < r.sense_left_s:
@@ -385,14 +384,13 @@ class Executor:
         member = next(m for m in self.mission.fleet if m.robot_id == r.rid)
         return member.speed_mps
 
-    def _edge_cells(self, cell: int) -> tuple[int, ...]:
-        """Cells of areas explored from their edge that an arrival in ``cell`` senses and nobody has
-        sensed, delivered or claimed (``problem.arrival_explores``, docs/zones.md)."""
-        if self.problem.sight is None:
-            return ()
-        _, edge = arrival_explores(self.problem.sight, self.grid.explorable,
-                                   (self.uploaded >= 0) | (self.sensed_at >= 0) | self.blocked, cell)
-        return tuple(e for e in edge if e not in self.claimed)
+    def _explores(self, cell: int) -> tuple[bool, tuple[int, ...]]:
+        """What an arrival in ``cell`` explores now (``problem.arrival_explores``, docs/zones.md): the
+        cell itself, and the cells of areas explored from their edge it senses, where nobody has
+        sensed, delivered or claimed them and no obstacle blocks them."""
+        explored = (self.uploaded >= 0) | (self.sensed_at >= 0) | self.blocked
+        own, edge = arrival_explores(self.problem.sight, self.grid.explorable, explored, cell)
+        return own and cell not in self.claimed, tuple(e for e in edge if e not in self.claimed)
 
     def _sense_s(self, r: Robot, cell: int) -> float:
         """Sensing time of a cell: as planned (the planner's exploring energy over its powers)."""
@@ -435,12 +433,11 @@ class Executor:
         under it (``costs.roll_angle`` of the rise across the move over the same distance)."""
         h = M.GRADE_LOOKAHEAD_M
         pts = [[r.x, r.y], [r.x + r.ux * h, r.y + r.uy * h]]
-        sided = getattr(r.model.profile.motion, "side_slip", None) is not None
-        if sided:  # a point either side of the robot, h apart, across its heading
+        if r.sided:  # a point either side of the robot, h apart, across its heading
             pts += [[r.x + r.uy * h / 2, r.y - r.ux * h / 2], [r.x - r.uy * h / 2, r.y + r.ux * h / 2]]
         z = sample_elevation(self.grid, np.array(pts))
         grade = math.atan2(float(z[1] - z[0]), h)
-        if not sided:
+        if not r.sided:
             return grade, 0.0
         along, across = float(z[1] - z[0]) / h, float(z[2] - z[3]) / h
         gx, gy = along * r.ux + across * r.uy, along * r.uy - across * r.ux
@@ -450,8 +447,8 @@ class Executor:
         r.sense_left_s -= dt
         if r.sense_left_s > EPS:
             return
-        cells = ([r.sensing] if r.own else []) + list(r.with_edge)
-        r.sensing, r.own, r.with_edge = -1, True, ()
+        cells = list(r.sensed)
+        r.sensing, r.sensed = -1, ()
         self.sensed_at[cells] = self.t + dt
         if r.leg is not None and r.leg.src == r.leg.dst:
             r.leg = None
@@ -509,7 +506,7 @@ class Executor:
         """The robot is out: its claims are released and data it still held is lost."""
         r.status = status
         r.v = 0.0
-        r.leg, r.sensing, r.upload_left_s = None, -1, 0.0
+        r.leg, r.sensing, r.sensed, r.upload_left_s = None, -1, (), 0.0
         r.held.clear()
         for c in [c for c, who in self.claimed.items() if who == r.rid]:
             del self.claimed[c]

@@ -45,13 +45,12 @@ def robust_fleet(mission_path: str, nominal, options, percent: float, runs: int,
     if nominal.answer is None:
         out.reason = "no fleet up to TFS meets ERR within TRT even without faults"
         return out
-    mission, sizing = nominal.mission, None
+    mission = nominal.mission
     for k in range(nominal.answer.fleet_size, mission.spec.tfs + 1):
         if k == nominal.answer.fleet_size:
             entry = nominal.answer
         else:
-            sizing = sizing or _sizing(nominal)
-            entry = _plan_size(sizing, k, options)
+            entry = _plan_size(nominal.sizing, k, options)  # the sizer's joining order, ERR basis and costs
         if entry is None:
             out.sizes.append({"fleet_size": k, "robots": [], "planned_s": None, "p_meets_trt": None,
                               "p_meets_err": None, "failed_runs": [], "note": "no plan within TRT was found"})
@@ -63,13 +62,6 @@ def robust_fleet(mission_path: str, nominal, options, percent: float, runs: int,
             return out
     out.reason = f"no fleet up to TFS ({mission.spec.tfs}) meets ERR within TRT in {percent:g} % of {runs} runs"
     return out
-
-
-def _sizing(nominal):
-    """The Mission Planner's sizing of the nominal run (its joining order, ERR basis and costs)."""
-    from sarplan.fleet import Sizing
-
-    return Sizing.of(nominal.mission, nominal.grid, nominal.answer.problem.costs)
 
 
 def _plan_size(sizing, k: int, options):

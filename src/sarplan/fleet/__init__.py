@@ -83,6 +83,7 @@ class MissionResult:
     required_cells: int = 0  # cells ERR asks for
     solve_time_s: float = 0.0
     composition: object = None  # the composition search (sarplan.fleet.composition.CompositionSearch), if run
+    sizing: "Sizing | None" = None  # the joining order, ERR basis and costs every fleet size shared
 
     @property
     def feasible(self) -> bool:
@@ -156,7 +157,7 @@ def plan_mission(
         grid, terrain = build_grid(mission)
     costs = fleet_costs(mission, grid)
     sizing = Sizing.of(mission, grid, costs)
-    result = MissionResult(mission, grid, terrain)
+    result = MissionResult(mission, grid, terrain, sizing=sizing)
     result.reachable_cells = int(reachable_cells(mission, grid, costs).sum())
     tfs, trt = mission.spec.tfs, mission.trt_epochs
     if _by_composition(mission):
@@ -290,7 +291,7 @@ def _plan_by_composition(result: MissionResult, sizing: Sizing, options: SolverO
     full = tuple(len(c.members) for c in search.classes)
     result.required_cells = record_problem(search.records[full], problem_of).required_cells
     target = search.answer if search.answer is not None else full
-    result.tried = _chain(search, target, problem_of, options, deadline, solver, trt)
+    result.tried = _chain(search, target, ctx)
     search.forget_unsolved_problems()
     chain_proven = all(_proven_too_small(e.outcome, trt) for e in result.tried[:-1 if search.answer else None])
     result.minimal_proven = chain_proven and search.minimal_proven
@@ -302,8 +303,7 @@ def _plan_by_composition(result: MissionResult, sizing: Sizing, options: SolverO
     result.verdict = "feasible" if result.answer else "infeasible" if result.minimal_proven else "undecided"
 
 
-def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, deadline: float, solver,
-           trt: int) -> list[FleetSizeResult]:
+def _chain(search, target: tuple[int, ...], ctx: SearchContext) -> list[FleetSizeResult]:
     """Fleet sizes 1 .. |target|, each the previous plus one robot of ``target`` (class by class,
     most charge first): every one a composition of the search, with its own outcome; one never
     solved nor ruled out by its own bound is bounded (and solved if the bound does not rule it out)."""
@@ -312,18 +312,18 @@ def _chain(search, target: tuple[int, ...], problem_of, options: SolverOptions, 
     for i in search.records[target].robots:  # most capable first, each class most charged first
         counts[klass[i]] += 1
         rec = search.records[tuple(counts)]
-        problem = record_problem(rec, problem_of)
-        if rec.outcome is None and rules_out(search, rec.counts, problem_of, lower_bound):
+        problem = record_problem(rec, ctx.problem_of)
+        if rec.outcome is None and rules_out(search, ctx, rec.counts):
             b = search.bounds[rec.counts]
             rec.status, rec.reason = "bound", b.reason
             rec.outcome = SolveOutcome(Status.SKIPPED, None, None, 0.0, "bound: " + b.reason, "bound")
         elif rec.outcome is None:
-            limit = max(MIN_SOLVE_S, SIZE_SHARE * (deadline - time.perf_counter()))
-            rec.outcome = solver(problem, replace(options, time_limit_s=limit))
-            check_plan(problem, rec.outcome)
+            limit = max(MIN_SOLVE_S, SIZE_SHARE * (ctx.deadline - time.perf_counter()))
+            rec.outcome = ctx.solver(problem, replace(ctx.options, time_limit_s=limit))
+            ctx.check(problem, rec.outcome)
         out.append(FleetSizeResult(rec.size, problem, rec.outcome))
         plan = rec.outcome.plan
-        if plan is not None and plan.done_by(trt):  # the search ran out of time before this one
+        if plan is not None and plan.done_by(ctx.trt):  # the search ran out of time before this one
             if search.answer is None:
                 search.answer, rec.status, rec.reason = rec.counts, "answer", ""
             break

@@ -228,24 +228,18 @@ def record_problem(r: CompositionRecord, problem_of: Callable[[tuple[int, ...]],
     return r.problem
 
 
-def rules_out(s: CompositionSearch, counts: tuple[int, ...], problem_of: Callable[[tuple[int, ...]], Problem],
-              bound_of: Callable[[Problem], BoundResult]) -> bool:
-    """Bound one composition (once); True when the bound rules it out."""
+def rules_out(s: CompositionSearch, ctx: SearchContext, counts: tuple[int, ...]) -> bool:
+    """Bound one composition (once, the context's bound of its problem); True when the bound rules it out."""
     if counts not in s.bounds:
-        s.bounds[counts] = bound_of(record_problem(s.records[counts], problem_of))
+        s.bounds[counts] = ctx.bound_of(record_problem(s.records[counts], ctx.problem_of))
         if s.bounds[counts].lower_bound_epochs is None:
             s.tops.append(counts)
     return s.bounds[counts].lower_bound_epochs is None
 
 
-def _bound(s: CompositionSearch, ctx: SearchContext, counts: tuple[int, ...]) -> bool:
-    """``rules_out`` with the search context's problems and bound."""
-    return rules_out(s, counts, ctx.problem_of, ctx.bound_of)
-
-
 def _bound_phase(s: CompositionSearch, ctx: SearchContext, full: tuple[int, ...]) -> None:
     """Rule out compositions by the bound, bounding as few as the covering allows."""
-    if _bound(s, ctx, full):
+    if rules_out(s, ctx, full):
         return
     last = full[-1]
     heads = sorted(itertools.product(*(range(n + 1) for n in full[:-1])), reverse=True)
@@ -256,7 +250,7 @@ def _bound_phase(s: CompositionSearch, ctx: SearchContext, full: tuple[int, ...]
             mid = (lo + hi) // 2
             if sum(head) + mid == 0:
                 lo = mid + 1
-            elif _bound(s, ctx, head + (mid,)):
+            elif rules_out(s, ctx, head + (mid,)):
                 lo = mid + 1
             else:
                 hi = mid - 1
@@ -274,7 +268,7 @@ def _solve_phase(s: CompositionSearch, ctx: SearchContext, pool: int) -> None:
                 continue
             if any(s.within(f, r.counts) for f in feasible):
                 r.status, r.reason = NOT_NEEDED, "contains a smaller composition that meets the goal"
-            elif _bound(s, ctx, r.counts):
+            elif rules_out(s, ctx, r.counts):
                 r.status, r.reason = BOUND, s.bounds[r.counts].reason
             else:
                 todo.append(r)
