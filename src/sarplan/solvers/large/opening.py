@@ -39,7 +39,6 @@ COVER, APART = 1e7, 1e4  # score of a front assignment: cells to explore covered
 LAUNCH_WEIGHT = 1e-3  # a launch cell's weight in the shares (explored on the way out)
 UNREACHABLE = 1e12
 FOUR = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
-SNAP = True  # mega-cells wholly to explore go whole to one region (spanning-tree cycles need them whole)
 REBALANCE_AT = 2.0  # cells: a region further than this from its share after the balance is evened out cell by cell
 
 
@@ -164,8 +163,6 @@ def fine_regions(problem: Problem, cells: list[int], target: np.ndarray, cap: np
     pinned = np.zeros(grid.n_cells, dtype=bool)
     pinned[[c for p in pins for c in p]] = True
     whole = np.bincount(unit_of[target & ~pinned], minlength=R * C) == 4
-    if not SNAP:
-        whole[:] = False
     cell_units = np.flatnonzero(target & ~whole[unit_of])
     mega = np.flatnonzero(whole)
     of_cell = np.full(grid.n_cells, -1, dtype=np.int64)  # unit index of every target cell
@@ -241,24 +238,3 @@ def launch_fields(problem: Problem, cells: list[int]) -> list[np.ndarray]:
         out.append(cache[key])
     return out
 
-
-def _snap(owner: np.ndarray, rows: int, cols: int, pinned: list[int]) -> np.ndarray:
-    """Every mega-cell whose four cells are all to explore goes whole to the robot holding most of it
-    (spanning-tree cycles need whole mega-cells); the partly explored ones near the opening, and those
-    holding a ``pinned`` cell (a launch cell and its way into its region), stay as cut."""
-    from sarplan.solvers.large.darp import mega_layout
-
-    R, C, unit_of = mega_layout(rows, cols)
-    out = owner.copy()
-    held = owner >= 0
-    full = np.bincount(unit_of[held], minlength=R * C) == 4
-    launch = np.zeros(R * C, dtype=bool)
-    launch[unit_of[np.asarray(pinned)]] = True
-    k = int(owner.max()) + 1
-    votes = np.zeros((R * C, k))
-    np.add.at(votes, (unit_of[held], owner[held]), 1.0)
-    major = np.argmax(votes, axis=1)
-    snap = full & ~launch
-    sel = held & snap[unit_of]
-    out[sel] = major[unit_of[sel]]
-    return out

@@ -60,8 +60,6 @@ class _Walks:
         return hit
 
     def _path(self, r: int, cells: list[int]) -> float:
-        if len(cells) < 3:
-            return self.d(r, cells[0], cells[1]) if len(cells) == 2 else 0.0
         return sum(self.d(r, a, b) for a, b in zip(cells, cells[1:]))
 
     def dv(self, r: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -25,6 +25,8 @@ batteries run out.
 
 from __future__ import annotations
 
+import heapq
+
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
@@ -432,7 +434,7 @@ class _Weaver:
         out: list[tuple[int, int]] = []
         for e in jumps[jumps >= fixed].tolist():  # the jump cells[e] -> cells[e + 1]
             for i in range(e, max(fixed, e - POCKET + 1) - 1, -1):  # the run ends in the jump
-                if e + 1 < n and self._adj(cells[i - 1], cells[e + 1]):
+                if self._adj(cells[i - 1], cells[e + 1]):
                     out.append((i, e))
                     break
             for j in range(e + 1, min(n - 1, e + POCKET)):  # the run begins after the jump
@@ -443,16 +445,14 @@ class _Weaver:
 
     def _pocket_last(self, cells: list[int], fixed: int) -> list[int] | None:
         """The walk with one run moved to its end (the rest rotated towards it), when that is shorter."""
-        import heapq
-
         old = self._cost(cells)
         best = (old - 0.5, None)
         n = len(cells)
         runs = []
         for i, j in self._pocket_runs(cells, fixed):
             # at most: both joins saved, less the one that joins the two sides and one move to the run
-            joins = self._est(cells[i - 1], cells[i]) + (self._est(cells[j], cells[j + 1]) if j + 1 < n else 0.0)
-            bridge = self._est(cells[i - 1], cells[j + 1]) if j + 1 < n else 0.0
+            joins = self._est(cells[i - 1], cells[i]) + self._est(cells[j], cells[j + 1])
+            bridge = self._est(cells[i - 1], cells[j + 1])
             if joins - bridge - self.q >= 0.5:
                 runs.append((bridge - joins, i, j))
         for _, i, j in sorted(runs)[:POCKET_RUNS]:  # the most promising first; the first that gains is taken
@@ -731,16 +731,15 @@ def trade_cells(problem: Problem, owner: np.ndarray, launches: list[Launch], seq
                 break
         if trade is None:
             break
-        b, owner, seqs[a], seqs[b] = trade
+        b, owner, seqs[a], seqs[b], steps[a], steps[b] = trade
         gave.add(a)
-        steps[a], steps[b] = walk_steps(problem, a, seqs[a]), walk_steps(problem, b, seqs[b])
     return owner, seqs
 
 
 def _trade_from(problem: Problem, owner: np.ndarray, launches: list[Launch], seqs: list[list[int]], steps: np.ndarray,
                 a: int, starts: set[int], gave: set[int], work: list[int]):
-    """(receiver, owner, a's walk, receiver's walk) of the first trade of ``a``'s border cells that
-    ``trade_cells`` accepts, or None."""
+    """(receiver, owner, a's walk, receiver's walk, their steps) of the first trade of ``a``'s border
+    cells that ``trade_cells`` accepts, or None."""
     from scipy import ndimage
 
     rows, cols = problem.grid.rows, problem.grid.cols
@@ -772,7 +771,7 @@ def _trade_from(problem: Problem, owner: np.ndarray, launches: list[Launch], seq
             na, nb_ = walk_steps(problem, a, sa), walk_steps(problem, b, sb)
             # better, or sideways (the longest walk moves on to b, which may pass cells on further)
             if max(na, nb_) < steps[a] or (na < steps[a] and nb_ <= steps[a]):
-                return b, trial, sa, sb
+                return b, trial, sa, sb, na, nb_
     return None
 
 
