@@ -236,11 +236,16 @@ def test_a_fleet_size_ended_by_the_time_limit_is_undecided_not_infeasible():
     assert summary(r)["minimal_fleet_proven"] is False
 
 
-def test_undecided_when_no_plan_is_found_anywhere():
+def test_undecided_when_no_plan_is_found_anywhere(monkeypatch):
+    """No search finds a plan, and the most-coverage walks (which answer where they meet ERR by TRT)
+    explore nothing: the answer is undecided, naming the fleet sizes neither proven nor planned."""
+    import sarplan.fleet as fleet
     from sarplan.solvers import SolveOutcome
 
     def out_of_time(problem, options, progress=None):
         return SolveOutcome(Status.TIME_LIMIT, None, 1, 0.0, "no plan found in the time limit")
+
+    monkeypatch.setattr(fleet, "greedy_walks", lambda problem, *a, **k: [[] for _ in problem.robots])
 
     d = mission_dict(tfs=2, trt_s=120)  # the bound does not rule 2 robots out in 12 epochs
     r = plan_mission(parse_mission(d), SolverOptions(time_limit_s=5), solver=out_of_time)
