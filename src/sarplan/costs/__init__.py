@@ -91,6 +91,11 @@ def sample_elevation(grid: Grid, xy: np.ndarray) -> np.ndarray:
     return flat.reshape(xy.shape[:-1])
 
 
+
+def cell_elevation(grid: Grid) -> np.ndarray:
+    """Elevation (m) of every cell centre (0 on grids without elevation), bilinear in the DEM."""
+    return sample_elevation(grid, grid.centres_xy())
+
 def transmit_factor(
     grid: Grid,
     base_xy: tuple[float, float],

@@ -200,16 +200,14 @@ def _notes(result: MissionResult) -> list[str]:
 
 def _homeless_note(result: MissionResult) -> list[str]:
     """Return plans: the robots that cannot reach any depot from their start (no plan can send them)."""
-    from sarplan.costs import epochs_from
+    from sarplan.solvers.homing import robot_home
 
     entries = [e for e in (*result.tried, result.best_effort, result.max_coverage) if e is not None]
     robots = {r.robot_id: (e.problem, r) for e in entries for r in e.problem.robots}
     stuck = []
     for rid, (problem, r) in robots.items():
-        if problem.returns and problem.depots and r.start_cell not in problem.depots:
-            steps = epochs_from(problem.costs[r.profile], problem.grid.n_cells, r.start_cell)
-            if not np.isfinite(steps[list(problem.depots)]).any():
-                stuck.append(f"{rid} (cell {list(problem.grid.row_col(r.start_cell))})")
+        if problem.returns and problem.depots and not np.isfinite(robot_home(problem, r).steps[r.start_cell]):
+            stuck.append(f"{rid} (cell {list(problem.grid.row_col(r.start_cell))})")
     if not stuck:
         return []
     them, names = "it" if len(stuck) == 1 else "them", ", ".join(stuck[:6]) + (" ..." if len(stuck) > 6 else "")

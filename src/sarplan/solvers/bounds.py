@@ -82,7 +82,7 @@ import numpy as np
 
 from scipy.sparse.csgraph import breadth_first_order, dijkstra
 
-from sarplan.costs import sample_elevation, step_graph
+from sarplan.costs import cell_elevation, step_graph
 from sarplan.problem import observed_by, sight_rows
 from sarplan.solvers import colour_bound
 from sarplan.types import ArcCosts, Problem
@@ -122,8 +122,9 @@ class _Tables:
 
     costs: ArcCosts  # kept alive so that its id stays its own
     prices: list[_Prices]  # energy potentials
-    entry_ep: np.ndarray  # (n_cells,) quickest entry (bound durations; inf if no arc enters)
-    entries: list[_Entries]  # time potentials, the plain entries first
+    entries: list[_Entries]  # time potentials, the plain entries first (each cell's quickest entry)
+    heights: np.ndarray  # (n_cells,) elevation of each cell centre (m)
+    climb: float  # the median half climbing penalty (steps per metre; 0 on the flat)
 
 
 _CACHE: dict[int, _Tables] = {}
@@ -136,7 +137,7 @@ _EPS_STEPS = 1e-6  # slack against rounding in the reduced durations (steps)
 def _profile_prices(problem: Problem, costs: ArcCosts) -> tuple[list[_Prices], np.ndarray]:
     """Cell prices under a few feasible potentials, and the quickest entry epochs per cell."""
     tab = _tables_of(problem, costs)
-    return tab.prices, tab.entry_ep
+    return tab.prices, tab.entries[0].steps
 
 
 def _time_entries(problem: Problem, costs: ArcCosts) -> list[_Entries]:
@@ -154,32 +155,25 @@ def _tables_of(problem: Problem, costs: ArcCosts) -> _Tables:
     steps = costs.bound_durations[moving].astype(float)
     entry_ep = np.full(n, np.inf)
     np.minimum.at(entry_ep, dst, steps)
-    h = elevation(problem)
+    h = cell_elevation(problem.grid)
     e = costs.energy_J[moving].astype(float)
     prices = [_Prices(costs.explore_J + _cheapest_entry(P, src, dst, e, n, _EPS_J), P)
               for P in _potentials(h, src, dst, e, _energy_lambdas(h, src, dst, e))]
     entries = [_Entries(entry_ep, np.zeros(n))]
+    climb = _half_climb_penalty(costs, h, moving)
     entries += [_Entries(_cheapest_entry(P, src, dst, steps, n, _EPS_STEPS), P)
-                for P in _potentials(h, src, dst, steps, _time_lambdas(costs, h, moving))]
+                for P in _potentials(h, src, dst, steps, _time_lambdas(climb))]
     if len(_CACHE) > 32:  # the cache keeps cost tables alive: bound it
         _CACHE.clear()
-    _CACHE[id(costs)] = tab = _Tables(costs, prices, entry_ep, entries)
+    _CACHE[id(costs)] = tab = _Tables(costs, prices, entries, h, climb)
     return tab
 
 
-def climb_lambda(problem: Problem, costs: ArcCosts, h: np.ndarray | None = None) -> float:
-    """The median half climbing penalty (steps per metre of climb; 0 on the flat): see ``_time_lambdas``."""
-    h = elevation(problem) if h is None else h
-    return _half_climb_penalty(costs, h, costs.src != costs.dst)
-
-
-def elevation(problem: Problem) -> np.ndarray:
-    """Elevation (m) of every cell centre (0 on grids without elevation)."""
-    grid = problem.grid
-    try:
-        return sample_elevation(grid, grid.centres_xy())
-    except Exception:  # pragma: no cover - abstract grids without elevation
-        return np.zeros(grid.n_cells)
+def climb_terms(problem: Problem, costs: ArcCosts) -> tuple[np.ndarray, float]:
+    """(elevation of every cell centre in m, the median half climbing penalty in steps per metre of
+    climb, 0 on the flat): the time potentials' terms (``_time_lambdas``), computed once per cost table."""
+    tab = _tables_of(problem, costs)
+    return tab.heights, tab.climb
 
 
 def _energy_lambdas(h: np.ndarray, src: np.ndarray, dst: np.ndarray, e: np.ndarray) -> list[float]:
@@ -190,10 +184,9 @@ def _energy_lambdas(h: np.ndarray, src: np.ndarray, dst: np.ndarray, e: np.ndarr
     return [0.0] if lam_max <= 0 else [0.0, 0.5 * lam_max, lam_max, 1.25 * lam_max]
 
 
-def _time_lambdas(costs: ArcCosts, h: np.ndarray, moving: np.ndarray) -> list[float]:
-    """Time potentials tried (steps per metre): TIME_POTENTIALS x the median half climbing
+def _time_lambdas(mid: float) -> list[float]:
+    """Time potentials tried (steps per metre): TIME_POTENTIALS x ``mid``, the median half climbing
     penalty; none on the flat (or when climbing costs no time)."""
-    mid = _half_climb_penalty(costs, h, moving)
     return [f * mid for f in TIME_POTENTIALS] if mid > 0 else []
 
 

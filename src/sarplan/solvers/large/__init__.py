@@ -36,7 +36,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from sarplan.solvers.bounds import bound_or_infeasible, climb_lambda, stop_bound
+from sarplan.solvers.bounds import bound_or_infeasible, climb_terms, stop_bound
 from sarplan.solvers.budget import Budget
 from sarplan.solvers.large.graph import adjacency_cache
 from sarplan.solvers.large.partition import capacities, partition, robot_fields, target_cells
@@ -105,7 +105,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     max_runs, patience = budget.loop_steps(MAX_CANDIDATES), PATIENCE
     configs = [c for c in _configs() if c[0] != "darp" or darp_practical(problem)]
     fails = _Failures(problem.required_cells, problem.span)
-    sloped = bool(problem.robots) and climb_lambda(problem, problem.costs[problem.robots[0].profile]) > 0
+    sloped = bool(problem.robots) and climb_terms(problem, problem.costs[problem.robots[0].profile])[1] > 0
     # multi-start: until the bound is met, or (once a plan exists) patience runs out; while no
     # plan exists it keeps trying, with ever more diverse configurations, until the time limit
     while not budget.over(runs, margin_s=0.05):

@@ -68,7 +68,7 @@ def walk(
 
     ``descent`` (on sloped ground): the fresh neighbour is chosen by its reduced travel time
     ``t + lambda (h(here) - h(next))``, lambda this multiple of the median half climbing
-    penalty (``bounds.climb_lambda``), times within DESCENT_BUCKET of the quickest move taken
+    penalty (``bounds.climb_terms``), times within DESCENT_BUCKET of the quickest move taken
     as equal (Warnsdorff's rule breaks the tie): a descent is charged the climb it makes
     necessary later. 0 (or flat ground): the travel time itself.
 
@@ -274,15 +274,15 @@ def walk(
 def _heights(problem: Problem, descent: float) -> tuple[list[float], float]:
     """(elevation of every cell, lambda in steps per metre) for ``walk``'s ``descent``; lambda 0
     when ``descent`` is 0 or the ground is flat."""
-    from sarplan.solvers.bounds import climb_lambda, elevation
+    from sarplan.solvers.bounds import climb_terms
 
     if descent <= 0:
         return [], 0.0
     costs = problem.costs[problem.robots[0].profile]
     cache = costs.__dict__.setdefault("_walk_heights", {})
     if problem.grid.n_cells not in cache:  # once per cost table (every walk candidate asks)
-        h = elevation(problem)
-        cache[problem.grid.n_cells] = (h.tolist(), climb_lambda(problem, costs, h) if np.any(h) else 0.0)
+        h, lam = climb_terms(problem, costs)
+        cache[problem.grid.n_cells] = (h.tolist(), lam)
     height, lam = cache[problem.grid.n_cells]
     return (height, descent * lam) if lam > 0 else ([], 0.0)
 
