@@ -447,3 +447,57 @@ def test_return_lines_are_printed_for_a_best_effort_too(capsys):
     _print_return(result)
     text = capsys.readouterr().out
     assert "Back at a depot by" in text and "wheeled-1: turns for home at" in text
+
+
+@pytest.mark.parametrize("profile, battery_J", [("wheeled", SMALL_J), ("quadruped", 60_000.0)])
+def test_a_robot_out_of_link_goes_home_to_swap_before_its_point_of_no_return(profile, battery_J):
+    """Its link drops before its planned swap and stays down: it cannot be given tasks, so it holds,
+    and its failsafe takes it home to swap once its point of no return is near (without it, it runs
+    flat where it holds; a quadruped must not lie down on the way)."""
+    from sarplan.execution import Executor
+    from sarplan.execution.events import Event
+
+    kw = _kw(battery_J=battery_J, trt_s=1000, ret={"to": "base", "swap_s": 30})
+    kw["fleet"][0]["profile"] = profile
+    kw.update(timing="continuous", conventions={"start_explored": False})
+    kw.pop("trt_s")
+    m, p = make_problem(1, trt_s=2500, **kw)
+    plan = solve(p, SolverOptions(work_limit=2000, energy_tiebreak=False)).plan
+    swap = next(g for g in plan.routes[0].legs if g.swap)
+    down_s = max(0.0, swap.start_epoch * p.epoch_s - 120.0)  # well before it turns for home
+    ex = Executor(p, plan, m, replan_options=SolverOptions(work_limit=2000, energy_tiebreak=False))
+    ex.advance(plan.end * p.epoch_s + 1500.0, [Event(time_s=down_s, kind="link_lost", robot=p.robots[0].robot_id,
+                                                     until_s=plan.end * p.epoch_s + 1500.0)])
+    r = ex.robots[0]
+    kinds = [e["kind"] for e in ex.events]
+    assert r.status == "available" and "failsafe_home" in kinds, (r.status, kinds)
+    state, battery = np.array(ex.trace["state"]), np.array(ex.trace["battery_J"])
+    first = np.flatnonzero(state == "swap")
+    assert first.size and np.array(ex.trace["time_s"])[first[0]] > down_s
+    assert battery.min() >= p.robots[0].reserve_J * 0.9 and r.cell in p.depots
+
+
+def test_a_quadruped_on_its_failsafe_way_home_does_not_lie_down_between_moves():
+    """Out of link, a robot on its failsafe's way home follows its tasks: a legged one stays up for a
+    move due within its break-even time (it lay down for good when only a commandable robot's next
+    task counted)."""
+    from sarplan.execution import Executor
+    from sarplan.execution.executor import Task
+
+    kw = _kw(battery_J=60_000.0, trt_s=1000, ret={"to": "base", "swap_s": 30})
+    kw["fleet"][0]["profile"] = "quadruped"
+    kw.update(timing="continuous", conventions={"start_explored": False})
+    kw.pop("trt_s")
+    m, p = make_problem(1, trt_s=2500, **kw)
+    plan = solve(p, SolverOptions(work_limit=2000, energy_tiebreak=False)).plan
+    ex = Executor(p, plan, m, replan_options=SolverOptions(work_limit=2000, energy_tiebreak=False))
+    r = ex.robots[0]
+    r.tasks.clear()
+    r.tasks.append(Task(r.cell, r.cell + 1, ex.t + 1.0, 10.0))
+    r.link_down_until = ex.t + 1e6
+    assert r.model.pose is not None and r.model.pose.break_even_s > 1.0
+    ex._pose(r, ex.dt)
+    assert r.pose == "to_down"  # held out of link, its tasks are not its own to follow
+    r.pose, r.failsafe = "up", True
+    ex._pose(r, ex.dt)
+    assert r.pose == "up"

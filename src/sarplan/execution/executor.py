@@ -30,6 +30,7 @@ def BEST_EFFORT_STEPS(problem) -> int:  # noqa: N802 - a named tuning rule
     return int(BEST_EFFORT_TRT * max(problem.trt_epochs + 1, 1))
 
 EPS = 1e-9
+FAILSAFE_LEAD_S = 30.0  # a robot out of link leaves for its depot this long before its point of no return
 TRACE_COLUMNS = ("time_s", "robot", "x_m", "y_m", "elevation_m", "speed_mps", "cell", "state", "P_rx_W", "P_tx_W",
                  "P_sensing_W", "P_idle_W", "P_motion_W", "P_total_W", "battery_J")
 PLACED_COLUMNS = ("lon_deg", "lat_deg")  # WGS84, where the area is placed on the map (the grid has a CRS)
@@ -92,6 +93,7 @@ class Robot:
     swap_J: float = 0.0  # charge when that swap ends
     swapped_in_J: float = 0.0  # charge the swaps so far added (energy spent = start - now + this)
     sided: bool = False  # its profile models side slopes (motion.side_slip): the ground's roll is sampled
+    failsafe: bool = False  # out of link and on its own way to a depot (``_failsafe``)
 
     @property
     def active(self) -> bool:
@@ -214,6 +216,35 @@ class Executor:
                 self.blocked[cell] = True
                 self.replan(f"obstacle at cell {list(e.cell)}")
 
+    def _follows_tasks(self, r: Robot) -> bool:
+        """It starts its next task when due: commandable, or out of link on its failsafe's way home."""
+        return self.commandable(r) or (r.active and r.failsafe)
+
+    def _failsafe(self, r: Robot) -> None:
+        """Return plans with swaps: a robot out of link that holds (it cannot be given tasks) goes to
+        its nearest depot on its own and swaps once its point of no return is FAILSAFE_LEAD_S away, as
+        a real robot's return-to-home failsafe does; it waits there until the link is back."""
+        p = self.problem
+        if (r.failsafe and r.tasks) or not p.returns or p.swap_steps is None:
+            return
+        r.failsafe = False  # (on its way home it is never here between tasks; after its swap it holds again)
+        from sarplan.solvers.homing import home_legs, home_table, latest_departure
+
+        table = home_table(p.costs[r.key], self.grid.n_cells, p.depots)
+        now = int(math.floor(self.t / self.step_s + EPS))
+        lead = int(math.ceil(FAILSAFE_LEAD_S / self.step_s))
+        if latest_departure(table, r.cell, now, r.battery_J, r.reserve_J, now + 10 ** 9) > now + lead:
+            return
+        tasks, depart = [], self.t
+        for src, dst, steps in home_legs(p.costs[r.key], table, r.cell):
+            tasks.append(Task(src, dst, depart, steps * self.step_s))
+            depart += steps * self.step_s
+        depot = tasks[-1].dst if tasks else r.cell
+        if depot in p.depots:
+            tasks.append(Task(depot, depot, depart, p.swap_steps * self.step_s, True))
+        r.tasks, r.failsafe = deque(tasks), True
+        self.events.append({"time_s": self.t, "kind": "failsafe_home", "robot": r.rid, "cell": [int(depot)]})
+
     def link_up(self, r: Robot) -> bool:
         return self.t >= r.link_down_until - EPS
 
@@ -230,7 +261,7 @@ class Executor:
         for r in self.robots:
             if r.active and r.link_was_down and self.link_up(r):
                 self.events.append({"time_s": self.t, "kind": "link_back", "robot": r.rid, "cell": None})
-                r.link_was_down = False
+                r.link_was_down = r.failsafe = False
                 self.replan(f"link_back {r.rid}")
 
     def _resting(self, r: Robot, dt: float) -> bool:
@@ -251,7 +282,9 @@ class Executor:
     def _step_robot(self, r: Robot, dt: float) -> None:
         if self._resting(r, dt):
             return
-        if r.leg is None and r.sensing < 0 and r.tasks and self.commandable(r) and r.pose == "up":
+        if r.leg is None and r.sensing < 0 and not self.link_up(r):
+            self._failsafe(r)
+        if r.leg is None and r.sensing < 0 and r.tasks and self._follows_tasks(r) and r.pose == "up":
             nxt = r.tasks[0]
             rolling = r.v > 0 and nxt.src != nxt.dst and nxt.depart_s <= self.t + r.v / M.ACCEL_MPS2
             if nxt.depart_s <= self.t + EPS or rolling:  # a move due within a ramp's time: roll on, no stop
@@ -494,7 +527,7 @@ class Executor:
         if pose is None:
             return
         idle = r.leg is None and r.sensing < 0 and r.upload_left_s <= 0
-        nxt = r.tasks[0].depart_s if (r.tasks and self.commandable(r)) else math.inf
+        nxt = r.tasks[0].depart_s if (r.tasks and self._follows_tasks(r)) else math.inf
         if r.pose == "up" and idle and nxt - self.t >= pose.break_even_s:
             r.pose, r.pose_left_s = "to_down", pose.transition_s
         elif r.pose == "down" and nxt - self.t <= pose.transition_s + EPS:
