@@ -178,3 +178,18 @@ def test_engine_stops_a_robot_at_its_body_limit_not_its_ground_limit():
     assert len(stopped) == 1 and "limit 30 deg" in status[stopped[0]], status
     assert all(s == "done" for s in status[:stopped[0]])
     assert all(s.startswith("not driven") for s in status[stopped[0] + 1:]) and stopped[0] < len(status) - 1
+
+
+def test_a_mission_names_the_calibrated_profile_as_it_names_the_others():
+    """`fleet: [{profile: wheeled-calibrated}]` loads the shipped calibrated profile (it could only be
+    given by its path inside the package)."""
+    from conftest import mission_dict
+    from sarplan.mission import parse_mission
+
+    d = mission_dict()
+    d["fleet"][0]["profile"] = "wheeled-calibrated"
+    d["fleet"][0].pop("overrides", None)
+    d["speed_mps"] = 0.4
+    m = parse_mission(d)
+    prof = m.fleet[0].profile
+    assert prof.name == "wheeled-calibrated" and prof.motion.side_slip == pytest.approx(0.0315)

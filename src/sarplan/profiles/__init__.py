@@ -263,7 +263,7 @@ def _line_fit(table: tuple[tuple[float, float], ...]) -> tuple[float, float]:
     return float(y.mean() - slope * x.mean()), slope
 
 
-BUNDLED = ("wheeled", "quadruped")
+BUNDLED = ("wheeled", "quadruped", "wheeled-calibrated")  # names a mission may give as fleet.N.profile
 _MOTION_MODELS = frozenset({"wheeled_physics", "slope_regression"})  # tags of the motion union
 
 
