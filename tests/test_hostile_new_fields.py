@@ -127,6 +127,7 @@ def test_a_body_limit_below_the_ground_the_robot_may_drive_on_is_refused(changes
     p["max_attitude_deg"] = p.get("max_tilt_deg", p["max_climb_deg"])  # equal: accepted
     assert parse_profile(p).attitude_limit_deg == p["max_attitude_deg"]
 
+
 # --- what a type check cannot see: the zones against the grid and the mission's points ---------------
 def _problem(**changes):
     """Build the grid and the problem of the paper's 50 m mission (5 x 5 cells of 10 m) with changes."""
@@ -270,3 +271,16 @@ def test_robots_that_cannot_reach_a_depot_are_named_in_a_note():
     ok = summary(plan_mission(parse_mission(mission_dict(tfs=2, solver={"work_limit": 1},
                                                          **{"return": {"to": [{"cell": [0, 4]}]}}), source=SRC)))
     assert not any(n.startswith("return: no depot") for n in ok["notes"])
+
+
+def test_the_terrain_check_counts_the_cells_sensed_from_an_edge_as_the_planner_does():
+    """`sarplan terrain` counts a footprint's cells that reachable cells sense as reachable, as the
+    plan's ERR basis does (it said 24 of 25 where the plan said 25)."""
+    from sarplan.problem import fleet_costs, reachable_cells
+    from sarplan.terrain.preflight import preflight
+
+    m, grid, _ = _problem(zones=_edge())
+    s = preflight(m, grid, None)
+    planner = int(reachable_cells(m, grid, fleet_costs(m, grid)).sum())
+    assert grid.explorable.sum() == planner == s["reachable"]["from_any_start"]
+    assert list(s["reachable"]["per_robot_type"].values()) == [planner]

@@ -66,12 +66,15 @@ def check_base_station(mission, grid: Grid) -> dict:
 
 
 def reachability(mission, grid: Grid, costs: dict) -> dict:
-    """Per cost table: cells reachable from its robots' starts, and the union over the fleet."""
-    from sarplan.problem import reachable_by_table
+    """Per cost table: cells reachable from its robots' starts (and the cells of areas explored from
+    their edge those sense, as ``problem.reachable_cells`` counts them), and the union over the fleet."""
+    from sarplan.problem import edge_sight, observed_by, reachable_by_table
 
     per: dict[str, dict] = {}
     union = np.zeros(grid.n_cells, bool)
+    sight = edge_sight(grid)
     for key, (seen, starts) in reachable_by_table(mission, grid, costs).items():
+        seen = observed_by(sight, seen) & grid.explorable
         union |= seen
         per[key] = {"reachable_cells": int(seen.sum()), "starts": [list(grid.row_col(s)) for s in starts],
                     "mask": seen}
