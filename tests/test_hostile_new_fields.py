@@ -215,7 +215,9 @@ def test_a_footprint_over_the_whole_area_but_the_start_is_answered_with_the_reas
     r = subprocess.run([sys.executable, "-m", "sarplan.cli", "plan", str(path), "--quiet"], capture_output=True,
                        text=True)
     assert r.returncode == 3, r.stderr
-    assert "only 4 of 25 explorable cells can be reached" in r.stdout + r.stderr and "Traceback" not in r.stderr
+    out = " ".join((r.stdout + r.stderr).split())  # the reason wraps on the terminal
+    assert "only 4 of 25 explorable cells can be reached from the start or sensed from the edge" in out, out
+    assert "Traceback" not in r.stderr
 
 
 @pytest.mark.parametrize("base", [{"base_station": {"cell": [2, 2]}}, {"start": {"cell": [2, 2]}}])

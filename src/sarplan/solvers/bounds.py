@@ -802,10 +802,9 @@ def explain_unreachable(problem: Problem, horizon: int, ub: np.ndarray | None = 
     reachable = observed_by(problem.sight, reachable)  # and the edge cells those sense
     n_reach = int(((reachable & grid.explorable) | problem.explored_at_start).sum())
     if n_reach < need:
-        return (
-            f"blocked area: only {n_reach} of {problem.n_explorable} explorable cells can be "
-            f"reached from the start (ERR needs {need})"
-        )
+        how = "reached from the start" + (" or sensed from the edge of an area explored from its edge"
+                                          if problem.sight is not None else "")
+        return f"blocked area: only {n_reach} of {problem.n_explorable} explorable cells can be {how} (ERR needs {need})"
     if problem.returns:
         trip = observed_by(problem.sight, round_trip_cells(problem, horizon))
         trip = int((trip & grid.explorable & ~problem.explored_at_start).sum())
