@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -43,6 +44,8 @@ def test_commander_reads_which_robots_to_send(mixed):
     assert "feasible *" in row
     assert any("1 quadruped (quadruped-1)" in line and "bound" in line for line in lines)
     assert text.stdout.index("send wheeled-1") < text.stdout.index("compositions (least robots")
+    flat = " ".join(text.stdout.split())
+    assert re.search(r"\d+ compositions: \d+ solved \(\d+ of them undecided\), \d+ ruled out by the bound", flat), flat
 
 
 def test_json_has_the_same_content(mixed):
@@ -53,7 +56,9 @@ def test_json_has_the_same_content(mixed):
     rows = {tuple(r["robots"]): r for r in c["rows"]}
     assert rows[("quadruped-1", "quadruped-2")]["status"] == "feasible" and rows[("quadruped-1", "quadruped-2")]["pareto"]
     assert rows[("wheeled-1",)]["reserve"] == 3
-    assert c["solved"] + c["ruled_out_by_bound"] + c["not_needed"] + c["undecided"] + c["not_reached"] == c["compositions"]
+    # "solved": every composition the planner searched, the undecided ones among them
+    assert c["solved"] + c["ruled_out_by_bound"] + c["not_needed"] + c["not_reached"] == c["compositions"]
+    assert 0 <= c["undecided"] <= c["solved"]
     saved = json.loads((root / "out" / "plan.json").read_text())
     assert saved["summary"]["composition"]["answer"] == ["wheeled-1"]
 

@@ -428,9 +428,9 @@ def _print_composition(s: dict) -> None:
                   _u(r["status"]) + (" *" if r["pareto"] else ""), _fmt(r["mission_time_s"], 1),
                   "-" if r["energy_J"] is None else f"{r['energy_J'] / 1000:.1f}", f"{r['cost']:g}", str(r["reserve"]))
     out.print(t)
-    out.print(f"{c['compositions']} compositions: {c['solved']} solved, {c['ruled_out_by_bound']} ruled out by the bound "
-              f"({c['bounds']} bounds computed), {c['not_needed']} not needed (contain a smaller one that meets the "
-              f"goal), {c['undecided']} undecided, {c['not_reached']} not reached in the time limit")
+    out.print(f"{c['compositions']} compositions: {c['solved']} solved ({c['undecided']} of them undecided), "
+              f"{c['ruled_out_by_bound']} ruled out by the bound ({c['bounds']} bounds computed), {c['not_needed']} not "
+              f"needed (contain a smaller one that meets the goal), {c['not_reached']} not reached in the time limit")
 
 
 def _composition_label(robots: list[str], classes: list[dict]) -> str:
