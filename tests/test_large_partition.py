@@ -280,18 +280,20 @@ def test_polish_moves_detour_cells_to_walks_that_pass_them():
     assert c(0, 2) in out[1]
 
 
-def test_obstacle_instance_within_a_deterministic_work_budget_stays_near_the_bound():
-    """30 x 30 cells, 10 % blocked, 6 robots apart, two candidates (work_limit): as near the bound as the
-    DARP-method candidate with untangled and polished walks, ended in their dead ends, gets (135 moves against a
-    bound of 134; 139 before the walks ended in dead ends)."""
+@pytest.mark.parametrize("robots, bound, reached", [(6, 134, 135), (4, 202, 203)])
+def test_obstacle_instance_within_a_deterministic_work_budget_stays_near_the_bound(robots, bound, reached):
+    """30 x 30 cells, 10 % blocked, robots apart, two candidates (work_limit: the same plan on any machine):
+    as near the bound as the DARP-method candidate with untangled and polished walks, ended in their dead
+    ends, gets (6 robots: 135 moves against 134, 139 before the walks ended in dead ends; 4 robots: 203
+    against 202, the colour term's bound (201 without it), 207 before)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from darp_compare import instance
 
-    p, _, _ = instance(30, 6, "distinct", True)
+    p, _, _ = instance(30, robots, "distinct", True)
     out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
     assert out.plan is not None and validate_plan(p, out.plan).ok
-    assert out.lower_bound_epochs == 134
-    assert out.plan.mission_epochs <= 135, out.plan.mission_epochs
+    assert out.lower_bound_epochs == bound
+    assert out.plan.mission_epochs <= reached, out.plan.mission_epochs
 
 
 def test_corner_start_within_a_deterministic_work_budget_stays_near_the_bound():

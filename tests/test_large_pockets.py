@@ -2,17 +2,11 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from sarplan.solvers import SolverOptions
-from sarplan.solvers.large import solve_large
 from sarplan.solvers.large.darp import mega_layout
 from sarplan.solvers.large.stc import _Rotated, _Weaver, region_sequence, stc_cycle
-from sarplan.validate import validate_plan
 from test_large_partition import _moves, _problem_rect
 
 SEEDS = range(4)  # spanning trees and walking directions
@@ -82,15 +76,3 @@ def test_rotated_walk_finds_cells_and_positions_after_many_rotations():
         assert [walk.at(p) for p in range(40)] == cells
         assert [walk.pos(c) for c in cells] == list(range(40))
 
-
-def test_obstacle_instance_within_a_deterministic_work_budget_ends_walks_in_dead_ends():
-    """30 x 30 cells, 10 % blocked, 4 robots apart, two candidates (work_limit: the same plan on any machine):
-    203 moves against a bound of 202 (the colour term; 201 without it) (207 when the walks walked back out of their dead ends)."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from darp_compare import instance
-
-    p, _, _ = instance(30, 4, "distinct", True)
-    out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
-    assert out.plan is not None and validate_plan(p, out.plan).ok
-    assert out.lower_bound_epochs == 202
-    assert out.plan.mission_epochs <= 203, out.plan.mission_epochs
