@@ -141,13 +141,19 @@ _real_ok = lambda spec, v: _in_range(v, *spec[2:])  # noqa: E731
 _int_ok = lambda spec, v: type(v) is int and spec[2] <= v <= spec[3]  # noqa: E731
 
 
-@pytest.mark.parametrize("spec, value", _bad_cases(MISSION_REALS, BAD_REALS + BAD_TYPES_FOR_REAL, _real_ok))
-def test_every_mission_number_is_finite_typed_and_in_range(spec, value):
+def refuses_mission_number(spec, value) -> None:
+    """The mission with ``spec``'s field (on its base changes) set to ``value`` is refused, naming the
+    file, the field and the reason."""
     field, base = spec[0], spec[1]
     with pytest.raises(InputError) as e:
         parse_mission(_mission_with(field, base, value), source=SRC)
     _assert_names(e, SRC, field)
     _assert_reason(e, value)
+
+
+@pytest.mark.parametrize("spec, value", _bad_cases(MISSION_REALS, BAD_REALS + BAD_TYPES_FOR_REAL, _real_ok))
+def test_every_mission_number_is_finite_typed_and_in_range(spec, value):
+    refuses_mission_number(spec, value)
 
 
 @pytest.mark.parametrize("spec, value", _bad_cases(MISSION_INTS, BAD_INTS, _int_ok))
@@ -218,7 +224,12 @@ def test_every_profile_number_is_finite_typed_and_in_range(spec, value):
 
 
 @pytest.mark.parametrize("field, value", [("power_W.idle", math.nan), ("battery_J", "lots"), ("max_climb_deg", True),
-                                          ("motion.mu", math.inf), ("battery_J", 1e308)])
+                                          ("motion.mu", math.inf), ("battery_J", 1e308),
+                                          # the calibrated figures (docs/physics.md)
+                                          ("motion.side_slip", math.nan), ("motion.side_slip", -0.1),
+                                          ("max_tilt_deg", 0), ("max_tilt_deg", "30"), ("max_attitude_deg", 91),
+                                          ("max_attitude_deg", math.inf), ("move_overhead_s", -1),
+                                          ("move_overhead_s", True), ("move_overhead_s", 1e308)])
 def test_profile_overrides_in_a_mission_name_the_mission_and_the_override(field, value):
     d = mission_dict()
     d["fleet"][0]["overrides"] = _set(d["fleet"][0]["overrides"], field, value)

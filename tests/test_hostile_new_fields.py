@@ -23,7 +23,8 @@ from sarplan.mission import parse_mission
 from sarplan.problem import build_problem
 from sarplan.profiles import parse_profile
 from test_hostile_input import (BAD_BOOLS, BAD_INTS, BAD_REALS, BAD_TYPES_FOR_REAL, SRC, _assert_names,
-                                _assert_reason, _bad_cases, _int_ok, _mission_with, _profile, _real_ok, _set)
+                                _assert_reason, _bad_cases, _int_ok, _mission_with, _profile, _real_ok, _set,
+                                refuses_mission_number)
 
 SQ = lambda x0, y0, x1, y1: [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]  # noqa: E731
 EDGE = {"name": "collapsed", "reason": "collapsed house", "explore_from_edge": True, "xy_m": SQ(20, 20, 30, 30)}
@@ -53,11 +54,7 @@ NEW_PROFILE_REALS = [  # (field, bundled profile, lo, hi, lo_open, hi_open)
 
 @pytest.mark.parametrize("spec, value", _bad_cases(NEW_MISSION_REALS, BAD_REALS + BAD_TYPES_FOR_REAL, _real_ok))
 def test_new_mission_numbers_are_finite_typed_and_in_range(spec, value):
-    field, base = spec[0], spec[1]
-    with pytest.raises(InputError) as e:
-        parse_mission(_mission_with(field, base, value), source=SRC)
-    _assert_names(e, SRC, field)
-    _assert_reason(e, value)
+    refuses_mission_number(spec, value)
 
 
 @pytest.mark.parametrize("spec, value", _bad_cases(NEW_MISSION_INTS, BAD_INTS + [None, []], _int_ok))
@@ -86,18 +83,6 @@ def test_new_profile_numbers_are_finite_typed_and_in_range(spec, value):
         parse_profile(_set(_profile(name), field, value), source="p.yaml")
     _assert_names(e, "p.yaml", field)
     _assert_reason(e, value)
-
-
-@pytest.mark.parametrize("field, value", [("motion.side_slip", math.nan), ("motion.side_slip", -0.1),
-                                          ("max_tilt_deg", 0), ("max_tilt_deg", "30"), ("max_attitude_deg", 91),
-                                          ("max_attitude_deg", math.inf), ("move_overhead_s", -1),
-                                          ("move_overhead_s", True), ("move_overhead_s", 1e308)])
-def test_new_profile_overrides_name_the_mission_and_the_override(field, value):
-    d = mission_dict()
-    d["fleet"][0]["overrides"] = _set(d["fleet"][0]["overrides"], field, value)
-    with pytest.raises(InputError) as e:
-        parse_mission(d, source=SRC)
-    _assert_names(e, SRC, f"fleet.0.overrides.{field}")
 
 
 def test_borderline_new_values_are_accepted():
