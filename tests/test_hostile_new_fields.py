@@ -11,7 +11,6 @@ well formed but cannot be met, say why.
 
 from __future__ import annotations
 
-
 import pytest
 
 from conftest import mission_dict
