@@ -501,3 +501,27 @@ def test_a_quadruped_on_its_failsafe_way_home_does_not_lie_down_between_moves():
     r.pose, r.failsafe = "up", True
     ex._pose(r, ex.dt)
     assert r.pose == "up"
+
+
+def test_an_obstacle_on_the_only_depot_stops_robots_short_of_it_and_says_why():
+    """An obstacle blocks the depot while the robot is out: the replan says no robot can be brought back,
+    and the robot neither drives into the blocked cell nor swaps there (it did both)."""
+    from sarplan.execution import Executor
+    from sarplan.execution.events import Event
+
+    kw = _kw(battery_J=SMALL_J, trt_s=1000, ret={"to": "base", "swap_s": 30})
+    kw.update(timing="continuous", conventions={"start_explored": False})
+    kw.pop("trt_s")
+    m, p = make_problem(1, trt_s=2500, **kw)
+    plan = solve(p, SolverOptions(work_limit=2000, energy_tiebreak=False)).plan
+    swap = next(g for g in plan.routes[0].legs if g.swap)
+    (depot,) = p.depots
+    when = swap.start_epoch * p.epoch_s - 60.0
+    ex = Executor(p, plan, m, replan_options=SolverOptions(work_limit=2000, energy_tiebreak=False))
+    ex.advance(plan.end * p.epoch_s + 60.0, [Event(time_s=when, kind="obstacle", cell=p.grid.row_col(depot),
+                                                   size_m=1.0)])
+    entry = next(e for e in ex.replans if e["trigger"].startswith("obstacle"))
+    assert entry["status"] == "infeasible" and "every depot is blocked" in entry["message"]
+    t, cell, state = (np.array(ex.trace[k]) for k in ("time_s", "cell", "state"))
+    after = t > when + 1.0
+    assert after.any() and not np.any(cell[after] == depot) and "swap" not in set(state[after])

@@ -230,7 +230,12 @@ class Executor:
         r.failsafe = False  # (on its way home it is never here between tasks; after its swap it holds again)
         from sarplan.solvers.homing import home_legs, home_table, latest_departure
 
-        table = home_table(p.costs[r.key], self.grid.n_cells, p.depots)
+        from sarplan.execution.state import open_depots
+
+        depots = open_depots(self)
+        if not depots:
+            return
+        table = home_table(p.costs[r.key], self.grid.n_cells, depots)
         now = int(math.floor(self.t / self.step_s + EPS))
         lead = int(math.ceil(FAILSAFE_LEAD_S / self.step_s))
         if latest_departure(table, r.cell, now, r.battery_J, r.reserve_J, now + 10 ** 9) > now + lead:
@@ -240,7 +245,7 @@ class Executor:
             tasks.append(Task(src, dst, depart, steps * self.step_s))
             depart += steps * self.step_s
         depot = tasks[-1].dst if tasks else r.cell
-        if depot in p.depots:
+        if depot in depots:
             tasks.append(Task(depot, depot, depart, p.swap_steps * self.step_s, True))
         r.tasks, r.failsafe = deque(tasks), True
         self.events.append({"time_s": self.t, "kind": "failsafe_home", "robot": r.rid, "cell": [int(depot)]})
@@ -569,6 +574,10 @@ class Executor:
         if not members:
             out = None
             entry["status"], entry["message"] = "no robots", "no robot is available: ERR cannot be met"
+        elif self.problem.returns and not problem.depots:
+            out = None
+            entry["status"] = "infeasible"
+            entry["message"] = "every depot is blocked by an obstacle: no robot can be brought back"
         else:
             out = solve(problem, self.options)
             if out.plan is None:  # ERR not within TRT: say so, and still plan the earliest completion
@@ -586,10 +595,20 @@ class Executor:
                 entry["planned_end_s"] = (now_step + out.plan.mission_epochs) * self.step_s
             elif not entry["message"]:
                 entry["message"] = f"ERR can no longer be met within TRT: {out.reason}"
+        if out is None or out.plan is None:
+            self._stop_short_of_obstacles()
         entry["solve_time_s"] = time.perf_counter() - t0
         self._account(entry, pending, out)
         self.replans.append(entry)
         return entry
+
+    def _stop_short_of_obstacles(self) -> None:
+        """No new plan: every robot keeps its tasks only up to the first that enters a cell an obstacle
+        has blocked since (it holds there instead of driving into it, or swapping at a blocked depot)."""
+        for r in self.robots:
+            cut = next((k for k, t in enumerate(r.tasks) if self.blocked[t.dst]), None)
+            if cut is not None:
+                r.tasks = deque(list(r.tasks)[:cut])
 
     def _pending_cells(self) -> set[int]:
         """Cells some plan still means to explore (lost robots' included) and nobody has yet."""

@@ -43,9 +43,16 @@ def replan_problem(ex) -> tuple[Problem, int, list[int]] | None:
         members.append(i)
         robots.append(RobotSpec(r.rid, r.key, cell, max(r.battery_J - still_J, 0.0), r.reserve_J, free_from))
     horizon = max(p.trt_epochs - now_step, 0)
+    depots = open_depots(ex)
     problem = replace(p, grid=grid, robots=tuple(robots), costs=costs, required_cells=need, horizon_epochs=horizon,
-                      trt_epochs=horizon, explored_before=explored, return_J=_return_tables(ex, robots, costs))
+                      trt_epochs=horizon, explored_before=explored, return_J=_return_tables(ex, robots, costs),
+                      depots=depots, bays={d: n for d, n in p.bays.items() if d in depots})
     return problem, now_step, members
+
+
+def open_depots(ex) -> tuple[int, ...]:
+    """The mission's depots that no obstacle has blocked (a blocked one can neither be reached nor swap)."""
+    return tuple(d for d in ex.problem.depots if not ex.blocked[d])
 
 
 def _grid_and_costs(ex):
@@ -109,4 +116,4 @@ def apply_replan(ex, problem: Problem, plan, now_step: int, members: list[int]) 
         r.off_s = (now_step + route.off_epoch) * ex.step_s if route.off_epoch is not None else math.inf
 
 
-__all__ = ["replan_problem", "apply_replan"]
+__all__ = ["replan_problem", "apply_replan", "open_depots"]
