@@ -170,7 +170,7 @@ def _print_return(result) -> None:
     p = answer.problem
     capacity = {m.robot_id: m.profile.battery_J for m in result.mission.fleet}
     low = min(100 * float(r.battery_J[-1]) / capacity[r.robot_id] for r in plan.routes)
-    swaps = sum(g.swap for r in plan.routes for g in r.legs)
+    swaps = plan.swaps
     t0 = result.mission.spec.start_time
     out.print(f"Back at a depot by {p.span(plan.end)}{_clock(t0, plan.end * p.epoch_s)} (TRT {p.span(p.trt_epochs)}"
               f"{_clock(t0, p.trt_epochs * p.epoch_s)}) with >= {low:.0f} % charge"

@@ -364,6 +364,11 @@ class Plan:
     def explored_fraction(self) -> float:
         return float(self.coverage[-1]) / max(self.n_explorable, 1)
 
+    @property
+    def swaps(self) -> int:
+        """Battery swaps at depots over all routes."""
+        return sum(1 for r in self.routes for g in r.legs if g.swap)
+
     def gap(self) -> float | None:
         """Relative gap of mission time to the proven lower bound."""
         lb = self.info.lower_bound_epochs

@@ -250,7 +250,7 @@ def _no_return_marks(ax, view, x0: float, y0: float) -> None:
 
 def _depot_marks(ax, view, x0: float, y0: float) -> None:
     """Return plans: the depots of ``return.to`` and how many battery swaps the plan makes (docs/return.md)."""
-    swaps = sum(1 for r in (view.plan.routes if view.plan is not None else ()) for g in r.legs if g.swap)
+    swaps = view.plan.swaps if view.plan is not None else 0
     said = f": {swaps} battery swap(s) in all" if swaps else ""
     if view.depot_xy:
         xy = np.array(view.depot_xy)

@@ -71,12 +71,12 @@ class PlanSamples:
         return self.crs is not None
 
 
-def _legs_with_end(route: RobotRoute, mission_steps: int) -> list[tuple[int, int, int, int, bool]]:
-    """The route's legs as (start, src, dst, steps, explores), plus a wait to the mission end."""
-    legs = [(g.start_epoch, g.src, g.dst, g.epochs, g.explores) for g in route.legs]
-    end = legs[-1][0] + legs[-1][3] if legs else 0
+def _legs_with_end(route: RobotRoute, mission_steps: int) -> list[tuple[int, int, int]]:
+    """The route's legs as (start, dst, steps), plus a wait to the mission end."""
+    legs = [(g.start_epoch, g.dst, g.epochs) for g in route.legs]
+    end = legs[-1][0] + legs[-1][2] if legs else 0
     if end < mission_steps:
-        legs.append((end, route.end_cell, route.end_cell, mission_steps - end, False))
+        legs.append((end, route.end_cell, mission_steps - end))
     return legs
 
 
@@ -116,11 +116,11 @@ def _headings(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
 def robot_samples(route: RobotRoute, grid: Grid, step_s: float, mission_steps: int) -> RouteSamples:
     """One robot's waypoints (see the module docs)."""
     legs = _legs_with_end(route, mission_steps)
-    cells = np.array([route.start_cell] + [g[2] for g in legs], dtype=np.int64)
-    steps = np.array([0] + [g[0] + g[3] for g in legs], dtype=np.int64)
+    cells = np.array([route.start_cell] + [g[1] for g in legs], dtype=np.int64)
+    steps = np.array([0] + [g[0] + g[2] for g in legs], dtype=np.int64)
     xy = grid.centres_xy()[cells]
     dxy = np.vstack([[0.0, 0.0], np.diff(xy, axis=0)])
-    dur = np.array([1] + [g[3] for g in legs], dtype=float) * step_s
+    dur = np.array([1] + [g[2] for g in legs], dtype=float) * step_s
     dist = np.hypot(dxy[:, 0], dxy[:, 1])
     lon = lat = None
     if grid.crs is not None:
