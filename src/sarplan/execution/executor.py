@@ -19,7 +19,9 @@ import numpy as np
 from sarplan.costs import roll_angle, sample_elevation, transmit_factor
 from sarplan.execution import model as M
 from sarplan.execution.events import Event
+from sarplan.execution.state import open_depots
 from sarplan.problem import arrival_explores, base_station_xy, member_cost_keys
+from sarplan.solvers.homing import home_legs, home_table, latest_departure
 from sarplan.types import Plan, Problem
 
 DT_S = 0.25  # simulation tick (s)
@@ -228,10 +230,6 @@ class Executor:
         if (r.failsafe and r.tasks) or not p.returns or p.swap_steps is None:
             return
         r.failsafe = False  # (on its way home it is never here between tasks; after its swap it holds again)
-        from sarplan.solvers.homing import home_legs, home_table, latest_departure
-
-        from sarplan.execution.state import open_depots
-
         depots = open_depots(self)
         if not depots:
             return

@@ -160,7 +160,7 @@ def _tables_of(problem: Problem, costs: ArcCosts) -> _Tables:
     prices = [_Prices(costs.explore_J + _cheapest_entry(P, src, dst, e, n, _EPS_J), P)
               for P in _potentials(h, src, dst, e, _energy_lambdas(h, src, dst, e))]
     entries = [_Entries(entry_ep, np.zeros(n))]
-    climb = _half_climb_penalty(costs, h, moving)
+    climb = _half_climb_penalty(h, src, dst, steps, n)
     entries += [_Entries(_cheapest_entry(P, src, dst, steps, n, _EPS_STEPS), P)
                 for P in _potentials(h, src, dst, steps, _time_lambdas(climb))]
     if len(_CACHE) > 32:  # the cache keeps cost tables alive: bound it
@@ -190,12 +190,10 @@ def _time_lambdas(mid: float) -> list[float]:
     return [f * mid for f in TIME_POTENTIALS] if mid > 0 else []
 
 
-def _half_climb_penalty(costs: ArcCosts, h: np.ndarray, moving: np.ndarray) -> float:
-    """The median of ``(t(u->v) - t(v->u)) / (2 (h(v) - h(u)))`` over the climbing arcs that
-    have a way back and climb slower than they descend (0 if none)."""
-    t = costs.bound_durations.astype(float)
-    src, dst = costs.src[moving], costs.dst[moving]
-    n = int(max(src.max(initial=0), dst.max(initial=0))) + 1
+def _half_climb_penalty(h: np.ndarray, src: np.ndarray, dst: np.ndarray, t: np.ndarray, n: int) -> float:
+    """The median of ``(t(u->v) - t(v->u)) / (2 (h(v) - h(u)))`` over the climbing moving arcs
+    ``src -> dst`` (durations ``t``, ``n`` cells) that have a way back and climb slower than they
+    descend (0 if none)."""
     keys = src.astype(np.int64) * n + dst
     order = np.argsort(keys)
     up = np.flatnonzero(h[dst] - h[src] > 1e-6)
@@ -203,8 +201,7 @@ def _half_climb_penalty(costs: ArcCosts, h: np.ndarray, moving: np.ndarray) -> f
     pos = np.clip(np.searchsorted(keys, back_keys, sorter=order), 0, max(keys.size - 1, 0))
     has_back = keys[order[pos]] == back_keys if keys.size else np.zeros(0, dtype=bool)
     up, back = up[has_back], order[pos[has_back]]
-    tm = t[moving]
-    pen = (tm[up] - tm[back]) / (2 * (h[dst[up]] - h[src[up]]))
+    pen = (t[up] - t[back]) / (2 * (h[dst[up]] - h[src[up]]))
     pen = pen[pen > 0]
     return float(np.median(pen)) if pen.size else 0.0
 

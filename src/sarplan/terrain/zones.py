@@ -134,8 +134,9 @@ def _reopen_footprints(zones, grid: Grid, reason: np.ndarray) -> int:
 
 
 def _check_edge_points(mission, grid: Grid) -> None:
-    """InputError when the base station, or a depot, lies in an area explored from its edge
-    (robots' starts are checked with the robots, ``problem._check_start_zone``)."""
+    """InputError when the base station, or a depot, lies in an area explored from its edge, as the
+    grid is built (so that commands that build no problem refuse it too); robots' starts are
+    refused where they are resolved to cells (``problem.resolve_cell``)."""
     from sarplan.problem import inside, point_rc
 
     spec = mission.spec

@@ -23,7 +23,6 @@ cover the regions away from the opening.
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from sarplan.solvers.large.graph import epochs_field
 from sarplan.types import Problem
@@ -38,7 +37,6 @@ STRAIGHT = 0.5
 COVER, APART = 1e7, 1e4  # score of a front assignment: cells to explore covered, then robots in different mega-cells
 LAUNCH_WEIGHT = 1e-3  # a launch cell's weight in the shares (explored on the way out)
 UNREACHABLE = 1e12
-FOUR = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
 REBALANCE_AT = 2.0  # cells: a region further than this from its share after the balance is evened out cell by cell
 
 
@@ -181,7 +179,7 @@ def fine_regions(problem: Problem, cells: list[int], target: np.ndarray, cap: np
         col = of_cell[np.asarray(p)]
         cost[:, col] = UNREACHABLE
         cost[r, col] = 0.0
-    assign, _, worst = balance(cost, w, shares, TOLERANCE)
+    assign, _, _ = balance(cost, w, shares, TOLERANCE)
     owner = np.full(grid.n_cells, -1, dtype=np.int64)
     owner[target] = assign[of_cell[target]]
     owner = fine_connected(owner, grid.rows, grid.cols, [np.array(p) for p in pins])

@@ -28,10 +28,11 @@ from __future__ import annotations
 import heapq
 
 import numpy as np
+from scipy import ndimage
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
-from sarplan.solvers.large.darp import Launch, darp_regions, fan_out, mega_layout, stay
+from sarplan.solvers.large.darp import FOUR, Launch, darp_regions, fan_out, mega_layout, stay
 from sarplan.solvers.large.graph import arc_table, grid_nbrs, has_arc, step_between, steps_between, symmetric_arcs
 from sarplan.solvers.large.polish import polish
 from sarplan.solvers.timeline import RawLeg, leading_wait
@@ -150,13 +151,11 @@ def region_sequence(problem: Problem, owner: np.ndarray, robot: int, rng: np.ran
     walk begins when not at the robot's start cell (its cell in a shared start's fan,
     explored on the way there).
     """
-    from scipy import ndimage
-
     grid = problem.grid
     R, C, unit_of = mega_layout(grid.rows, grid.cols)
     full = full_units(problem, owner, robot)
     nb = stc_cycle(grid.rows, grid.cols, full, rng)
-    lab, _ = ndimage.label(full.reshape(R, C), structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
+    lab, _ = ndimage.label(full.reshape(R, C), structure=FOUR)
     comp = np.where(nb[:, 0] >= 0, lab.reshape(-1)[unit_of], 0)  # per fine cell: its cycle's component (0: none)
     todo = owner == robot
     reverse = bool(rng.random() < 0.5) if rng is not None else False
@@ -206,6 +205,7 @@ class _Weaver:
         self.pending = todo.copy()
         self.explore_start = start is None and bool(todo[self.start]) and not problem.start_explored
         self.pending[self.start] = False
+        self.fixed = 1 + int(self.explore_start)  # leading cells a walk keeps first: the start and its exploring wait
         self.left = int(self.pending.sum())
         self.frontier: set[int] = set()
         self.queue: list[int] = []
@@ -391,7 +391,7 @@ class _Weaver:
         """
         if self.returns:
             return seq
-        fixed = 1 + int(self.explore_start)
+        fixed = self.fixed
         cells = [self.start] + seq
         for _ in range(POCKET_PASSES):
             moved = self._pocket_last(cells, fixed)
@@ -497,7 +497,7 @@ class _Weaver:
         or ``b`` elsewhere in the walk (or the walk's end: reversing the tail). Asymmetric
         costs are paid both ways (the reversed part is walked backwards).
         """
-        fixed = 1 + int(self.explore_start)  # the start (and its exploring wait) stay first
+        fixed = self.fixed
         cells = [self.start] + seq
         n = len(cells)
         if n - fixed < 2:
@@ -740,10 +740,7 @@ def _trade_from(problem: Problem, owner: np.ndarray, launches: list[Launch], seq
                 a: int, starts: set[int], gave: set[int], work: list[int]):
     """(receiver, owner, a's walk, receiver's walk, their steps) of the first trade of ``a``'s border
     cells that ``trade_cells`` accepts, or None."""
-    from scipy import ndimage
-
     rows, cols = problem.grid.rows, problem.grid.cols
-    four = [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
     g = owner.reshape(rows, cols)
     mine = g == a
     for b in [int(x) for x in np.argsort(steps, kind="stable") if x != a and x not in gave and steps[x] < steps[a]]:
@@ -760,7 +757,7 @@ def _trade_from(problem: Problem, owner: np.ndarray, launches: list[Launch], seq
         for cells in groups[:TRADE_CANDIDATES]:
             mine_after = mine.copy()
             mine_after.flat[cells] = False
-            if ndimage.label(mine_after, structure=four)[1] != 1:
+            if ndimage.label(mine_after, structure=FOUR)[1] != 1:
                 continue
             work[0] -= len(seqs[a]) + len(seqs[b])
             if work[0] < 0:

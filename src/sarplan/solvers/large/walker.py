@@ -279,11 +279,10 @@ def _heights(problem: Problem, descent: float) -> tuple[list[float], float]:
     if descent <= 0:
         return [], 0.0
     costs = problem.costs[problem.robots[0].profile]
-    cache = costs.__dict__.setdefault("_walk_heights", {})
-    if problem.grid.n_cells not in cache:  # once per cost table (every walk candidate asks)
+    if "_walk_heights" not in costs.__dict__:  # the heights as a list once per cost table (every walk asks)
         h, lam = climb_terms(problem, costs)
-        cache[problem.grid.n_cells] = (h.tolist(), lam)
-    height, lam = cache[problem.grid.n_cells]
+        costs.__dict__["_walk_heights"] = (h.tolist(), lam)
+    height, lam = costs.__dict__["_walk_heights"]
     return (height, descent * lam) if lam > 0 else ([], 0.0)
 
 
