@@ -159,6 +159,15 @@ def test_profiles_lists_the_tilt_limit_beside_the_climb_limit(tmp_path):
     assert re.search(r"25 / 20", row), row
 
 
+def test_profiles_refuses_a_body_limit_below_the_tilt_limit_with_exit_2(tmp_path):
+    rover = tmp_path / "rover.yaml"
+    rover.write_text("name: rover\nkind: wheeled\nbattery_J: 100000\nmass_kg: 10\n"
+                     "max_speed_mps: 0.8\npower_W: {reception: 4.0, transmission: 5.0, sensing: 15.0, idle: 1.0}\n"
+                     "motion: {model: wheeled_physics, mu: 0.08}\nmax_tilt_deg: 20\nmax_attitude_deg: 10\n")
+    p = subprocess.run([sys.executable, "-m", "sarplan.cli", "profiles", str(rover)], capture_output=True, text=True)
+    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
+    assert "rover.yaml" in p.stderr and "max_attitude_deg" in p.stderr and "max_tilt_deg" in p.stderr, p.stderr
+
 def test_best_effort_line_says_an_optimum_beyond_trt_misses_it(tmp_path):
     # TFS 2 cannot meet the paper's TRT of 90 s; the best effort (10 epochs, proven least) is
     # "optimal" only as the least mission time: the line a user reads must say it misses TRT

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, Field, StrictStr, field_validator, model_validator
+from pydantic import BaseModel, Field, StrictStr, ValidationInfo, field_validator, model_validator
 
 from sarplan import limits as L
 from sarplan.errors import InputError, format_validation_error
@@ -133,15 +133,15 @@ class RobotProfile(_Strict):
                     )
         return self
 
-    @model_validator(mode="after")
-    def _attitude_above_ground(self) -> "RobotProfile":
-        if self.max_attitude_deg is not None and self.max_attitude_deg < self.tilt_limit_deg:
-            name = "max_tilt_deg" if self.max_tilt_deg is not None else "max_climb_deg"
-            raise ValueError(
-                f"max_attitude_deg ({self.max_attitude_deg:g}) is below {name} ({self.tilt_limit_deg:g}): on ground "
-                f"the robot may drive on, its body tilts at least as much as the ground"
-            )
-        return self
+    @field_validator("max_attitude_deg")
+    @classmethod
+    def _attitude_above_ground(cls, v, info: ValidationInfo):
+        tilt, climb = info.data.get("max_tilt_deg"), info.data.get("max_climb_deg")
+        name, limit = ("max_tilt_deg", tilt) if tilt is not None else ("max_climb_deg", climb)
+        if v is not None and limit is not None and v < limit:
+            raise ValueError(f"{v:g} deg is below {name} ({limit:g} deg): on ground the robot may drive on, "
+                             f"its body tilts at least as much as the ground")
+        return v
 
     @property
     def tilt_limit_deg(self) -> float:
