@@ -111,7 +111,7 @@ def plan(
 
     from sarplan.fleet import options_of, plan_mission
     from sarplan.mission import load_mission
-    from sarplan.report import summary, write_outputs
+    from sarplan.report import return_facts, summary, write_outputs
 
     _check_time_limit(time_limit)
     _check_robust(robust, runs)
@@ -136,6 +136,11 @@ def plan(
         raise
     if robust_result is not None:
         s["robust"] = robust_result.as_dict()
+    # ---- plan --json: the return facts the return lines print (docs/cli.md) ----
+    facts = return_facts(result)
+    if facts is not None:
+        s["return"] = facts
+    # ---- end plan --json return facts ----
     if as_json:
         sys.stdout.write(json.dumps(s) + "\n")
     else:
@@ -162,24 +167,24 @@ TOO_LATE = "(too late to be back by TRT with the reserve)"  # a point of no retu
 
 
 def _print_return(result) -> None:
-    """Return plans: when the robots are back, the charge they keep, and where each turns for home."""
-    answer = result.chosen  # the answer, else the best effort shown
-    plan = answer.outcome.plan if answer else None
-    if plan is None or not answer.problem.returns:
+    """Return plans: when the robots are back, the charge they keep, and where each turns for home
+    (the lines of ``report.return_facts``, which ``--json`` prints as its ``return`` object)."""
+    from sarplan.report import return_facts
+
+    facts = return_facts(result)
+    if facts is None:
         return
-    p = answer.problem
-    capacity = {m.robot_id: m.profile.battery_J for m in result.mission.fleet}
-    low = min(100 * float(r.battery_J[-1]) / capacity[r.robot_id] for r in plan.routes)
-    swaps = plan.swaps
+    p = result.chosen.problem
     t0 = result.mission.spec.start_time
-    out.print(f"Back at a depot by {p.span(plan.end)}{_clock(t0, plan.end * p.epoch_s)} (TRT {p.span(p.trt_epochs)}"
-              f"{_clock(t0, p.trt_epochs * p.epoch_s)}) with >= {low:.0f} % charge"
-              + (f", after {swaps} battery swap(s)" if swaps else ""))
-    for r in plan.routes:
-        turns = "; ".join(f"{p.span(t)} in cell {list(divmod(c, p.grid.cols))} "
-                          + (f"(leave by {p.span(late)})" if late >= t else TOO_LATE)
-                          for t, c, late in r.no_return)
-        out.print(f"  {_u(r.robot_id)}: turns for home at {turns}")
+    swaps = facts["swap_count"]
+    out.print(f"Back at a depot by {p.span(facts['end_epochs'])}{_clock(t0, facts['end_s'])} "
+              f"(TRT {p.span(p.trt_epochs)}{_clock(t0, p.trt_epochs * p.epoch_s)}) with "
+              f">= {facts['min_charge_percent']:.0f} % charge" + (f", after {swaps} battery swap(s)" if swaps else ""))
+    for r in facts["robots"]:
+        turns = "; ".join(f"{p.span(n['epoch'])} in cell {n['cell_rc']} "
+                          + (TOO_LATE if n["too_late"] else f"(leave by {p.span(n['latest_epoch'])})")
+                          for n in r["no_return"])
+        out.print(f"  {_u(r['robot_id'])}: turns for home at {turns}")
 
 
 # ---- execution: plan --robust (docs/execution.md) ----

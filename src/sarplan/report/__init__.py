@@ -148,6 +148,67 @@ def summary(result: MissionResult) -> dict:
     return out
 
 
+# ---- return facts for `sarplan plan --json` (docs/cli.md, docs/return.md) ----
+def return_facts(result: MissionResult) -> dict | None:
+    """Return plans: what ``sarplan plan`` prints of the way home, as data (the ``return`` object of
+    ``sarplan plan --json``; None when the plan shown has no return section). The plan shown is the
+    answer, else the best effort (``MissionResult.chosen``); ``plan`` says which. Steps and cells as
+    plan.json has them (``end_epochs``, ``off_epoch``, ``swap_legs``, ``no_return``), with seconds
+    (``*_s``), wall-clock times (``*_clock``, ISO 8601, with the mission's ``start_time``) and
+    ``[row, col]`` cells (``cell_rc``) beside them, as the printed lines give them."""
+    chosen = result.chosen
+    plan = chosen.outcome.plan if chosen else None
+    if plan is None or not chosen.problem.returns:
+        return None
+    p, m = chosen.problem, result.mission
+    which = next((name for name in ("answer", "best_effort", "max_coverage")
+                  if getattr(result, name, None) is chosen), "answer")
+    capacity = {mm.robot_id: mm.profile.battery_J for mm in m.fleet}
+    robots = [_return_of_route(r, p, capacity[r.robot_id], m.spec.start_time) for r in plan.routes]
+    return {
+        "plan": which,
+        "end_epochs": int(plan.end),
+        "end_s": plan.end * p.epoch_s,
+        "end_clock": _clock_iso(m.spec.start_time, plan.end * p.epoch_s),
+        "trt_clock": _clock_iso(m.spec.start_time, p.trt_epochs * p.epoch_s),
+        "back_by_trt": plan.end <= p.trt_epochs,
+        "min_charge_percent": min(r["end_charge_percent"] for r in robots),
+        "swap_count": plan.swaps,
+        "robots": robots,
+    }
+
+
+def _return_of_route(r: RobotRoute, p, capacity_J: float, t0) -> dict:
+    """One robot's way home: its end charge, power-down step, swaps and points of no return."""
+    swaps = [i for i, g in enumerate(r.legs) if g.swap]
+    return {
+        "robot_id": r.robot_id,
+        "end_battery_J": float(r.battery_J[-1]),
+        "end_charge_percent": 100 * float(r.battery_J[-1]) / capacity_J,
+        "off_epoch": r.off_epoch,
+        "off_s": seconds(r.off_epoch, p.epoch_s),
+        "swap_legs": swaps,
+        "swaps": [{"epoch": int(r.legs[i].start_epoch), "time_s": r.legs[i].start_epoch * p.epoch_s,
+                   "clock": _clock_iso(t0, r.legs[i].start_epoch * p.epoch_s),
+                   "duration_s": r.legs[i].epochs * p.epoch_s, "cell": int(r.legs[i].src),
+                   "cell_rc": list(p.grid.row_col(r.legs[i].src))} for i in swaps],
+        "no_return": [{"epoch": int(t), "time_s": t * p.epoch_s, "cell": int(c), "cell_rc": list(p.grid.row_col(c)),
+                       "latest_epoch": int(late), "latest_s": late * p.epoch_s if late >= t else None,
+                       "latest_clock": _clock_iso(t0, late * p.epoch_s) if late >= t else None,
+                       "too_late": late < t} for t, c, late in r.no_return],
+    }
+
+
+def _clock_iso(t0, seconds_after: float) -> str | None:
+    """The wall-clock time ``seconds_after`` the mission's ``start_time`` (ISO 8601), None without one."""
+    if t0 is None:
+        return None
+    from datetime import timedelta
+
+    return (t0 + timedelta(seconds=seconds_after)).isoformat()
+# ---- end return facts ----
+
+
 def composition_summary(result: MissionResult) -> dict:
     """The composition search (``summary.composition``): the robots to send, the table of the
     compositions solved or ruled out by their own bound, and how many ended which way."""
