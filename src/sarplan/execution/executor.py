@@ -21,7 +21,7 @@ from sarplan.execution import model as M
 from sarplan.execution.events import Event
 from sarplan.execution.state import open_depots
 from sarplan.problem import arrival_explores, base_station_xy, member_cost_keys
-from sarplan.solvers.homing import home_legs, home_table, latest_departure
+from sarplan.solvers.homing import home_legs, home_table
 from sarplan.types import Plan, Problem
 
 DT_S = 0.25  # simulation tick (s)
@@ -53,6 +53,7 @@ class Task:
     depart_s: float
     planned_s: float
     swap: bool = False  # a battery swap at a depot (the plan's swap leg): off while it lasts, then full
+    waited: bool = False  # a swap that found every bay of its depot busy (said once in the events)
 
 
 @dataclass
@@ -93,9 +94,11 @@ class Robot:
     off_s: float = math.inf  # the plan's power-down time (off_epoch): once done, it pays nothing
     swap_end_s: float = -1.0  # end of the battery swap under way (-1: none)
     swap_J: float = 0.0  # charge when that swap ends
+    bay_until_s: float = -1.0  # end of its last swap: its bay is busy until then (kept after the swap ends)
     swapped_in_J: float = 0.0  # charge the swaps so far added (energy spent = start - now + this)
     sided: bool = False  # its profile models side slopes (motion.side_slip): the ground's roll is sampled
     failsafe: bool = False  # out of link and on its own way to a depot (``_failsafe``)
+    stranded: str = ""  # why its failsafe cannot take it home (said once in the events), "" when it can
 
     @property
     def active(self) -> bool:
@@ -216,6 +219,7 @@ class Executor:
                 self.slow[cell] = True
             elif not self.blocked[cell]:
                 self.blocked[cell] = True
+                self._reroute_failsafes()
                 self.replan(f"obstacle at cell {list(e.cell)}")
 
     def _follows_tasks(self, r: Robot) -> bool:
@@ -224,29 +228,67 @@ class Executor:
 
     def _failsafe(self, r: Robot) -> None:
         """Return plans with swaps: a robot out of link that holds (it cannot be given tasks) goes to
-        its nearest depot on its own and swaps once its point of no return is FAILSAFE_LEAD_S away, as
-        a real robot's return-to-home failsafe does; it waits there until the link is back."""
+        its nearest open depot on its own and swaps once its point of no return is FAILSAFE_LEAD_S
+        away, as a real robot's return-to-home failsafe does; it waits there until the link is back.
+        Its way home reads the cost tables rebuilt after obstacles (``state.current_costs``); it books
+        a swap bay as the replan's sorties do (``state.booked_bays``), waiting for the first free one,
+        and keeps the battery for that wait; a robot no open depot can be reached from says so."""
+        from sarplan.execution.state import booked_bays, current_costs
+
         p = self.problem
         if (r.failsafe and r.tasks) or not p.returns or p.swap_steps is None:
             return
         r.failsafe = False  # (on its way home it is never here between tasks; after its swap it holds again)
         depots = open_depots(self)
-        if not depots:
+        costs = current_costs(self)[1][r.key]
+        table = home_table(costs, self.grid.n_cells, depots) if depots else None
+        if table is None or not np.isfinite(table.steps[r.cell]):
+            self._note_stranded(r, "every depot is blocked by an obstacle" if table is None else
+                                "no open depot can be reached from its cell")
             return
-        table = home_table(p.costs[r.key], self.grid.n_cells, depots)
         now = int(math.floor(self.t / self.step_s + EPS))
         lead = int(math.ceil(FAILSAFE_LEAD_S / self.step_s))
-        if latest_departure(table, r.cell, now, r.battery_J, r.reserve_J, now + 10 ** 9) > now + lead:
-            return
+        depot, way = int(table.depot[r.cell]), int(table.steps[r.cell])
+        bays = booked_bays(self, depots, skip=r)
+        if r.battery_J >= self._failsafe_need_J(r, table, bays, depot, now, now + lead):
+            return  # it may still hold FAILSAFE_LEAD_S and then go (the need only grows with the departure)
+        arrive = now + way
+        swap_at = bays.first_free(depot, arrive, p.swap_steps)
         tasks, depart = [], self.t
-        for src, dst, steps in home_legs(p.costs[r.key], table, r.cell):
+        for src, dst, steps in home_legs(costs, table, r.cell):
             tasks.append(Task(src, dst, depart, steps * self.step_s))
             depart += steps * self.step_s
-        depot = tasks[-1].dst if tasks else r.cell
-        if depot in depots:
-            tasks.append(Task(depot, depot, depart, p.swap_steps * self.step_s, True))
+        depart += (swap_at - arrive) * self.step_s
+        tasks.append(Task(depot, depot, depart, p.swap_steps * self.step_s, True))
         r.tasks, r.failsafe = deque(tasks), True
-        self.events.append({"time_s": self.t, "kind": "failsafe_home", "robot": r.rid, "cell": [int(depot)]})
+        self.events.append({"time_s": self.t, "kind": "failsafe_home", "robot": r.rid,
+                            "cell": list(self.grid.row_col(depot)), "swap_at_s": depart})
+
+    def _reroute_failsafes(self) -> None:
+        """A robot on its failsafe's way home whose way enters a cell now blocked drops it: it finishes
+        its move and finds its way again on the rebuilt tables (the replan does not plan it: no link)."""
+        for r in self.robots:
+            if r.active and r.failsafe and any(self.blocked[t.dst] for t in r.tasks):
+                r.tasks.clear()
+                r.failsafe = False
+
+    def _failsafe_need_J(self, r: Robot, table, bays, depot: int, now: int, leave: int) -> float:
+        """Battery a robot at step ``now`` needs to leave for ``depot`` at step ``leave``, drive home,
+        wait (powered) for a free swap bay and keep its reserve: the way's motion, the exploring of the
+        fresh cells it may sense on the way (as the planners budget it) and the base energy until its
+        swap starts (held here or at the depot, the same). It never falls as ``leave`` grows (a later
+        arrival finds no earlier bay), so the point of no return is where it first exceeds the battery."""
+        swap_at = bays.first_free(depot, leave + int(table.steps[r.cell]), self.problem.swap_steps)
+        way_J = float(table.motion_J[r.cell] + table.explore_J[r.cell])
+        return r.reserve_J + way_J + table.base_epoch_J * (swap_at - now)
+
+    def _note_stranded(self, r: Robot, why: str) -> None:
+        """The event list says (once per reason while its link is down) that the failsafe cannot take it home."""
+        if r.stranded == why:
+            return
+        r.stranded = why
+        self.events.append({"time_s": self.t, "kind": "failsafe_no_depot", "robot": r.rid,
+                            "cell": list(self.grid.row_col(r.cell)), "reason": why})
 
     def link_up(self, r: Robot) -> bool:
         return self.t >= r.link_down_until - EPS
@@ -265,7 +307,24 @@ class Executor:
             if r.active and r.link_was_down and self.link_up(r):
                 self.events.append({"time_s": self.t, "kind": "link_back", "robot": r.rid, "cell": None})
                 r.link_was_down = r.failsafe = False
+                r.stranded = ""
                 self.replan(f"link_back {r.rid}")
+
+    def _bay_free(self, r: Robot, swap: Task) -> bool:
+        """A swap starts only in a free bay of its depot (``Problem.bays``): a robot that finds every
+        bay busy (a late arrival, a failsafe's or a replan's swap it did not know of) waits, powered,
+        and the event list says so once."""
+        cap = self.problem.bays.get(swap.src)
+        if cap is None:
+            return True
+        busy = sum(1 for o in self.robots if o is not r and o.active and o.cell == swap.src and o.bay_until_s > self.t + EPS)
+        if busy < cap:
+            return True
+        if not swap.waited:
+            swap.waited = True
+            self.events.append({"time_s": self.t, "kind": "bay_wait", "robot": r.rid,
+                                "cell": list(self.grid.row_col(swap.src))})
+        return False
 
     def _resting(self, r: Robot, dt: float) -> bool:
         """Powered down: during a battery swap (full when it ends), or once done after the plan's off time."""
@@ -290,7 +349,8 @@ class Executor:
         if r.leg is None and r.sensing < 0 and r.tasks and self._follows_tasks(r) and r.pose == "up":
             nxt = r.tasks[0]
             rolling = r.v > 0 and nxt.src != nxt.dst and nxt.depart_s <= self.t + r.v / M.ACCEL_MPS2
-            if nxt.depart_s <= self.t + EPS or rolling:  # a move due within a ramp's time: roll on, no stop
+            due = nxt.depart_s <= self.t + EPS or rolling  # a move due within a ramp's time: roll on, no stop
+            if due and (not nxt.swap or self._bay_free(r, nxt)):
                 self._start(r, r.tasks.popleft())
                 if r.swap_end_s >= 0 and self._resting(r, dt):
                     return
@@ -391,6 +451,7 @@ class Executor:
         """Begin a task: decide (now) whether it senses its cell: only one nobody explored or claimed."""
         if task.swap:  # off on the charger (or while the battery is changed) for the planned time
             r.swap_end_s, r.swap_J = self.t + task.planned_s, self.problem.full_J.get(r.key, r.battery_J)
+            r.bay_until_s = r.swap_end_s
             return
         r.leg = task
         target = task.dst

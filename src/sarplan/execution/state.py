@@ -18,6 +18,7 @@ import numpy as np
 
 from sarplan.costs import energy_to_reach
 from sarplan.problem import fleet_costs, required_cells
+from sarplan.solvers.homing import Bays
 from sarplan.types import Leg, Problem, RobotSpec
 
 
@@ -27,7 +28,7 @@ def replan_problem(ex) -> tuple[Problem, int, list[int]] | None:
     p = ex.problem
     step = ex.step_s
     now_step = int(math.ceil(ex.t / step - 1e-9))
-    grid, costs = _grid_and_costs(ex)
+    grid, costs = current_costs(ex)
     explored = (ex.uploaded >= 0) | (ex.sensed_at >= 0)
     explored[list(ex.claimed)] = True
     explored &= grid.explorable
@@ -55,14 +56,45 @@ def open_depots(ex) -> tuple[int, ...]:
     return tuple(d for d in ex.problem.depots if not ex.blocked[d])
 
 
-def _grid_and_costs(ex):
-    """The grid with the obstacles found so far, and its cost tables (the plan's when none)."""
+def current_costs(ex):
+    """(grid, cost tables) with the obstacles found so far: the plan's when none, else rebuilt once
+    per set of blocked cells and kept (the replan and the failsafe's way home read the same tables)."""
     grid = ex.problem.grid
     if not (ex.blocked & ~grid.blocked.reshape(-1)).any():
         return grid, ex.problem.costs
-    blocked = ex.blocked.reshape(grid.rows, grid.cols)
-    grid = replace(grid, blocked=blocked)
-    return grid, fleet_costs(ex.mission, grid)
+    key = ex.blocked.tobytes()
+    cached = getattr(ex, "_costs_cache", None)
+    if cached is not None and cached[0] == key:
+        return cached[1], cached[2]
+    grid = replace(grid, blocked=ex.blocked.reshape(grid.rows, grid.cols).copy())
+    costs = fleet_costs(ex.mission, grid)
+    ex._costs_cache = (key, grid, costs)
+    return grid, costs
+
+
+def booked_bays(ex, depots: tuple[int, ...], skip=None) -> Bays:
+    """The swap bays of ``depots`` (``Problem.bays``) booked, in planning steps, by the swaps the
+    executor knows will happen: those under way and those queued by robots that follow their tasks
+    (commandable, or on a failsafe's way home), ``skip`` apart. The replan's rule (``homing.Bays``)."""
+    p, step = ex.problem, ex.step_s
+    bays = Bays(replace(p, bays={d: n for d, n in p.bays.items() if d in depots}))
+    if not bays.capacity:  # no depot with a limit: nothing to book
+        return bays
+    for r in ex.robots:
+        if r is skip or not r.active:
+            continue
+        if r.swap_end_s >= 0:
+            _book(bays, r.cell, ex.t, r.swap_end_s, step)
+        if ex._follows_tasks(r):
+            for t in r.tasks:
+                if t.swap:
+                    _book(bays, t.src, t.depart_s, t.depart_s + t.planned_s, step)
+    return bays
+
+
+def _book(bays: Bays, depot: int, start_s: float, end_s: float, step: float) -> None:
+    first = int(math.floor(start_s / step + 1e-9))
+    bays.book(depot, first, max(1, int(math.ceil(end_s / step - 1e-9)) - first))
 
 
 def _required(ex, grid) -> int:
@@ -116,4 +148,4 @@ def apply_replan(ex, problem: Problem, plan, now_step: int, members: list[int]) 
         r.off_s = (now_step + route.off_epoch) * ex.step_s if route.off_epoch is not None else math.inf
 
 
-__all__ = ["replan_problem", "apply_replan", "open_depots"]
+__all__ = ["replan_problem", "apply_replan", "open_depots", "current_costs", "booked_bays"]
