@@ -188,3 +188,84 @@ def test_an_obstacle_on_a_failsafe_way_home_sends_it_round():
     mine = (robot == r2.rid) & (t > when)
     assert not np.any(mine & (cell == ahead)), "drove into the blocked cell"
     assert r2.cell == depot and "swap" in set(state[mine]) and r2.status == "available"
+
+
+# --- after a failed replan: robots held short of an obstacle are planned again
+def _depot_blocked(ex, p, plan):
+    """Block the only depot while robot 0 is out before its swap: the replan finds no plan."""
+    (depot,) = p.depots
+    swap = next(g for g in plan.routes[0].legs if g.swap)
+    ex.advance(swap.start_epoch * p.epoch_s - 60.0)
+    ex.on_event(Event(time_s=ex.t, kind="obstacle", cell=p.grid.row_col(depot), size_m=1.0))
+    failed = ex.replans[-1]
+    assert failed["status"] == "infeasible" and "every depot is blocked" in failed["message"]
+    return depot, failed
+
+
+def test_an_obstacle_cleared_plans_the_held_robots_again():
+    m, p, plan = _mission(1, 3500.0)
+    ex = Executor(p, plan, m, replan_options=OPTIONS)
+    depot, failed = _depot_blocked(ex, p, plan)
+    ex.advance(ex.t + 20.0)
+    ex.on_event(Event(time_s=ex.t, kind="obstacle_cleared", cell=p.grid.row_col(depot)))
+    again = ex.replans[-1]
+    assert again["trigger"] == f"obstacle cleared at cell {list(p.grid.row_col(depot))}"
+    assert again["status"] in ("optimal", "feasible") and again["robots"] == ["wheeled-1"]
+    assert ex.retry_at_s is None  # a plan ends the retries
+    ex.advance(ex.t + 900.0)
+    r = ex.robots[0]
+    assert r.status == "available" and r.cell == depot and ex.completion_s() is not None
+
+
+def test_after_a_failed_replan_the_task_planner_tries_again_later():
+    """No event comes: the task planner tries again REPLAN_RETRY_S after, then twice as long after,
+    and the run is not over while it is to try again."""
+    from sarplan.execution.executor import REPLAN_RETRY_GROWTH, REPLAN_RETRY_S
+
+    m, p, plan = _mission(1, 3500.0)
+    ex = Executor(p, plan, m, replan_options=OPTIONS)
+    _, failed = _depot_blocked(ex, p, plan)
+    assert failed["retry_at_s"] == pytest.approx(failed["time_s"] + REPLAN_RETRY_S)
+    assert not ex.done()
+    ex.advance(failed["time_s"] + REPLAN_RETRY_S * (1 + REPLAN_RETRY_GROWTH) + 1.0)
+    retries = [e for e in ex.replans if e["trigger"].startswith("retry")]
+    assert [e["time_s"] for e in retries] == pytest.approx(
+        [failed["time_s"] + REPLAN_RETRY_S, failed["time_s"] + REPLAN_RETRY_S * (1 + REPLAN_RETRY_GROWTH)], abs=ex.dt)
+    assert all(e["status"] == "infeasible" for e in retries)
+
+
+def test_link_back_plans_a_robot_held_short_of_an_obstacle_again():
+    """The robot held short after the failed replan loses its link and gets it back once the depot is
+    clear: the link-back replan plans it and it goes home."""
+    m, p, plan = _mission(1, 3500.0)
+    ex = Executor(p, plan, m, replan_options=OPTIONS)
+    depot, failed = _depot_blocked(ex, p, plan)
+    ex.on_event(Event(time_s=ex.t, kind="link_lost", robot="wheeled-1", until_s=ex.t + 30.0))
+    ex.blocked[depot] = False  # cleared while the robot was out of link (the replan then had nobody to plan)
+    ex.advance(ex.t + 31.0)
+    back = next(e for e in ex.replans if e["trigger"] == "link_back wheeled-1")
+    assert back["status"] in ("optimal", "feasible")
+    ex.advance(ex.t + 900.0)
+    assert ex.robots[0].cell == depot and ex.robots[0].status == "available"
+
+
+def test_after_err_is_met_a_robot_goes_home_round_an_obstacle_on_its_way():
+    """ERR met, the robots heading home: an obstacle on a robot's way home needs no replan, yet the
+    robot goes round it on the rebuilt tables (it drove into it, and then held short of it)."""
+    m, p, plan = _mission(1, 90000.0)
+    (depot,) = p.depots
+    ex = Executor(p, plan, m, replan_options=OPTIONS)
+    r = ex.robots[0]
+    ex.advance(plan.mission_epochs * p.epoch_s + 0.5)
+    _between_legs(ex, r)
+    moves = [t for t in r.tasks if t.src != t.dst]
+    assert len(moves) >= 2, "the way home is too short for the test"
+    ahead = moves[0].dst
+    assert ahead != depot
+    when = ex.t
+    ex.on_event(Event(time_s=ex.t, kind="obstacle", cell=p.grid.row_col(ahead), size_m=1.0))
+    assert ex.replans[-1]["status"] == "not needed"
+    ex.advance(ex.t + 300.0)
+    t, cell = np.array(ex.trace["time_s"]), np.array(ex.trace["cell"])
+    assert not np.any((t > when) & (cell == ahead)), "drove into the blocked cell"
+    assert r.cell == depot

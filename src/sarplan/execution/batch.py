@@ -61,7 +61,7 @@ def load_inputs(job: SimJob):
         if not rep.valid:  # a plan that is not true for this mission is not flown
             raise InputError("\n".join(f"plan file: invalid: {e}" for e in rep.errors[:10]))
     events = parse_events(job.events or {}, "events")
-    check_against(events, [r.robot_id for r in plan.routes], grid.rows, grid.cols, "events")
+    check_against(events, [r.robot_id for r in plan.routes], grid.rows, grid.cols, "events", grid.blocked)
     return mission, problem, plan, events
 
 

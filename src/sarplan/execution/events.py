@@ -17,7 +17,9 @@ mission's ``faults`` block; listed events apply as well.
 Kinds: ``robot_lost``, ``battery_depleted``, ``battery_drain`` (its power is ``percent``
 higher from then on), ``link_lost`` (until ``until_s``: no upload, no commands),
 ``obstacle`` (a cell; ``size_m`` at or above ``model.SMALL_OBSTACLE_M`` blocks it, below it
-is crossed slower), ``robot_online`` (a lost robot is available again where it stands).
+is crossed slower), ``obstacle_cleared`` (a cell an earlier obstacle event named is free again),
+``robot_online`` (a lost robot is available again where it stands). A field another kind takes
+(``until_s`` on an obstacle) is refused, not ignored.
 """
 
 from __future__ import annotations
@@ -44,24 +46,36 @@ Time = Real(ge=0, le=MAX_TIME_S)
 Percent = Real(ge=0, le=100)
 
 
+NEEDS = {"robot_lost": ("robot",), "battery_depleted": ("robot",), "battery_drain": ("robot", "percent"),
+         "link_lost": ("robot", "until_s"), "obstacle": ("cell", "size_m"), "obstacle_cleared": ("cell",),
+         "robot_online": ("robot",)}  # the fields each kind takes (and needs)
+NEEDS_ANY = ("robot", "until_s", "cell", "size_m", "percent")
+
+
 class Event(_Strict):
     """One field event at ``time_s`` (seconds from the mission start)."""
 
     time_s: Time
-    kind: Literal["robot_lost", "battery_depleted", "battery_drain", "link_lost", "obstacle", "robot_online"]
+    kind: Literal["robot_lost", "battery_depleted", "battery_drain", "link_lost", "obstacle", "obstacle_cleared",
+                  "robot_online"]
     robot: Optional[Name] = None
     until_s: Optional[Time] = None  # link_lost: when the link is back
-    cell: Optional[tuple[Whole(ge=0), Whole(ge=0)]] = None  # obstacle: [row, col]
+    cell: Optional[tuple[Whole(ge=0), Whole(ge=0)]] = None  # obstacle, obstacle_cleared: [row, col]
     size_m: Optional[Real(gt=0, le=1000)] = None  # obstacle size
     percent: Optional[Real(gt=0, le=1000)] = None  # battery_drain: extra power, %
 
     @model_validator(mode="after")
     def _fields_of_kind(self) -> "Event":
-        need = {"robot_lost": ("robot",), "battery_depleted": ("robot",), "battery_drain": ("robot", "percent"),
-                "link_lost": ("robot", "until_s"), "obstacle": ("cell", "size_m"), "robot_online": ("robot",)}
-        for name in need[self.kind]:
+        need = NEEDS[self.kind]
+        for name in need:
             if getattr(self, name) is None:
                 raise ValueError(f"a {self.kind} event needs '{name}'")
+        for name in sorted(set(NEEDS_ANY) - set(need)):  # a field of another kind would be silently ignored
+            if getattr(self, name) is not None:
+                hint = " (an obstacle_cleared event at a later time_s clears it)" if self.kind == "obstacle" else ""
+                article = "an" if self.kind[0] in "aeiou" else "a"
+                raise ValueError(f"'{name}' is not a field of {article} {self.kind} event (it takes "
+                                 f"{', '.join(repr(n) for n in need)}){hint}")
         if self.kind == "link_lost" and self.until_s <= self.time_s:
             raise ValueError(f"until_s ({self.until_s:g}) must be after time_s ({self.time_s:g})")
         return self
@@ -94,12 +108,30 @@ def load_events(path: str | Path) -> EventFile:
     return parse_events(load_yaml(path, "event file"), str(path))
 
 
-def check_against(events: EventFile, robot_ids, rows: int, cols: int, source: str) -> None:
-    """InputError for an event naming a robot the fleet does not have or a cell outside the grid."""
+def check_against(events: EventFile, robot_ids, rows: int, cols: int, source: str, blocked=None) -> None:
+    """InputError for an event naming a robot the fleet does not have or a cell outside the grid, and
+    for an ``obstacle_cleared`` with no obstacle listed at that cell before it, or at a cell the
+    terrain itself blocks (``blocked``: the grid's (rows, cols) mask; a building is not cleared)."""
     ids = set(robot_ids)
+    found: dict[tuple[int, int], float] = {}  # cell -> earliest obstacle listed there
+    for e in events.events:
+        if e.kind == "obstacle":
+            found[tuple(e.cell)] = min(found.get(tuple(e.cell), e.time_s), e.time_s)
     for i, e in enumerate(events.events):
         if e.robot is not None and e.robot not in ids:
             raise InputError(f"{source}: field 'events.{i}.robot': robot {e.robot!r} is not in the plan's fleet "
                              f"({', '.join(sorted(ids))})")
         if e.cell is not None and not (0 <= e.cell[0] < rows and 0 <= e.cell[1] < cols):
             raise InputError(f"{source}: field 'events.{i}.cell': cell {list(e.cell)} is outside the {rows} x {cols} grid")
+        if e.kind == "obstacle_cleared":
+            _check_cleared(e, i, found, blocked, source)
+
+
+def _check_cleared(e: Event, i: int, found: dict, blocked, source: str) -> None:
+    cell = tuple(e.cell)
+    if blocked is not None and bool(blocked[cell]):
+        raise InputError(f"{source}: field 'events.{i}.cell': cell {list(cell)} is blocked by the terrain itself "
+                         "(a building or impassable ground): only an obstacle event's obstacle can be cleared")
+    if cell not in found or found[cell] > e.time_s:
+        raise InputError(f"{source}: field 'events.{i}.cell': no obstacle event at cell {list(cell)} before time_s "
+                         f"{e.time_s:g}: an obstacle_cleared clears an obstacle listed earlier")

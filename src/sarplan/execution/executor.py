@@ -32,6 +32,10 @@ def BEST_EFFORT_STEPS(problem) -> int:  # noqa: N802 - a named tuning rule
     return int(BEST_EFFORT_TRT * max(problem.trt_epochs + 1, 1))
 
 EPS = 1e-9
+# after a replan that found no plan (robots hold, short of obstacles), the task planner tries again this
+# long after, the wait doubling while it keeps failing, up to the end of the best-effort horizon
+REPLAN_RETRY_S = 60.0
+REPLAN_RETRY_GROWTH = 2.0
 FAILSAFE_LEAD_S = 30.0  # a robot out of link leaves for its depot this long before its point of no return
 TRACE_COLUMNS = ("time_s", "robot", "x_m", "y_m", "elevation_m", "speed_mps", "cell", "state", "P_rx_W", "P_tx_W",
                  "P_sensing_W", "P_idle_W", "P_motion_W", "P_total_W", "battery_J")
@@ -141,6 +145,8 @@ class Executor:
         raster = self.grid.elevation_fine_m if self.grid.elevation_fine_m is not None else self.grid.elevation_m
         self._level = not np.any(raster)  # ground at 0 m everywhere: no elevation to sample (as sample_elevation)
         self.lost_cells: dict[str, list[int]] = {}
+        self.retry_at_s: float | None = None  # when the task planner tries again after a failed replan
+        self._retry_gap_s = REPLAN_RETRY_S
         self.robots = self._robots(variation or {}, lie_down)
         self._shares = self._part_shares()  # the profiles' sensing breakdowns (fixed for the run)
         for robot, route in zip(self.robots, plan.routes):
@@ -221,6 +227,17 @@ class Executor:
                 self.blocked[cell] = True
                 self._reroute_failsafes()
                 self.replan(f"obstacle at cell {list(e.cell)}")
+        elif e.kind == "obstacle_cleared":
+            self._clear(self.grid.cell_of(*e.cell), list(e.cell))
+
+    def _clear(self, cell: int, rc: list) -> None:
+        """An obstacle is gone: the cell is crossed at full speed, and one that blocked it is free again
+        (the tables are rebuilt, ERR's cells recounted) and the robots are planned again. A cell the
+        terrain blocks stays blocked (the event file is checked for it)."""
+        self.slow[cell] = False
+        if self.blocked[cell] and not self.problem.grid.blocked.reshape(-1)[cell]:
+            self.blocked[cell] = False
+            self.replan(f"obstacle cleared at cell {rc}")
 
     def _follows_tasks(self, r: Robot) -> bool:
         """It starts its next task when due: commandable, or out of link on its failsafe's way home."""
@@ -309,6 +326,8 @@ class Executor:
                 r.link_was_down = r.failsafe = False
                 r.stranded = ""
                 self.replan(f"link_back {r.rid}")
+        if self.retry_at_s is not None and self.t >= self.retry_at_s - EPS:
+            self.replan("retry: the last replan found no plan")
 
     def _bay_free(self, r: Robot, swap: Task) -> bool:
         """A swap starts only in a free bay of its depot (``Problem.bays``): a robot that finds every
@@ -625,6 +644,8 @@ class Executor:
                  "owners": {}, "unassigned": {}, "message": ""}
         if built is None:
             entry["status"], entry["message"] = "not needed", "ERR is already met (or about to be) with the data in hand"
+            self._schedule_retry(False)
+            self._home_around_obstacles(self._stop_short_of_obstacles())
             self.replans.append(entry)
             return entry
         problem, now_step, members = built
@@ -656,18 +677,63 @@ class Executor:
                 entry["message"] = f"ERR can no longer be met within TRT: {out.reason}"
         if out is None or out.plan is None:
             self._stop_short_of_obstacles()
+        self._schedule_retry(out is None or out.plan is None)
+        if self.retry_at_s is not None:
+            entry["retry_at_s"] = self.retry_at_s
         entry["solve_time_s"] = time.perf_counter() - t0
         self._account(entry, pending, out)
         self.replans.append(entry)
         return entry
 
-    def _stop_short_of_obstacles(self) -> None:
+    def _schedule_retry(self, failed: bool) -> None:
+        """After a replan with no plan and a robot the task planner can command, try again later
+        (``REPLAN_RETRY_S``, growing while it fails) until the best-effort horizon ends; a plan, or
+        a replan not needed, ends the retries. Any event's replan comes first when it comes earlier."""
+        horizon_s = (self.problem.trt_epochs + BEST_EFFORT_STEPS(self.problem)) * self.step_s
+        if not failed or not any(self.commandable(r) for r in self.robots) or self.t >= horizon_s:
+            self.retry_at_s, self._retry_gap_s = None, REPLAN_RETRY_S
+            return
+        gap = self._retry_gap_s
+        self.retry_at_s = min(self.t + gap, horizon_s)
+        self._retry_gap_s = gap * REPLAN_RETRY_GROWTH
+
+    def _stop_short_of_obstacles(self) -> list[Robot]:
         """No new plan: every robot keeps its tasks only up to the first that enters a cell an obstacle
-        has blocked since (it holds there instead of driving into it, or swapping at a blocked depot)."""
+        has blocked since (it holds there instead of driving into it, or swapping at a blocked depot).
+        Returns the robots whose tasks were cut."""
+        out = []
         for r in self.robots:
             cut = next((k for k, t in enumerate(r.tasks) if self.blocked[t.dst]), None)
             if cut is not None:
                 r.tasks = deque(list(r.tasks)[:cut])
+                out.append(r)
+        return out
+
+    def _home_around_obstacles(self, cut: list[Robot]) -> None:
+        """ERR met (no replan needed), return plans: a commandable robot whose way home an obstacle cut
+        goes on home around it, on the rebuilt tables, after the tasks it kept; one no open depot can
+        be reached from says so (``no_way_home``) and holds."""
+        from sarplan.execution.state import current_costs
+
+        if not self.problem.returns:
+            return
+        depots = open_depots(self)
+        costs = current_costs(self)[1]
+        for r in cut:
+            if not self.commandable(r):
+                continue  # out of link: its failsafe, if any, takes it home
+            last = r.tasks[-1] if r.tasks else r.leg
+            here = last.dst if last is not None else r.cell
+            depart = max(self.t, last.depart_s + last.planned_s) if last is not None else self.t
+            table = home_table(costs[r.key], self.grid.n_cells, depots) if depots else None
+            if table is None or not np.isfinite(table.steps[here]):
+                why = "every depot is blocked by an obstacle" if table is None else "no open depot can be reached"
+                self.events.append({"time_s": self.t, "kind": "no_way_home", "robot": r.rid,
+                                    "cell": list(self.grid.row_col(here)), "reason": why})
+                continue
+            for src, dst, steps in home_legs(costs[r.key], table, here):
+                r.tasks.append(Task(src, dst, depart, steps * self.step_s))
+                depart += steps * self.step_s
 
     def _pending_cells(self) -> set[int]:
         """Cells some plan still means to explore (lost robots' included) and nobody has yet."""
@@ -695,8 +761,10 @@ class Executor:
 
     # --- results
     def done(self) -> bool:
-        """Nothing left to do: no robot has a task, a move, a cell to sense or data to send."""
-        return not any(r.active and (r.tasks or r.leg or r.sensing >= 0 or r.held) for r in self.robots)
+        """Nothing left to do: no robot has a task, a move, a cell to sense or data to send, and the task
+        planner is not to try again after a failed replan."""
+        busy = any(r.active and (r.tasks or r.leg or r.sensing >= 0 or r.held) for r in self.robots)
+        return not busy and self.retry_at_s is None
 
     def coverage_times(self) -> np.ndarray:
         """Sorted times (s) at which cells reached the base station."""
