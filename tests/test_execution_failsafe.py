@@ -269,3 +269,34 @@ def test_after_err_is_met_a_robot_goes_home_round_an_obstacle_on_its_way():
     t, cell = np.array(ex.trace["time_s"]), np.array(ex.trace["cell"])
     assert not np.any((t > when) & (cell == ahead)), "drove into the blocked cell"
     assert r.cell == depot
+
+
+def test_simulate_prints_what_the_failsafe_did(tmp_path):
+    """`sarplan simulate` says when a robot out of link went home on its own, and when it could not."""
+    import json
+
+    import yaml
+
+    from conftest import mission_dict, plan_file, sarplan_in_process
+
+    d = mission_dict(tfs=1, trt_s=2500, timing="continuous", conventions={"start_explored": False},
+                     fleet=[{"profile": "wheeled", "overrides": {"max_speed_mps": 1.0, "battery_J": 3500.0}}])
+    d["return"] = {"to": "base", "swap_s": 60}
+    mission = tmp_path / "m.yaml"
+    mission.write_text(yaml.safe_dump(d))
+    plan_file(mission, tmp_path, work_limit=2000)
+    home, stuck = tmp_path / "home.yaml", tmp_path / "stuck.yaml"
+    home.write_text(yaml.safe_dump({"events": [{"time_s": 20, "kind": "link_lost", "robot": "wheeled-1",
+                                                "until_s": 3000}]}))
+    stuck.write_text(yaml.safe_dump({"events": [{"time_s": 20, "kind": "link_lost", "robot": "wheeled-1",
+                                                 "until_s": 3000},
+                                                {"time_s": 21, "kind": "obstacle", "cell": [0, 0], "size_m": 1.0}]}))
+    args = ("simulate", mission, "--plan", tmp_path / "plan.json", "--nominal", "--quiet", "--events")
+    res = sarplan_in_process(*args, home)
+    assert res.returncode == 0, res.stderr
+    assert "wheeled-1 out of link at" in res.stdout and "failsafe home to depot cell [0, 0], swap at" in res.stdout
+    res = sarplan_in_process(*args, stuck)
+    assert res.returncode == 0, res.stderr
+    assert "its failsafe cannot take it home: every depot is blocked by an obstacle" in res.stdout
+    doc = json.loads(sarplan_in_process(*args, stuck, "--json").stdout)
+    assert [e["kind"] for e in doc["runs"][0]["events"]].count("failsafe_no_depot") == 1

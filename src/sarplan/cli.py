@@ -701,6 +701,20 @@ def _name_sources(text: str, names: dict[str, str]) -> str:
     return "\n".join(one(line) for line in text.splitlines())
 
 
+def _executor_event(e: dict) -> str | None:
+    """A line for an event the executor added that a commander must see (docs/execution.md), else None."""
+    at, who, cell = f"at {e['time_s']:.1f} s", e.get("robot", ""), e.get("cell")
+    if e["kind"] == "failsafe_home":
+        return f"{who} out of link {at}: failsafe home to depot cell {cell}, swap at {e['swap_at_s']:.1f} s"
+    if e["kind"] == "failsafe_no_depot":
+        return f"{who} out of link {at} in cell {cell}: its failsafe cannot take it home: {e['reason']}"
+    if e["kind"] == "no_way_home":
+        return f"{who} {at}: no way home from cell {cell}: {e['reason']}"
+    if e["kind"] == "bay_wait":
+        return f"{who} {at}: every swap bay of depot cell {cell} is busy: it waits"
+    return None
+
+
 def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
     for s in summaries:
         if "error" in s:
@@ -718,6 +732,8 @@ def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
                       f"(planned {r['planned_energy_J'] / 1000:.2f} kJ)")
         if s["robots_lost"]:
             out.print(f"  robots lost: {_u(', '.join(s['robots_lost']))}")
+        for line in filter(None, map(_executor_event, s["events"])):  # execution: what the robots did on their own
+            out.print(f"  {_u(line)}")
         for rp, secs in zip(s["replans"], s["replan_solve_times_s"]):
             out.print(f"  replan at {rp['time_s']:.1f} s ({_u(rp['trigger'])}): {rp['status']} in {secs:.2f} s, "
                       f"{len(rp['owners'])} cells owned, {len(rp['unassigned'])} not"
