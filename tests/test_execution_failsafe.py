@@ -300,3 +300,20 @@ def test_simulate_prints_what_the_failsafe_did(tmp_path):
     assert "its failsafe cannot take it home: every depot is blocked by an obstacle" in res.stdout
     doc = json.loads(sarplan_in_process(*args, stuck, "--json").stdout)
     assert [e["kind"] for e in doc["runs"][0]["events"]].count("failsafe_no_depot") == 1
+
+
+def test_a_replan_during_a_swap_starts_the_robot_full_when_the_swap_ends():
+    """A robot replanned while its battery is being swapped is busy until the swap ends and has the
+    full battery then (it was planned free at once, on the charge it came home with)."""
+    from sarplan.execution.state import replan_problem
+
+    m, p, plan = _mission(1, 3500.0)
+    swap = next(g for g in plan.routes[0].legs if g.swap)
+    ex = Executor(p, plan, m, replan_options=OPTIONS)
+    ex.advance(swap.start_epoch * p.epoch_s + 10.0)
+    r = ex.robots[0]
+    assert r.swap_end_s > ex.t and r.battery_J < p.full_J[r.key]
+    problem, now, _ = replan_problem(ex)
+    spec = problem.robots[0]
+    assert spec.battery_J == pytest.approx(p.full_J[r.key])
+    assert (now + spec.free_from) * p.epoch_s >= r.swap_end_s - 1e-9

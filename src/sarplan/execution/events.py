@@ -132,6 +132,6 @@ def _check_cleared(e: Event, i: int, found: dict, blocked, source: str) -> None:
     if blocked is not None and bool(blocked[cell]):
         raise InputError(f"{source}: field 'events.{i}.cell': cell {list(cell)} is blocked by the terrain itself "
                          "(a building or impassable ground): only an obstacle event's obstacle can be cleared")
-    if cell not in found or found[cell] > e.time_s:
+    if cell not in found or found[cell] >= e.time_s:
         raise InputError(f"{source}: field 'events.{i}.cell': no obstacle event at cell {list(cell)} before time_s "
                          f"{e.time_s:g}: an obstacle_cleared clears an obstacle listed earlier")

@@ -4,7 +4,8 @@ Replanning is the ordinary planner on an ordinary ``Problem``: step 0 is the nex
 step after now; cells whose data reached the base, or that a robot has sensed or is about to
 sense, are ``explored_before``; each robot still available and reachable (link up) starts in
 the cell it is in or will reach, with the battery it has left less what its current move
-still costs, busy (``free_from``) until it gets there; required cells as the mission's;
+still costs (a robot swapping: the charge after the swap), busy (``free_from``) until it gets
+there (or its swap ends); required cells as the mission's;
 horizon = TRT minus now. Cells newly blocked by obstacles are blocked in the grid and the
 cost tables are rebuilt for it.
 """
@@ -42,7 +43,8 @@ def replan_problem(ex) -> tuple[Problem, int, list[int]] | None:
         cell, busy_s, still_J = _where_free(ex, r, costs)
         free_from = max(0, int(math.ceil((ex.t + busy_s) / step - 1e-9)) - now_step)
         members.append(i)
-        robots.append(RobotSpec(r.rid, r.key, cell, max(r.battery_J - still_J, 0.0), r.reserve_J, free_from))
+        battery = r.swap_J if r.swap_end_s >= 0 else r.battery_J  # mid-swap: the charge it will have
+        robots.append(RobotSpec(r.rid, r.key, cell, max(battery - still_J, 0.0), r.reserve_J, free_from))
     horizon = max(p.trt_epochs - now_step, 0)
     depots = open_depots(ex)
     problem = replace(p, grid=grid, robots=tuple(robots), costs=costs, required_cells=need, horizon_epochs=horizon,
@@ -122,6 +124,8 @@ def _where_free(ex, r, costs) -> tuple[int, float, float]:
     pose = r.model.pose
     if pose is not None and r.pose != "up":
         busy += pose.transition_s
+    if r.swap_end_s >= 0:  # a battery swap under way: off until it ends (the replan reads the charge after it)
+        busy = max(busy, r.swap_end_s - ex.t)
     return cell, busy, still
 
 
