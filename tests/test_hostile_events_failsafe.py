@@ -3,6 +3,8 @@ naming the file, field and reason, exit code 2, no traceback."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import yaml
@@ -74,3 +76,21 @@ def test_an_obstacle_cleared_in_a_run_replans(tmp_path, plan_path):
     triggers = [rp["trigger"] for rp in run["replans"]]
     assert "obstacle at cell [2, 2]" in triggers and "obstacle cleared at cell [2, 2]" in triggers
     assert run["completion_s"] is not None
+
+
+@pytest.mark.parametrize("event, words", [
+    ({"time_s": 1, "kind": "link_lost", "robot": "wheeled-7", "until_s": 9}, "event: field 'robot': robot 'wheeled-7'"),
+    ({"time_s": 1, "kind": "obstacle_cleared", "cell": [5, 0]}, "event: field 'cell': cell [5, 0] is outside"),
+    ({"time_s": 1, "kind": "obstacle", "cell": [0, 12], "size_m": 1.0}, "event: field 'cell': cell [0, 12] is outside"),
+])
+def test_an_event_fed_to_the_executor_is_checked(event, words):
+    """A fleet manager's events (``Executor.on_event``) are checked as an event file's are: InputError."""
+    from conftest import make_problem
+    from sarplan.execution import Executor
+    from sarplan.solvers import SolverOptions, solve
+
+    m, p = make_problem(4)
+    ex = Executor(p, solve(p, SolverOptions(work_limit=200)).plan, m)
+    with pytest.raises(InputError, match=re.escape(words)):
+        ex.on_event(parse_events({"events": [event]}).events[0])
+    assert not ex.events  # nothing applied

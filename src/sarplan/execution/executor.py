@@ -201,8 +201,10 @@ class Executor:
             self.on_event(queue.popleft())
 
     def on_event(self, e: Event) -> None:
-        """Apply a field event at the current time; replan when it makes the plan wrong."""
+        """Apply a field event at the current time; replan when it makes the plan wrong. InputError
+        (field named) for an event naming a robot the fleet does not have or a cell off the grid."""
         robot = next((r for r in self.robots if r.rid == e.robot), None) if e.robot else None
+        self._check_live(e, robot)
         self.events.append({"time_s": self.t, "kind": e.kind, "robot": e.robot or "",
                             "cell": list(e.cell) if e.cell else None})
         if e.kind in ("robot_lost", "battery_depleted"):
@@ -229,6 +231,17 @@ class Executor:
                 self.replan(f"obstacle at cell {list(e.cell)}")
         elif e.kind == "obstacle_cleared":
             self._clear(self.grid.cell_of(*e.cell), list(e.cell))
+
+    def _check_live(self, e: Event, robot: Robot | None) -> None:
+        """An event fed to ``on_event`` (a fleet manager's, not a checked file's) is checked as a file's is."""
+        from sarplan.errors import InputError
+
+        if e.robot is not None and robot is None:
+            raise InputError(f"event: field 'robot': robot {e.robot!r} is not in the plan's fleet "
+                             f"({', '.join(r.rid for r in self.robots)})")
+        rows, cols = self.grid.rows, self.grid.cols
+        if e.cell is not None and not (0 <= e.cell[0] < rows and 0 <= e.cell[1] < cols):
+            raise InputError(f"event: field 'cell': cell {list(e.cell)} is outside the {rows} x {cols} grid")
 
     def _clear(self, cell: int, rc: list) -> None:
         """An obstacle is gone: the cell is crossed at full speed, and one that blocked it is free again
