@@ -317,3 +317,7 @@ def test_a_replan_during_a_swap_starts_the_robot_full_when_the_swap_ends():
     spec = problem.robots[0]
     assert spec.battery_J == pytest.approx(p.full_J[r.key])
     assert (now + spec.free_from) * p.epoch_s >= r.swap_end_s - 1e-9
+    from sarplan.validate import validate_plan
+
+    out = solve(problem, OPTIONS)
+    assert out.plan is not None and validate_plan(problem, out.plan).ok  # the replan's plan is a true plan

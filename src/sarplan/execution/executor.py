@@ -349,7 +349,8 @@ class Executor:
         cap = self.problem.bays.get(swap.src)
         if cap is None:
             return True
-        busy = sum(1 for o in self.robots if o is not r and o.active and o.cell == swap.src and o.bay_until_s > self.t + EPS)
+        busy = sum(1 for o in self.robots
+                   if o is not r and o.active and o.cell == swap.src and o.bay_until_s > self.t + EPS)
         if busy < cap:
             return True
         if not swap.waited:
