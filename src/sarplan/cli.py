@@ -111,7 +111,7 @@ def plan(
 
     from sarplan.fleet import options_of, plan_mission
     from sarplan.mission import load_mission
-    from sarplan.report import summary, write_outputs
+    from sarplan.report import return_facts, summary, write_outputs
 
     _check_time_limit(time_limit)
     _check_robust(robust, runs)
@@ -136,6 +136,11 @@ def plan(
         raise
     if robust_result is not None:
         s["robust"] = robust_result.as_dict()
+    # ---- plan --json: the return facts the return lines print (docs/cli.md) ----
+    facts = return_facts(result)
+    if facts is not None:
+        s["return"] = facts
+    # ---- end plan --json return facts ----
     if as_json:
         sys.stdout.write(json.dumps(s) + "\n")
     else:
@@ -162,24 +167,24 @@ TOO_LATE = "(too late to be back by TRT with the reserve)"  # a point of no retu
 
 
 def _print_return(result) -> None:
-    """Return plans: when the robots are back, the charge they keep, and where each turns for home."""
-    answer = result.chosen  # the answer, else the best effort shown
-    plan = answer.outcome.plan if answer else None
-    if plan is None or not answer.problem.returns:
+    """Return plans: when the robots are back, the charge they keep, and where each turns for home
+    (the lines of ``report.return_facts``, which ``--json`` prints as its ``return`` object)."""
+    from sarplan.report import return_facts
+
+    facts = return_facts(result)
+    if facts is None:
         return
-    p = answer.problem
-    capacity = {m.robot_id: m.profile.battery_J for m in result.mission.fleet}
-    low = min(100 * float(r.battery_J[-1]) / capacity[r.robot_id] for r in plan.routes)
-    swaps = plan.swaps
+    p = result.chosen.problem
     t0 = result.mission.spec.start_time
-    out.print(f"Back at a depot by {p.span(plan.end)}{_clock(t0, plan.end * p.epoch_s)} (TRT {p.span(p.trt_epochs)}"
-              f"{_clock(t0, p.trt_epochs * p.epoch_s)}) with >= {low:.0f} % charge"
-              + (f", after {swaps} battery swap(s)" if swaps else ""))
-    for r in plan.routes:
-        turns = "; ".join(f"{p.span(t)} in cell {list(divmod(c, p.grid.cols))} "
-                          + (f"(leave by {p.span(late)})" if late >= t else TOO_LATE)
-                          for t, c, late in r.no_return)
-        out.print(f"  {_u(r.robot_id)}: turns for home at {turns}")
+    swaps = facts["swap_count"]
+    out.print(f"Back at a depot by {p.span(facts['end_epochs'])}{_clock(t0, facts['end_s'])} "
+              f"(TRT {p.span(p.trt_epochs)}{_clock(t0, p.trt_epochs * p.epoch_s)}) with "
+              f">= {facts['min_charge_percent']:.0f} % charge" + (f", after {swaps} battery swap(s)" if swaps else ""))
+    for r in facts["robots"]:
+        turns = "; ".join(f"{p.span(n['epoch'])} in cell {n['cell_rc']} "
+                          + (TOO_LATE if n["too_late"] else f"(leave by {p.span(n['latest_epoch'])})")
+                          for n in r["no_return"])
+        out.print(f"  {_u(r['robot_id'])}: turns for home at {turns}")
 
 
 # ---- execution: plan --robust (docs/execution.md) ----
@@ -696,6 +701,20 @@ def _name_sources(text: str, names: dict[str, str]) -> str:
     return "\n".join(one(line) for line in text.splitlines())
 
 
+def _executor_event(e: dict) -> str | None:
+    """A line for an event the executor added that a commander must see (docs/execution.md), else None."""
+    at, who, cell = f"at {e['time_s']:.1f} s", e.get("robot", ""), e.get("cell")
+    if e["kind"] == "failsafe_home":
+        return f"{who} out of link {at}: failsafe home to depot cell {cell}, swap at {e['swap_at_s']:.1f} s"
+    if e["kind"] == "failsafe_no_depot":
+        return f"{who} out of link {at} in cell {cell}: its failsafe cannot take it home: {e['reason']}"
+    if e["kind"] == "no_way_home":
+        return f"{who} {at}: no way home from cell {cell}: {e['reason']}"
+    if e["kind"] == "bay_wait":
+        return f"{who} {at}: every swap bay of depot cell {cell} is busy: it waits"
+    return None
+
+
 def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
     for s in summaries:
         if "error" in s:
@@ -713,6 +732,8 @@ def _print_simulation(summaries: list[dict], agg: dict, out_dir) -> None:
                       f"(planned {r['planned_energy_J'] / 1000:.2f} kJ)")
         if s["robots_lost"]:
             out.print(f"  robots lost: {_u(', '.join(s['robots_lost']))}")
+        for line in filter(None, map(_executor_event, s["events"])):  # execution: what the robots did on their own
+            out.print(f"  {_u(line)}")
         for rp, secs in zip(s["replans"], s["replan_solve_times_s"]):
             out.print(f"  replan at {rp['time_s']:.1f} s ({_u(rp['trigger'])}): {rp['status']} in {secs:.2f} s, "
                       f"{len(rp['owners'])} cells owned, {len(rp['unassigned'])} not"
