@@ -84,7 +84,7 @@ from scipy.sparse.csgraph import breadth_first_order, dijkstra
 
 from sarplan.costs import cell_elevation, step_graph
 from sarplan.problem import observed_by, sight_rows
-from sarplan.solvers import colour_bound
+from sarplan.solvers import colour_bound, path_cover_bound
 from sarplan.types import ArcCosts, Problem
 
 _EPS_J = 1e-6  # slack against rounding in the reduced costs (J)
@@ -274,7 +274,7 @@ def _time_upper_bound(problem: Problem, horizon: int, caps: "_RobotCaps") -> np.
     first[done] = np.inf  # already counted in at0
     if problem.returns:  # a cell no robot can explore and still get back to a depot is out of reach
         first[~round_trip_cells(problem, horizon)] = np.inf
-    first = first[explorable]
+    arrive, first = first, first[explorable]
     reach = np.searchsorted(np.sort(first[np.isfinite(first)]), T, side="right")
     # min over t <= T of reach(t) + sum_r ceil((T - t) / e_r)
     fan = np.full(horizon + 1, np.inf)
@@ -298,6 +298,11 @@ def _time_upper_bound(problem: Problem, horizon: int, caps: "_RobotCaps") -> np.
     colour = colour_bound.colour_capacity(problem, T)
     if colour is not None:
         ub = np.minimum(ub, colour)
+    # the path cover of each robot's explorations: the moves between them, cycles climbing as much
+    # as they descend (the proof is in solvers/path_cover_bound.py; None where it does not hold)
+    cover = path_cover_bound.path_cover_capacity(problem, T, arrive)
+    if cover is not None:
+        ub = np.minimum(ub, cover)
     return at0 + ub
 
 
