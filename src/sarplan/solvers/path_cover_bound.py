@@ -63,7 +63,8 @@ from sarplan.types import Problem
 # (lambda is an integer in those units; a finer scale brings it closer to the best real lambda)
 COST_UNITS = 256
 MAX_FLOWS = 10  # most min-cost flows solved per curve (each lambda tried gives a valid bound)
-DUAL_TOLERANCE = 2e-4  # stop once the best lambda is proven within this share of the best bound
+BRACKET_STEP = 1.1  # factor between the lambdas tried until the count is bracketed
+DUAL_TOLERANCE = 1e-3  # stop once the best lambda is proven within this share of the best bound
 RESTRICT_ROUNDS = 8  # most curves on the cells reachable by a candidate T1 (small grids)
 RESTRICT_MIN_CUT = 0.02  # tried only when that leaves out at least this share of the cells
 
@@ -144,11 +145,8 @@ def _duals(net: "_Network", need: int) -> list[tuple[int, int]]:
             lo = (lam, h, need - count)
         else:
             hi = (lam, h, need - count)
-        if lo is None:
-            lam = max(1, lam // 2)
-            continue
-        if hi is None:
-            lam = max(lam + 1, min(2 * lam, net.top))
+        if lo is None or hi is None:  # no bracket yet: a step from the plain entries' price
+            lam = max(1, int(lam / BRACKET_STEP)) if lo is None else max(lam + 1, min(int(lam * BRACKET_STEP), net.top))
             continue
         if hi[0] - lo[0] <= 1:
             break
