@@ -63,7 +63,9 @@ from sarplan.types import Problem
 # (lambda is an integer in those units; a finer scale brings it closer to the best real lambda)
 COST_UNITS = 256
 MAX_FLOWS = 10  # most min-cost flows solved per curve (each lambda tried gives a valid bound)
-BRACKET_STEP = 1.1  # factor between the lambdas tried until the count is bracketed
+FLOW_ARC_BUDGET = 2_000_000  # and at most this many arcs over the flows solved (at least two flows)
+BRACKET_STEP = 1.04  # the first lambda is the plain entries' price times this, then steps of it until
+# the count is bracketed (on the Eixample the best lambda is 4-6 % above that price)
 DUAL_TOLERANCE = 1e-3  # stop once the best lambda is proven within this share of the best bound
 RESTRICT_ROUNDS = 8  # most curves on the cells reachable by a candidate T1 (small grids)
 RESTRICT_MIN_CUT = 0.02  # tried only when that leaves out at least this share of the cells
@@ -134,8 +136,9 @@ def _duals(net: "_Network", need: int) -> list[tuple[int, int]]:
     a candidate for ``g(x)``). The next lambda is where the lines of the last lambda below and
     above meet (cutting planes), until both ends meet or the best is proven close enough."""
     out, lo, hi = [], None, None
-    lam = int(net.entry[min(need, net.entry.size) - 1]) + 1 if net.entry.size else 1  # the plain entries' price
-    for _ in range(MAX_FLOWS):
+    price = int(net.entry[min(need, net.entry.size) - 1]) + 1 if net.entry.size else 1  # the plain entries' price
+    lam = max(1, int(price * BRACKET_STEP))
+    for _ in range(min(MAX_FLOWS, max(2, FLOW_ARC_BUDGET // max(1, net.tails.size)))):
         g, count = net.solve(lam)
         out.append((lam, g))
         h = g + lam * need
@@ -164,10 +167,8 @@ class _Network:
     def __init__(self, problem: Problem, arcs, counted: np.ndarray):
         n = problem.grid.n_cells
         src, dst, t = arcs
-        q = int(t.min())
-        self.scale = max(1, -(-COST_UNITS // q))
-        p2, in2, out2 = _two_arc(src, dst, t, n)
-        c = np.minimum(np.minimum(t, p2), np.maximum(in2[dst], out2[src]) + q).astype(np.int64)
+        self.scale = max(1, -(-COST_UNITS // int(t.min())))
+        c, in2 = arc_prices(arcs, n)
         starts: dict[int, int] = {}
         for r in problem.robots:
             starts[r.start_cell] = starts.get(r.start_cell, 0) + 1
@@ -190,7 +191,8 @@ class _Network:
 
         idx = np.arange(m)
         add(idx, m + idx, 1, 0)  # the first m arcs: v_in -> v_out (their cost is -lambda)
-        inner = (pos[src] >= 0) & (pos[dst] >= 0)
+        # arcs priced at least the hub's entry are left out: the hub gives the same cell for no more
+        inner = (pos[src] >= 0) & (pos[dst] >= 0) & (c < in2[dst])
         add(m + pos[src[inner]], pos[dst[inner]], 1, S * c[inner])
         ok_in2 = np.isfinite(in2[cells])
         add(m + idx, hub, 1, 0)
@@ -244,6 +246,15 @@ def _union_arcs(problem: Problem, n: int) -> tuple[np.ndarray, np.ndarray, np.nd
     first = np.concatenate([[True], keys[1:] != keys[:-1]])
     keys, durs = keys[first], durs[first]
     return keys // n, keys % n, durs
+
+
+def arc_prices(arcs, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lemma 2's prices on ``arcs`` (``_union_arcs``): per arc ``c(u, v)`` (steps, integer) and per
+    cell ``in2`` (steps; inf where no two-arc walk enters it), lower bounds on ``d``."""
+    src, dst, t = arcs
+    p2, in2, out2 = _two_arc(src, dst, t, n)
+    c = np.minimum(np.minimum(t, p2), np.maximum(in2[dst], out2[src]) + int(t.min()))
+    return c.astype(np.int64), in2
 
 
 def _two_arc(src, dst, t, n):
