@@ -163,3 +163,17 @@ def test_bound_below_the_plan_on_darp_ground(n, k, starts, obst):
 def test_term_does_not_apply_with_edge_sensing(patch):
     assert pcb.applies(patch)
     assert not pcb.applies(replace(patch, robots=[]))
+
+
+def test_cells_two_moves_apart_are_joined_through_the_hub(monkeypatch):
+    """Every other row and column explored before the start: no two cells left are neighbours, so a
+    robot's consecutive explorations are two moves apart (the hub's entries, Lemma 2's ``in2``)."""
+    p = _tilted([(1, 1)], 0.0, 4.0, width_m=50, height_m=50)
+    r, c = np.divmod(np.arange(p.grid.n_cells), p.grid.cols)
+    before = ~((r % 2 == 0) & (c % 2 == 0))
+    p = replace(p, explored_before=before.reshape(p.grid.rows, p.grid.cols))
+    p = replace(p, required_cells=int(p.explored_at_start.sum()) + 5)
+    out = large.solve_large(p, SolverOptions(time_limit_s=60, work_limit=3))
+    assert out.plan is not None and validate_plan(p, out.plan).ok
+    lb = lower_bound(p).lower_bound_epochs
+    assert lb is not None and _without_term(p, monkeypatch) <= lb <= out.plan.mission_epochs

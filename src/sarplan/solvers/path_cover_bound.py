@@ -139,7 +139,10 @@ def _duals(net: "_Network", need: int) -> list[tuple[int, int]]:
     price = int(net.entry[min(need, net.entry.size) - 1]) + 1 if net.entry.size else 1  # the plain entries' price
     lam = max(1, int(price * BRACKET_STEP))
     for _ in range(min(MAX_FLOWS, max(2, FLOW_ARC_BUDGET // max(1, net.tails.size)))):
-        g, count = net.solve(lam)
+        solved = net.solve(lam)
+        if solved is None:  # the solver refused (cost range): the lambdas so far stand
+            break
+        g, count = solved
         out.append((lam, g))
         h = g + lam * need
         if count == need:
@@ -148,8 +151,12 @@ def _duals(net: "_Network", need: int) -> list[tuple[int, int]]:
             lo = (lam, h, need - count)
         else:
             hi = (lam, h, need - count)
-        if lo is None or hi is None:  # no bracket yet: a step from the plain entries' price
-            lam = max(1, int(lam / BRACKET_STEP)) if lo is None else max(lam + 1, min(int(lam * BRACKET_STEP), net.top))
+        if lo is None:  # no bracket yet: a step down from the plain entries' price
+            lam = max(1, int(lam / BRACKET_STEP))
+            continue
+        if hi is None:  # a step up; beyond every cell's dearest entry the count is as high as it gets,
+            # and the bound tends to that count as lambda grows (doubled)
+            lam = max(lam + 1, int(lam * BRACKET_STEP)) if lam < net.top else 2 * lam
             continue
         if hi[0] - lo[0] <= 1:
             break
@@ -216,8 +223,9 @@ class _Network:
         self.entry = np.sort(S * entry[np.isfinite(entry)])  # scaled, the finite ones
         self.top = int(self.entry[-1]) + 1 if self.entry.size else 1  # every cell pays at lambda = top
 
-    def solve(self, lam: int) -> tuple[int, int]:
-        """(g(lambda): the least cost of a flow, the cells it explores) for the reward ``lambda``."""
+    def solve(self, lam: int) -> tuple[int, int] | None:
+        """(g(lambda): the least cost of a flow, the cells it explores) for the reward ``lambda``; None
+        when the solver does not prove an optimum (then nothing is claimed for this lambda)."""
         f = min_cost_flow.SimpleMinCostFlow()
         costs = self.costs.copy()
         costs[: self.m] = -lam
@@ -225,9 +233,8 @@ class _Network:
         supplies = np.zeros(self.n_nodes, dtype=np.int64)
         supplies[self.root], supplies[self.sink] = self.k, -self.k
         f.set_nodes_supplies(np.arange(self.n_nodes), supplies)
-        status = f.solve()
-        if status != f.OPTIMAL:
-            raise RuntimeError(f"path-cover bound: the min-cost flow ended with status {status}")
+        if f.solve() != f.OPTIMAL:
+            return None
         flows = f.flows(arcs[: self.m])
         return int(f.optimal_cost()), int(flows.sum())
 
