@@ -76,10 +76,12 @@ def _exact_one_robot(p) -> int | None:
 
 
 def _plain_bound(p, monkeypatch) -> int | None:
-    """The bound without time potentials (the plain quickest entries)."""
+    """The bound without time potentials (the plain quickest entries) and without the path cover
+    (solvers/path_cover_bound.py, which charges the same climbs)."""
     with monkeypatch.context() as mp:
         mp.setattr(bounds, "TIME_POTENTIALS", ())
         mp.setattr(bounds, "_CACHE", {})
+        mp.setattr(bounds.path_cover_bound, "path_cover_capacity", lambda *a, **kw: None)
         return lower_bound(p).lower_bound_epochs
 
 

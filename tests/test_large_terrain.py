@@ -71,7 +71,11 @@ def test_terrain_plan_is_valid_and_repeats_under_a_work_budget(terrain, darp, mo
 
 
 @pytest.mark.parametrize("battery_J", [None, 3_500.0, 2_500.0])
-def test_windowed_bound_finds_the_epoch_of_the_whole_horizon(battery_J):
+def test_windowed_bound_finds_the_epoch_of_the_whole_horizon(battery_J, monkeypatch):
+    # without the path-cover time term, which on this instance reaches the epoch the batteries allow
+    import sarplan.solvers.path_cover_bound as path_cover_bound
+
+    monkeypatch.setattr(path_cover_bound, "path_cover_capacity", lambda *a, **kw: None)
     p = _eixample(24, 3, battery_J=battery_J)
     need = p.required_cells
     whole = np.flatnonzero(coverage_upper_bound(p, p.horizon_epochs) >= need)
