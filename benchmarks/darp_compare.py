@@ -4,6 +4,7 @@
     .venv/bin/python benchmarks/darp_compare.py --sizes 20 # one size (a quick check)
     .venv/bin/python benchmarks/darp_compare.py --sizes 100 --only sarplan --starts distinct
     .venv/bin/python benchmarks/darp_compare.py --terrain 256 100 --time-limit 120   # batteries + terrain
+    .venv/bin/python benchmarks/darp_compare.py --terrain 128 25 --bound-only        # the bound's terms alone
 
 Instances (issue 14): n x n cells (n = 20, 50, 100), k = 4 and 10 robots, starts "distinct"
 (k free cells drawn at random over the grid, seed 0) or "corner" (all in cell (0, 0)),
@@ -26,8 +27,13 @@ environment; sarplan neither depends on it nor copies it).
 blocked), K robots at distinct street cells, real wheeled batteries, continuous timing
 (``terrain_instance``): sarplan alone; a table of the time of each stage of ``solve_large``
 in the run (``StageTimer``), its mission time, bound and gap, the gap split by where
-the plan's time goes (``gap_parts``), the bound without its time potentials, and how many
-cells a run of quick moves can explore (``quick_runs``) against the cells each robot needs.
+the plan's time goes (``gap_parts``), the bound without its path-cover term and without
+its time potentials too (``without_path_cover``), how the path cover's flow explores its
+cells (``path_cover_structure``), and how many cells a run of quick moves can explore
+(``quick_runs``) against the cells each robot needs.
+
+``--bound-only``: with ``--terrain``, the bound's terms and the path cover's structure
+without planning (a quick look at the bound alone).
 
 Columns: instance, lower bound (``bounds.lower_bound``), then per method makespan, gap
 (makespan / bound - 1) and wall time (s). Every plan is run through the validator.
@@ -266,10 +272,71 @@ def plain_bound(p: Problem) -> int | None:
         bounds.TIME_POTENTIALS, bounds._CACHE = saved, cache
 
 
+def without_path_cover(p: Problem, potentials: bool = True) -> int | None:
+    """The bound without its path-cover term (``solvers/path_cover_bound.py``), and without the time
+    potentials too when not ``potentials`` (the bound as it was before both)."""
+    import sarplan.solvers.path_cover_bound as pcb
+
+    saved = pcb.path_cover_capacity
+    pcb.path_cover_capacity = lambda *a, **kw: None
+    try:
+        return lower_bound(p).lower_bound_epochs if potentials else plain_bound(p)
+    finally:
+        pcb.path_cover_capacity = saved
+
+
+def path_cover_structure(p: Problem) -> dict[str, float]:
+    """How the path-cover bound's flow explores its cells at its best lambda (the cells any robot can
+    reach by the horizon): the cells, their mean priced entry (quickest moves), and how many are on
+    chains from a robot's start, on chains after a jump of two or more moves (through the hub), and
+    on closed cycles of moves (a relaxation: no robot's walk is a cycle), with the cycles' count and
+    median size. Many small cycles far apart mean the bound ignores the moves that join them."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    import sarplan.solvers.bounds as bounds
+    import sarplan.solvers.path_cover_bound as pcb
+
+    n = p.grid.n_cells
+    cells = p.grid.explorable & ~p.explored_at_start & (bounds._first_arrival(p) <= p.horizon_epochs)
+    arcs = pcb._union_arcs(p, n)
+    net = pcb._Network(p, arcs, cells)
+    need = int(min(p.required_cells - int(p.explored_at_start.sum()), net.m))
+    lam = max(pcb._duals(net, need), key=lambda lg: lg[1] + lg[0] * need)[0]
+    _, count, flow = net.solve(lam, flows=True)
+    m, used = net.m, flow > 0
+    t, h, cost = net.tails[used], net.heads[used], net.costs[used]
+    q = net.scale * int(arcs[2].min())
+    into = h < m
+    direct = (t >= m) & (t < 2 * m) & into  # cell -> cell
+    u, v = t[direct] - m, h[direct]
+    on = np.zeros(m, dtype=bool)
+    on[h[into]] = True
+    _, comp = connected_components(coo_matrix((np.ones(u.size), (u, v)), shape=(m, m)), directed=False)
+    nodes = np.bincount(comp[on], minlength=comp.max() + 1)
+    edges = np.bincount(comp[u], minlength=comp.max() + 1)
+    heads = np.zeros(comp.max() + 1, dtype=int)  # chains by how their first cell is entered
+    heads[comp[h[(t == 2 * m) & into]]] = 1  # a jump
+    heads[comp[h[(t > net.root) & into]]] = 2  # a robot's start
+    cyc = (nodes > 0) & (edges == nodes)
+    return {"lambda_q": lam / q, "cells": count, "price_q": float(cost[into].sum()) / max(count, 1) / q,
+            "from starts": int(nodes[~cyc & (heads == 2)].sum()), "after jumps": int(nodes[~cyc & (heads == 1)].sum()),
+            "jumps": int(((t == 2 * m) & into).sum()), "on cycles": int(nodes[cyc].sum()), "cycles": int(cyc.sum()),
+            "median cycle": float(np.median(nodes[cyc])) if cyc.any() else 0.0}
+
+
 def print_terrain_diagnostics(p: Problem, lb: int) -> None:
-    """The bound with and without time potentials, and how long runs of quick moves can be."""
-    plain = plain_bound(p)
-    print(f"bound {p.span(lb)}; without time potentials {p.span(plain) if plain is not None else '-'}")
+    """The bound with and without its path cover and time potentials, how the path cover's flow
+    explores its cells, and how long runs of quick moves can be."""
+    plain, no_cover = without_path_cover(p, potentials=False), without_path_cover(p)
+    show = lambda x: p.span(x) if x is not None else "-"  # noqa: E731
+    print(f"bound {p.span(lb)}; without the path cover {show(no_cover)}; without the path cover and the "
+          f"time potentials {show(plain)}")
+    s = path_cover_structure(p)
+    print(f"path cover at lambda = {s['lambda_q']:.3f} x the quickest move: {s['cells']} cells entered at "
+          f"{s['price_q']:.3f} x the quickest move on average; {s['from starts']} on chains from robot starts, "
+          f"{s['after jumps']} on chains after {s['jumps']} jumps of two or more moves, {s['on cycles']} on "
+          f"{s['cycles']} cycles (median {s['median cycle']:.0f} cells)")
     print(f"| run of quick moves (cells) | cells: median | 90 % | max | robot starts: median | max |\n"
           f"|---|---:|---:|---:|---:|---:|")
     for f in QUICK_FACTORS:
@@ -277,6 +344,21 @@ def print_terrain_diagnostics(p: Problem, lb: int) -> None:
         print(f"| moves <= {f:g} x the quickest | {np.median(cells):.0f} | {np.quantile(cells, 0.9):.0f} | "
               f"{cells.max():.0f} | {np.median(starts):.0f} | {starts.max():.0f} |")
     print(f"cells to explore per robot: {p.required_cells / len(p.robots):.0f}")
+
+
+def run_terrain_bound(n: int, k: int) -> None:
+    """The terrain instance's bound alone: its terms, the path cover's structure, and the path cover's
+    share of the bound's time within the run."""
+    p = terrain_instance(n, k)
+    t0 = time.perf_counter()
+    lb = lower_bound(p).lower_bound_epochs
+    t_all = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    without_path_cover(p)
+    t_rest = time.perf_counter() - t0
+    print(f"terrain {n}x{n} k={k}: {p.required_cells:,} cells to explore; the bound took {t_all:.2f} s, "
+          f"{t_rest:.2f} s of it without the path cover (its share {100 * (1 - t_rest / t_all):.0f} %)")
+    print_terrain_diagnostics(p, lb)
 
 
 def run_terrain(n: int, k: int, time_limit: float) -> None:
@@ -372,10 +454,14 @@ def main(argv=None) -> int:
     ap.add_argument("--time-limit", type=float, default=30.0)
     ap.add_argument("--terrain", type=int, nargs=2, metavar=("N", "K"),
                     help="only the terrain instance: N x N cells of the Eixample, K robots, batteries on")
+    ap.add_argument("--bound-only", action="store_true", help="with --terrain: the bound and its terms, no plan")
     ap.add_argument("--only", choices=("sarplan", "all"), default="all", help="sarplan alone, or every method")
     ap.add_argument("--starts", nargs="+", choices=("distinct", "corner"), help="only these start layouts")
     ap.add_argument("--obstacles", choices=("yes", "no"), help="only with (yes) or without (no) obstacles")
     args = ap.parse_args(argv)
+    if args.terrain and args.bound_only:
+        run_terrain_bound(*args.terrain)
+        return 0
     if args.terrain:
         run_terrain(args.terrain[0], args.terrain[1], args.time_limit)
         return 0

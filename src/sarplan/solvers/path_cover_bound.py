@@ -179,7 +179,7 @@ class _Network:
         starts: dict[int, int] = {}
         for r in problem.robots:
             starts[r.start_cell] = starts.get(r.start_cell, 0) + 1
-        cells = np.flatnonzero(counted)
+        cells = self.cells = np.flatnonzero(counted)
         m = self.m = cells.size
         pos = np.full(n, -1)
         pos[cells] = np.arange(m)
@@ -223,9 +223,10 @@ class _Network:
         self.entry = np.sort(S * entry[np.isfinite(entry)])  # scaled, the finite ones
         self.top = int(self.entry[-1]) + 1 if self.entry.size else 1  # every cell pays at lambda = top
 
-    def solve(self, lam: int) -> tuple[int, int] | None:
-        """(g(lambda): the least cost of a flow, the cells it explores) for the reward ``lambda``; None
-        when the solver does not prove an optimum (then nothing is claimed for this lambda)."""
+    def solve(self, lam: int, flows: bool = False) -> tuple[int, int] | None:
+        """(g(lambda): the least cost of a flow, the cells it explores) for the reward ``lambda``
+        (``flows``: and the flow on every arc); None when the solver does not prove an optimum
+        (then nothing is claimed for this lambda)."""
         f = min_cost_flow.SimpleMinCostFlow()
         costs = self.costs.copy()
         costs[: self.m] = -lam
@@ -235,8 +236,8 @@ class _Network:
         f.set_nodes_supplies(np.arange(self.n_nodes), supplies)
         if f.solve() != f.OPTIMAL:
             return None
-        flows = f.flows(arcs[: self.m])
-        return int(f.optimal_cost()), int(flows.sum())
+        count = int(f.flows(arcs[: self.m]).sum())
+        return (int(f.optimal_cost()), count) + ((f.flows(arcs),) if flows else ())
 
 
 def _union_arcs(problem: Problem, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
