@@ -300,7 +300,7 @@ def path_cover_structure(p: Problem) -> dict[str, float]:
     n = p.grid.n_cells
     cells = p.grid.explorable & ~p.explored_at_start & (bounds._first_arrival(p) <= p.horizon_epochs)
     arcs = pcb._union_arcs(p, n)
-    net = pcb._Network(p, arcs, cells)
+    net = pcb._Network(p, (arcs, pcb.arc_prices(arcs, p.grid.n_cells)), cells)
     need = int(min(p.required_cells - int(p.explored_at_start.sum()), net.m))
     lam = max(pcb._duals(net, need), key=lambda lg: lg[1] + lg[0] * need)[0]
     _, count, flow = net.solve(lam, flows=True)

@@ -100,7 +100,7 @@ def test_every_plan_fits_the_flow_of_its_explorations(patch, case):
     explored = sum(len(s) for s in _explorations(p, out.plan))
     arrive = bounds._first_arrival(p)
     cells = p.grid.explorable & ~p.explored_at_start & (arrive <= p.horizon_epochs)
-    net = pcb._Network(p, arcs, cells)
+    net = pcb._Network(p, (arcs, pcb.arc_prices(arcs, p.grid.n_cells)), cells)
     need = p.required_cells - int(p.explored_at_start.sum())
     for lam, g in pcb._duals(net, need):
         assert g + lam * explored <= net.scale * total

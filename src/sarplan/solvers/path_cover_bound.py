@@ -29,13 +29,13 @@ has at least two arcs.
 
 **Lemma 3 (the flow).** Build the network: per counted cell reachable from a start a node
 ``v_in -> v_out`` (capacity 1, cost ``-lambda``: a reward per explored cell), ``u_out -> v_in``
-at ``c(u, v)`` for every moving arc between two such cells, ``u_out -> hub`` at 0 and
-``hub -> v_in`` at ``in2(v)``, ``v_out -> sink`` at 0; per start cell ``s`` holding ``g`` robots
+at ``c(u, v)`` for every moving arc between two such cells, ``u_out -> hub`` at 0,
+``hub -> v_in`` at ``in2(v)`` and ``v_out -> sink`` at 0; per start cell ``s`` holding ``g`` robots
 a source (``g`` units from the root) with ``s -> v_in`` at ``c(s, v)`` per moving arc,
 ``s -> hub`` at 0, ``s -> s_in`` at 1 when ``s`` is counted (the wait), and a root -> sink bypass.
 Every plan gives an integral flow of it: robot ``r`` sends one unit ``s -> v_1 -> ... -> v_n ->
-sink`` along its explorations (through the hub where ``v_i`` and ``v_{i+1}`` are not joined by
-an arc); each explored cell is on exactly one robot's list (explored once), so every node
+sink`` along its explorations (through the hub where ``v_i`` and ``v_{i+1}`` are not
+joined by an arc); each explored cell is on exactly one robot's list (explored once), so every node
 capacity holds. By Lemmas 1-2 its cost is at most ``sum_r max(0, T - L_r) - lambda M`` (``M``
 cells explored by ``T``). With ``g(lambda)`` the least cost of an integral flow (found exactly:
 integer costs, an exact min-cost-flow solver),
@@ -45,8 +45,15 @@ integer costs, an exact min-cost-flow solver),
 The relaxation allows cycles (flow not from a start): a cycle must climb as much as it descends,
 so slopes and bumps cost in it, where the quickest entries of ``bounds.py`` price every cell at
 its downhill move. The bound is the least over the ``lambda`` tried (each is valid); they are
-chosen by bisection on the count of the flow (a subgradient of the concave dual) to make it
-tightest at the cells ERR needs.
+chosen by cutting planes on the concave ``g(lambda) + lambda N`` (the count of a flow is a
+supergradient) to make it tightest at the ``N`` cells ERR needs.
+
+**Lemma 4 (cells in reach).** A cell explored by ``T`` has its earliest arrival (``arrive``,
+``bounds._first_arrival``; out of reach of a round trip when robots return) at most ``T``. So
+the network on the counted cells with ``arrive <= T1`` holds every plan's flow up to any
+``T <= T1``, and its curve bounds the coverage there (the whole horizon's cells for the rest).
+Where that leaves cells out (small grids, short walks), ``T1`` is bisected for the largest one
+whose curve rules out the required cells up to ``T1``.
 
 The term holds only where its assumptions do (``applies``): no edge sensing (``bounds.py`` splits
 those cells off first), moving arcs in every profile.
@@ -61,7 +68,7 @@ from sarplan.types import Problem
 
 # cost scale: durations are multiplied so that the quickest move is at least this many units
 # (lambda is an integer in those units; a finer scale brings it closer to the best real lambda)
-COST_UNITS = 256
+COST_UNITS = 64
 MAX_FLOWS = 10  # most min-cost flows solved per curve (each lambda tried gives a valid bound)
 FLOW_ARC_BUDGET = 2_000_000  # and at most this many arcs over the flows solved (at least two flows)
 BRACKET_STEP = 1.04  # the first lambda is the plain entries' price times this, then steps of it until
@@ -86,6 +93,7 @@ def path_cover_capacity(problem: Problem, T: np.ndarray, arrive: np.ndarray,
     lags = np.array([max(0, r.free_from - 1) for r in problem.robots], dtype=float)
     busy = np.maximum(T[:, None] - lags[None, :], 0.0).sum(axis=1)  # sum_r max(0, T - L_r)
     arcs = _union_arcs(problem, problem.grid.n_cells)
+    arcs = (arcs, arc_prices(arcs, problem.grid.n_cells))
     cells = counted & (arrive <= T[-1])
     ub = _curve(problem, arcs, cells, need, busy)
     if ub is None:
@@ -172,10 +180,10 @@ class _Network:
     """The flow network of Lemma 3 (arc prices in scaled integer units), solved per lambda."""
 
     def __init__(self, problem: Problem, arcs, counted: np.ndarray):
+        """``arcs``: (``_union_arcs``, their ``arc_prices``); ``counted``: the cells of the network."""
         n = problem.grid.n_cells
-        src, dst, t = arcs
+        (src, dst, t), (c, in2) = arcs
         self.scale = max(1, -(-COST_UNITS // int(t.min())))
-        c, in2 = arc_prices(arcs, n)
         starts: dict[int, int] = {}
         for r in problem.robots:
             starts[r.start_cell] = starts.get(r.start_cell, 0) + 1
@@ -266,7 +274,7 @@ def arc_prices(arcs, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _two_arc(src, dst, t, n):
-    """(per arc u -> v the quickest two-arc walk u -> w -> v, inf if none; per cell ``in2``, ``out2``:
+    """(per arc u -> v (arcs sorted by ``src * n + dst``) the quickest two-arc walk u -> w -> v, inf if none; per cell ``in2``, ``out2``:
     the quickest two-arc walks into it from another cell and out of it into another cell)."""
     order = np.argsort(src, kind="stable")
     start = np.searchsorted(src[order], np.arange(n + 1))
@@ -280,12 +288,10 @@ def _two_arc(src, dst, t, n):
     in2, out2 = np.full(n, np.inf), np.full(n, np.inf)
     np.minimum.at(in2, x, cost)
     np.minimum.at(out2, u, cost)
+    arc_key = src.astype(np.int64) * n + dst  # sorted (``_union_arcs``)
     pair = u.astype(np.int64) * n + x
-    ordp = np.lexsort((cost, pair))
-    pair, cost = pair[ordp], cost[ordp]
-    keep = np.concatenate([[True], pair[1:] != pair[:-1]]) if pair.size else np.zeros(0, dtype=bool)
-    pair, cost = pair[keep], cost[keep]
-    arc_key = src.astype(np.int64) * n + dst
-    at = np.clip(np.searchsorted(pair, arc_key), 0, max(pair.size - 1, 0))
-    p2 = np.where(pair[at] == arc_key, cost[at], np.inf) if pair.size else np.full(src.size, np.inf)
+    at = np.clip(np.searchsorted(arc_key, pair), 0, max(arc_key.size - 1, 0))
+    hit = arc_key[at] == pair if arc_key.size else np.zeros(pair.size, dtype=bool)
+    p2 = np.full(src.size, np.inf)
+    np.minimum.at(p2, at[hit], cost[hit])
     return p2, in2, out2
