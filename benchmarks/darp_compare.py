@@ -316,12 +316,12 @@ def path_cover_structure(p: Problem) -> dict[str, float]:
     nodes = np.bincount(comp[on], minlength=comp.max() + 1)
     edges = np.bincount(comp[u], minlength=comp.max() + 1)
     heads = np.zeros(comp.max() + 1, dtype=int)  # chains by how their first cell is entered
-    heads[comp[h[(t == 2 * m) & into]]] = 1  # a jump
+    heads[comp[h[(t == net.hub) & into]]] = 1  # a jump
     heads[comp[h[(t > net.root) & into]]] = 2  # a robot's start
     cyc = (nodes > 0) & (edges == nodes)
     return {"lambda_q": lam / q, "cells": count, "price_q": float(cost[into].sum()) / max(count, 1) / q,
             "from starts": int(nodes[~cyc & (heads == 2)].sum()), "after jumps": int(nodes[~cyc & (heads == 1)].sum()),
-            "jumps": int(((t == 2 * m) & into).sum()), "on cycles": int(nodes[cyc].sum()), "cycles": int(cyc.sum()),
+            "jumps": int(((t == net.hub) & into).sum()), "on cycles": int(nodes[cyc].sum()), "cycles": int(cyc.sum()),
             "median cycle": float(np.median(nodes[cyc])) if cyc.any() else 0.0}
 
 

@@ -177,59 +177,60 @@ def _duals(net: "_Network", need: int) -> list[tuple[int, int]]:
 
 
 class _Network:
-    """The flow network of Lemma 3 (arc prices in scaled integer units), solved per lambda."""
+    """The flow network of Lemma 3 (arc prices in scaled integer units), solved per lambda.
+
+    Nodes: ``v_in = i`` and ``v_out = m + i`` for the ``i``-th of the ``m`` cells, the hub
+    ``2 m``, the sink ``2 m + 1``, the root ``2 m + 2``, then one source per start cell."""
 
     def __init__(self, problem: Problem, arcs, counted: np.ndarray):
         """``arcs``: (``_union_arcs``, their ``arc_prices``); ``counted``: the cells of the network."""
         n = problem.grid.n_cells
         (src, dst, t), (c, in2) = arcs
-        self.scale = max(1, -(-COST_UNITS // int(t.min())))
-        starts: dict[int, int] = {}
-        for r in problem.robots:
-            starts[r.start_cell] = starts.get(r.start_cell, 0) + 1
+        self.scale = S = max(1, -(-COST_UNITS // int(t.min())))
         cells = self.cells = np.flatnonzero(counted)
         m = self.m = cells.size
         pos = np.full(n, -1)
         pos[cells] = np.arange(m)
-        hub, sink = 2 * m, 2 * m + 1
-        root = sink + 1
-        s_node = {s: root + 1 + i for i, s in enumerate(starts)}
-        k = len(problem.robots)
-        S = self.scale
-        tails, heads, caps, costs = [], [], [], []
-
-        def add(a, b, cap, cost):
-            tails.append(np.asarray(a, dtype=np.int64).ravel())
-            heads.append(np.broadcast_to(np.asarray(b, dtype=np.int64), tails[-1].shape).ravel())
-            caps.append(np.broadcast_to(np.asarray(cap, dtype=np.int64), tails[-1].shape).ravel())
-            costs.append(np.broadcast_to(np.asarray(cost, dtype=np.int64), tails[-1].shape).ravel())
-
+        self.hub, self.sink, self.root = 2 * m, 2 * m + 1, 2 * m + 2
+        self.k = len(problem.robots)
+        self._parts: list[tuple[np.ndarray, ...]] = []
         idx = np.arange(m)
-        add(idx, m + idx, 1, 0)  # the first m arcs: v_in -> v_out (their cost is -lambda)
+        self._add(idx, m + idx, 1, 0)  # the first m arcs: v_in -> v_out (their cost is -lambda)
         # arcs priced at least the hub's entry are left out: the hub gives the same cell for no more
         inner = (pos[src] >= 0) & (pos[dst] >= 0) & (c < in2[dst])
-        add(m + pos[src[inner]], pos[dst[inner]], 1, S * c[inner])
-        ok_in2 = np.isfinite(in2[cells])
-        add(m + idx, hub, 1, 0)
-        add(np.full(int(ok_in2.sum()), hub), idx[ok_in2], 1, S * in2[cells][ok_in2].astype(np.int64))
-        add(m + idx, sink, 1, 0)
-        for s, g in starts.items():
-            out = (src == s) & (pos[dst] >= 0)
-            add(np.full(int(out.sum()), s_node[s]), pos[dst[out]], 1, S * c[out])
-            add([s_node[s]], hub, g, 0)
-            if pos[s] >= 0:  # an unexplored start: explored by a one-step wait
-                add([s_node[s]], pos[s], 1, S)
-            add([root], s_node[s], g, 0)
-        add([root], sink, k, 0)
-        self.tails, self.heads = np.concatenate(tails), np.concatenate(heads)
-        self.caps, self.costs = np.concatenate(caps), np.concatenate(costs)
-        self.root, self.sink, self.k = root, sink, k
-        self.n_nodes = root + 1 + len(starts)
-        entry = np.full(n, np.inf)  # each cell's cheapest priced arc in
+        self._add(m + pos[src[inner]], pos[dst[inner]], 1, S * c[inner])
+        jump = np.isfinite(in2[cells])
+        self._add(m + idx, self.hub, 1, 0)
+        self._add(np.full(int(jump.sum()), self.hub), idx[jump], 1, S * in2[cells][jump].astype(np.int64))
+        self._add(m + idx, self.sink, 1, 0)
+        self.n_nodes = self._sources(problem, src, dst, c, pos)
+        self.tails, self.heads, self.caps, self.costs = (np.concatenate(x) for x in zip(*self._parts))
+        entry = np.full(n, np.inf)  # each cell's cheapest priced way in
         np.minimum.at(entry, dst, c)
         entry = np.minimum(entry, in2)[cells]
         self.entry = np.sort(S * entry[np.isfinite(entry)])  # scaled, the finite ones
         self.top = int(self.entry[-1]) + 1 if self.entry.size else 1  # every cell pays at lambda = top
+
+    def _add(self, a, b, cap, cost) -> None:
+        tail = np.asarray(a, dtype=np.int64).ravel()
+        self._parts.append((tail, *(np.broadcast_to(np.asarray(x, dtype=np.int64), tail.shape).ravel()
+                                    for x in (b, cap, cost))))
+
+    def _sources(self, problem: Problem, src, dst, c, pos) -> int:
+        """One source per start cell holding ``g`` robots (fed by the root), its arcs out, and the
+        root's bypass to the sink; the number of nodes."""
+        starts: dict[int, int] = {}
+        for r in problem.robots:
+            starts[r.start_cell] = starts.get(r.start_cell, 0) + 1
+        for node, (s, g) in enumerate(starts.items(), start=self.root + 1):
+            out = (src == s) & (pos[dst] >= 0)
+            self._add(np.full(int(out.sum()), node), pos[dst[out]], 1, self.scale * c[out])
+            self._add([node], self.hub, g, 0)
+            if pos[s] >= 0:  # an unexplored start: explored by a one-step wait
+                self._add([node], pos[s], 1, self.scale)
+            self._add([self.root], node, g, 0)
+        self._add([self.root], self.sink, self.k, 0)
+        return self.root + 1 + len(starts)
 
     def solve(self, lam: int, flows: bool = False) -> tuple[int, int] | None:
         """(g(lambda): the least cost of a flow, the cells it explores) for the reward ``lambda``
