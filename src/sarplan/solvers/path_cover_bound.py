@@ -275,8 +275,9 @@ def arc_prices(arcs, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _two_arc(src, dst, t, n):
-    """(per arc u -> v (arcs sorted by ``src * n + dst``) the quickest two-arc walk u -> w -> v, inf if none; per cell ``in2``, ``out2``:
-    the quickest two-arc walks into it from another cell and out of it into another cell)."""
+    """(per arc u -> v the quickest two-arc walk u -> w -> v, inf if none; per cell ``in2``, ``out2``:
+    the quickest two-arc walks into it from another cell and out of it into another cell). The arcs
+    are sorted by ``src * n + dst``, each pair once (``_union_arcs``)."""
     order = np.argsort(src, kind="stable")
     start = np.searchsorted(src[order], np.arange(n + 1))
     deg = start[dst + 1] - start[dst]  # arcs out of each arc's head
