@@ -106,6 +106,10 @@ def test_every_plan_fits_the_flow_of_its_explorations(patch, case):
         assert g + lam * explored <= net.scale * total
     T = np.arange(p.horizon_epochs + 1)
     ub = pcb.path_cover_capacity(p, T, arrive)
+    if case == "darp-ground":  # uniform ground: the term is skipped (the lemmas above still hold)
+        assert ub is None and pcb.uniform(p.costs[p.robots[0].profile])
+        return
+    assert not pcb.uniform(p.costs[p.robots[0].profile])
     covered = int(out.plan.coverage[M]) - int(p.explored_at_start.sum())
     assert ub[M] >= covered
 

@@ -64,7 +64,7 @@ from __future__ import annotations
 import numpy as np
 from ortools.graph.python import min_cost_flow
 
-from sarplan.types import Problem
+from sarplan.types import ArcCosts, Problem
 
 # cost scale: durations are multiplied so that the quickest move is at least this many units
 # (lambda is an integer in those units; a finer scale brings it closer to the best real lambda)
@@ -118,10 +118,32 @@ def path_cover_capacity(problem: Problem, T: np.ndarray, arrive: np.ndarray,
 
 
 def applies(problem: Problem) -> bool:
-    """True when no cell is sensed from its edge and every profile of the fleet has moving arcs."""
+    """True when no cell is sensed from its edge, every profile of the fleet has moving arcs and
+    the ground is not uniform for every profile (``uniform``: there the flow prices every
+    exploration at the quickest move, as the fleet term does, and costs seconds at 100 x 100)."""
     if problem.sight is not None or not problem.robots:
         return False
-    return all(np.any(problem.costs[r.profile].src != problem.costs[r.profile].dst) for r in problem.robots)
+    profiles = {r.profile for r in problem.robots}
+    if not all(np.any(problem.costs[key].src != problem.costs[key].dst) for key in profiles):
+        return False
+    return not all(uniform(problem.costs[key]) for key in profiles)
+
+
+def uniform(costs: ArcCosts) -> bool:
+    """True when every moving arc shorter than two quickest moves takes exactly the quickest and
+    its reverse arc does too (flat grids, one-epoch moves): each cell is then entered at the
+    quickest from a neighbour it can be entered back from, so the flow's cycles of two cells
+    cost what the fleet term charges (it never raised the bound on the 24 DARP-ground instances
+    of benchmarks/darp_compare.py)."""
+    moving = costs.src != costs.dst
+    src, dst, d = costs.src[moving], costs.dst[moving], costs.bound_durations[moving]
+    q = d.min()
+    short = d < 2 * q
+    if np.any(d[short] != q):
+        return False
+    n = int(max(src.max(), dst.max())) + 1
+    keys = src[short].astype(np.int64) * n + dst[short]
+    return bool(np.isin(dst[short].astype(np.int64) * n + src[short], keys).all())
 
 
 def _curve(problem: Problem, arcs, cells: np.ndarray, need: int, busy: np.ndarray) -> np.ndarray | None:
