@@ -3,13 +3,16 @@
 Robots that start in one cell cannot all explore at once: from a corner of a 4-connected
 grid the cells ``d`` quickest moves away number ``d + 1`` (the wavefront), so until the
 front holds as many cells as the group some robots must waste moves (the dispersal the
-bound counts with its reach term). ``opening`` moves the group out front by front, every
-robot one quickest move outward per front, in angular order (robot ``j`` never crosses robot
-``j + 1``), covering as many of the front's cells as the robots can reach (all of them while
-the front is smaller than the group), spread evenly along it, and stops at the first front
-on which the robots stand on distinct cells. In a corner of an open grid that is exactly the
-bound's dispersal: after ``d`` moves every cell within ``d`` is explored, the most the reach
-term allows (docs/large-areas.md, "Corner starts").
+bound counts with its reach term). ``opening`` moves the group outward, every robot one
+quickest outward move per step, until the robots stand on distinct cells of the first front
+with room for them all, covering as many cells of the fronts before it as outward paths can
+(all of them while a front is smaller than the group). In a corner of an open grid that is
+exactly the bound's dispersal: after ``d`` moves every cell within ``d`` is explored, the most
+the reach term allows (docs/large-areas.md, "Corner starts"). Two ways to find the paths:
+front by front in angular order (``_stepwise``: robot ``j`` never crosses robot ``j + 1``,
+spread evenly along each front), and, where blocked cells split a front or leave a robot no
+outward move there (a block beside the start), an integer flow of one unit per robot through
+the fronts (``_front_flow``), which finds the most-covering paths whenever any exist.
 
 ``launch_regions`` then shares the cells still to explore between the robots as if each
 started where its opening ends, its share the time it has left after its opening (robot
@@ -42,10 +45,142 @@ REBALANCE_AT = 2.0  # cells: a region further than this from its share after the
 
 def opening(problem: Problem, group: list[int], field: np.ndarray, todo: np.ndarray,
             reach: float) -> list[list[int]] | None:
-    """Per robot of ``group`` (sharing a start), the cells it walks front by front until the robots
-    stand on distinct cells (None: no such front within ``reach`` steps, or a robot has no outward
-    move). ``field``: the group's fewest steps from the start; ``todo``: the cells to explore (front
-    cells outside it count nothing covered)."""
+    """Per robot of ``group`` (sharing a start), the cells it walks outward until the robots stand on
+    distinct cells (None: no such front within ``reach`` steps). ``field``: the group's fewest steps
+    from the start; ``todo``: the cells to explore (front cells outside it count nothing covered).
+
+    The fronts are the layers of the outward moves (``_layers``). The front-by-front assignment
+    (``_stepwise``) is kept where it ends on the first front with room for the group and covers as
+    much as the flow (``_front_flow``) does there; else the flow's paths, on the first front where
+    it finds some."""
+    grid = problem.grid
+    costs = problem.costs[problem.robots[group[0]].profile]
+    s = problem.robots[group[0]].start_cell
+    layers = _layers(grid, costs, field, s, reach)
+    stepwise = _stepwise(problem, group, field, todo, len(layers) - 1)
+    for last in range(1, len(layers)):
+        if len(layers[last]) < len(group):
+            continue
+        flow = _front_flow(grid, costs, field, layers[: last + 1], len(group), todo, s)
+        if stepwise is not None and len(stepwise[0]) <= last and \
+                (flow is None or _covered(stepwise, todo) >= _covered(flow, todo)):
+            return stepwise
+        if flow is not None:
+            return flow
+    return stepwise
+
+
+def _covered(paths: list[list[int]], todo: np.ndarray) -> int:
+    """Cells to explore that the paths walk."""
+    cells = {c for p in paths for c in p}
+    return int(todo[list(cells)].sum()) if cells else 0
+
+
+def _layers(grid, costs, field: np.ndarray, s: int, reach: float) -> list[list[int]]:
+    """The start, then every front: the cells one quickest outward move from the front before (within
+    ``reach`` steps of the start)."""
+    q = costs.quickest_steps
+    layers = [[int(s)]]
+    while (len(layers)) * q <= reach:
+        nxt = sorted({v for u in layers[-1] for v in _outward(costs, field, u, grid)})
+        if not nxt:
+            break
+        layers.append(nxt)
+    return layers
+
+
+def _front_flow(grid, costs, field: np.ndarray, layers: list[list[int]], k: int, todo: np.ndarray,
+                centre: int) -> list[list[int]] | None:
+    """``k`` outward paths from the start that end on distinct cells of the last front (or in a dead end
+    before it: a cell with no outward move) and cover the most cells to explore of the fronts they
+    cross, the ends spread evenly along the last front: an integer flow in the fronts' DAG (one unit
+    per robot; ``scipy.optimize.milp``), the paths in angular order of their ends. None when no such
+    paths exist."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse import coo_matrix
+
+    node = {c: i for i, c in enumerate(c for layer in layers[1:] for c in layer)}
+    arcs = [(u, v) for layer in layers[:-1] for u in layer for v in _outward(costs, field, u, grid) if v in node]
+    out_of = {u for u, _ in arcs}
+    ends = [c for layer in layers[1:-1] for c in layer if c not in out_of] + list(layers[-1])
+    n, a, e = len(node), len(arcs), len(ends)
+    # columns: arc flows, end flows, covered (one per node)
+    rows, cols, vals = [], [], []
+    for j, (u, v) in enumerate(arcs):
+        if u in node:
+            rows.append(node[u]); cols.append(j); vals.append(-1.0)
+        rows.append(node[v]); cols.append(j); vals.append(1.0)
+        rows.append(n + node[v]); cols.append(j); vals.append(-1.0)
+    for j, c in enumerate(ends):
+        rows.append(node[c]); cols.append(a + j); vals.append(-1.0)
+    for c, i in node.items():
+        rows.append(n + i); cols.append(a + e + i); vals.append(1.0)
+    src = [j for j, (u, _) in enumerate(arcs) if u == layers[0][0]]
+    rows += [2 * n] * len(src); cols += src; vals += [1.0] * len(src)
+    A = coo_matrix((vals, (rows, cols)), shape=(2 * n + 1, a + e + n)).tocsr()
+    lo = np.concatenate([np.zeros(n), np.full(n, -np.inf), [k]])
+    hi = np.concatenate([np.zeros(n), np.zeros(n), [k]])
+    fresh = np.array([float(todo[c]) for c in node])
+    # a covered cell outweighs every end's spread cost (each below one)
+    cost = np.concatenate([np.zeros(a), _end_costs(grid, ends, layers[-1], k, centre), -(k + 1.0) * fresh])
+    upper = np.concatenate([np.full(a, float(k)), np.ones(e), np.ones(n)])
+    res = milp(cost, constraints=LinearConstraint(A, lo, hi), integrality=np.ones(a + e + n),
+               bounds=Bounds(np.zeros(a + e + n), upper), options={"mip_rel_gap": 0.0})
+    if res.x is None:
+        return None
+    flow = np.rint(res.x).astype(np.int64)
+    return _paths(layers[0][0], arcs, flow[:a], dict(zip(ends, flow[a:a + e].tolist())), grid, centre)
+
+
+def _end_costs(grid, ends: list[int], front: list[int], k: int, centre: int) -> np.ndarray:
+    """Per end cell: how far it lies from the nearest of ``k`` places spread evenly along the last front
+    (in its cells, over their number: below one cell covered); a dead end before the front: one half."""
+    cells = np.asarray(front)
+    order = _angular_order(grid, cells, centre)
+    rank = np.empty(len(front))
+    rank[order] = np.arange(len(front))
+    m = len(front)
+    ideal = np.arange(k) * (m - 1) / max(k - 1, 1)
+    off = {int(x): float(np.abs(ideal - i).min()) / m for x, i in zip(cells, rank)}
+    return np.array([off.get(int(x), 0.5) for x in ends])
+
+
+def _angular_order(grid, cells: np.ndarray, centre: int) -> np.ndarray:
+    """Indices that sort ``cells`` by their angle around ``centre`` (the widest empty gap the cut)."""
+    from sarplan.solvers.large.partition import _unwrap
+
+    r, c = np.divmod(np.asarray(cells), grid.cols)
+    cr, cc = divmod(int(centre), grid.cols)
+    return np.argsort(_unwrap(np.arctan2(r - cr, c - cc)), kind="stable")
+
+
+def _paths(s: int, arcs: list[tuple[int, int]], flow: np.ndarray, ends: dict[int, int], grid,
+           centre: int) -> list[list[int]]:
+    """The flow's unit paths from ``s`` (each robot's cells, ``s`` left out), in angular order of their
+    ends around ``centre``."""
+    left: dict[int, list[int]] = {}
+    for (u, v), f in zip(arcs, flow.tolist()):
+        if f > 0:
+            left.setdefault(u, []).extend([v] * f)
+    paths = []
+    while left.get(s):
+        path, u = [], s
+        while True:
+            if u != s and ends.get(u, 0) > 0:
+                ends[u] -= 1
+                break
+            u = left[u].pop()
+            path.append(u)
+        paths.append(path)
+    order = _angular_order(grid, np.array([p[-1] for p in paths]), centre)
+    return [paths[i] for i in order]
+
+
+def _stepwise(problem: Problem, group: list[int], field: np.ndarray, todo: np.ndarray,
+              levels: int) -> list[list[int]] | None:
+    """Front by front, every robot one quickest outward move per front in angular order (an
+    order-keeping assignment, ``_assign``), until the robots stand on distinct cells (None: not within
+    ``levels`` fronts, or a robot has no outward move)."""
     from sarplan.solvers.large.darp import mega_layout
 
     grid = problem.grid
@@ -55,9 +190,7 @@ def opening(problem: Problem, group: list[int], field: np.ndarray, todo: np.ndar
     s = problem.robots[group[0]].start_cell
     pos = [s] * len(group)
     paths: list[list[int]] = [[] for _ in group]
-    level = 0
-    while (level + 1) * q <= reach:
-        level += 1
+    for level in range(1, levels + 1):
         front = _front(grid, costs, field, pos, level * q)
         if front.size == 0:
             return None
@@ -235,4 +368,3 @@ def launch_fields(problem: Problem, cells: list[int]) -> list[np.ndarray]:
             cache[key] = (1 - STRAIGHT) * epochs_field(costs, n, [int(c)]) + STRAIGHT * line
         out.append(cache[key])
     return out
-
