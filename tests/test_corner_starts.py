@@ -98,3 +98,45 @@ def test_four_robots_in_a_corner_reach_the_bound():
     out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
     assert out.plan is not None and validate_plan(p, out.plan).ok
     assert out.lower_bound_epochs == 101 and out.plan.mission_epochs <= 102, out.plan.mission_epochs
+
+
+def _corner_with_blocks(n, k, seed=0):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from darp_compare import instance
+
+    return instance(n, k, "corner", True, seed)[0]
+
+
+def test_opening_through_a_front_split_by_blocked_cells():
+    """20 x 20 with blocks, 10 robots in the corner, the two cells below the start blocked (one cell one
+    move out, the fronts then bent round the column): the front-by-front assignment strands robots on
+    the grid's edge and finds no front where they stand apart; the flow through the fronts does, on
+    the first front with room for all ten, every cell of the fronts before it explored on the way
+    (the reach term's dispersal), every step one quickest move outward."""
+    from sarplan.solvers.large import opening as op
+
+    p = _corner_with_blocks(20, 10)
+    f, target, _ = _opened(p)
+    field = f.epochs_from[0]
+    regions = darp_regions(p, f.epochs_from, target, np.ones(10))
+    todo = (regions.owner >= 0) & ~p.explored_at_start
+    group = list(range(10))
+    assert op._stepwise(p, group, field, todo, 30) is None
+    paths = op.opening(p, group, field, todo, 30.0)
+    assert paths is not None and len(paths) == 10
+    last = next(d for d in range(1, 30) if int((field == d).sum()) >= 10)
+    assert all(len(path) == last and [field[c] for c in path] == list(range(1, last + 1)) for path in paths)
+    assert len({path[-1] for path in paths}) == 10
+    walked = {c for path in paths for c in path}
+    assert {int(c) for c in np.flatnonzero((field >= 1) & (field < last))} <= walked
+
+
+def test_blocked_corner_within_a_deterministic_work_budget():
+    """20 x 20 with blocks (seed 2), 10 robots in the corner, two candidates (work_limit): the opening's
+    flow lets the DARP candidate launch the robots apart; 47 moves (50 when the opening finds no front,
+    bound 41)."""
+    p = _corner_with_blocks(20, 10, seed=2)
+    out = solve_large(p, SolverOptions(time_limit_s=120.0, work_limit=2))
+    assert out.plan is not None and validate_plan(p, out.plan).ok
+    assert out.lower_bound_epochs == 41
+    assert out.plan.mission_epochs <= 47, out.plan.mission_epochs
