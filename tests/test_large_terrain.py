@@ -135,3 +135,33 @@ def test_region_fields_are_exact_where_the_walk_reads_them(terrain, monkeypatch)
             assert np.array_equal(g[np.isfinite(g)], full[np.isfinite(g)])
             assert np.all(g[np.isfinite(full) & ~np.isfinite(g)] == np.inf)
             assert np.all(full[~np.isfinite(g)] > g[r.start_cell])  # cut off only beyond where it starts
+
+
+# --- walks on sloped ground: every candidate by reduced travel times (issue 14) ---
+
+SLOPED_SEEDS = range(4)  # start layouts of the 32 x 32-cell, 4-robot Eixample patch
+
+
+def test_every_walk_on_sloped_ground_goes_by_reduced_times_and_ends_sooner(monkeypatch):
+    problems = [_eixample(32, 4, seed=s) for s in SLOPED_SEEDS]
+    real = large.walk
+    descents: list[float] = []
+
+    def recorded(*a, **kw):
+        descents.append(a[12])  # walker.walk's ``descent``
+        return real(*a, **kw)
+
+    monkeypatch.setattr(large, "walk", recorded)
+    total, reduced = {}, large.DESCENT
+    for descent in (reduced, 0.0):
+        monkeypatch.setattr(large, "DESCENT", descent)
+        descents.clear()
+        total[descent] = 0
+        for p in problems:
+            out = large.solve_large(p, SolverOptions(time_limit_s=300.0, work_limit=12))
+            assert out.plan is not None, out.reason
+            assert validate_plan(p, out.plan).ok
+            total[descent] += out.plan.mission_epochs
+        assert descents and all(d == descent for d in descents)  # every walk candidate, not some
+    # measured: 6,368 steps against 6,604 with plain travel times (one layout of four is worse)
+    assert total[reduced] < 0.98 * total[0.0]

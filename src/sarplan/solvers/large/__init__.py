@@ -61,9 +61,10 @@ CLOSE_GAP, CLOSE_PATIENCE = 0.03, 2
 # candidate at 128 x 128 cells with 25 robots, 85 s at 256 x 256 with 100 (2-core machine under
 # load); beyond this size the walks get the time instead
 DARP_MAX_CELL_ROBOTS = 1_000_000
-# on sloped ground some candidates walk by reduced travel times, a descent charged this multiple of
-# the median half climbing penalty (walker.walk's ``descent``; 64 x 64 cells of the Eixample with 8
-# robots, 6 start seeds, 20 candidates, and 128 x 128 with 25: 0.5 did better than 1, docs/performance.md)
+# on sloped ground every walk candidate walks by reduced travel times, a descent charged this multiple
+# of the median half climbing penalty (walker.walk's ``descent``; 64 x 64 cells of the Eixample with 8
+# robots, 18 start seeds, 20 candidates, and 128 x 128 with 25, 3 seeds: 0.5 did better than 0.25, 0.75
+# and 1, and every candidate better than every other one, docs/performance.md)
 DESCENT = 0.5
 
 
@@ -125,7 +126,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
                 # for short ones, no battery surprise for long ones), low values more often
                 T_plan = min(horizon, lb + int((horizon - lb) * rng.random() ** 2))
                 weights_adj = np.exp(np.array([rng.uniform(-0.4, 0.4) for _ in problem.robots]))
-        descent = _descent(runs, len(configs), rng) if sloped else 0.0
+        descent = DESCENT if sloped else 0.0
         runs += 1
         caps = capacities(problem, T_plan, fields) * weights_adj
         target = target_cells(problem, fields, slack)
@@ -240,14 +241,6 @@ def _configs():
         ("shared", 1.0, 1.5, "shuffle", 0.0),
         ("shared", 1.0, 0.5, "fixed", 0.5),
     ]
-
-
-def _descent(run: int, n_configs: int, rng: random.Random) -> float:
-    """On sloped ground, the walk's ``descent`` weight (``walker.walk``): every other first
-    candidate, then drawn (after the candidate's other draws, so flat ground draws as before)."""
-    if run < n_configs:
-        return DESCENT if run % 2 else 0.0
-    return rng.choice((0.0, DESCENT))
 
 
 def _retune(problem: Problem, plan: Plan, owner: np.ndarray, w: np.ndarray) -> np.ndarray:
