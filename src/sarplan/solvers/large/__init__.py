@@ -64,7 +64,7 @@ DARP_MAX_CELL_ROBOTS = 1_000_000
 # on sloped ground every walk candidate walks by reduced travel times, a descent charged this multiple
 # of the median half climbing penalty (walker.walk's ``descent``; 64 x 64 cells of the Eixample with 8
 # robots, 18 start seeds, 20 candidates, and 128 x 128 with 25, 3 seeds: 0.5 did better than 0.25, 0.75
-# and 1, and every candidate so did better than every other one, docs/performance.md)
+# and 1, and reduced times in every candidate did better than in every other one, docs/performance.md)
 DESCENT = 0.5
 
 
