@@ -130,10 +130,29 @@ def terrain_instance(n: int = 256, k: int = 100, seed: int = 0, cell_m: float = 
     free = np.argwhere(lab == big)
     rng = np.random.default_rng(seed)
     st = [tuple(int(x) for x in free[i]) for i in rng.choice(len(free), k, replace=False)]
+    probe = [{**spec["fleet"][0], "start": {"cell": list(st[0])}}]
+    roomy = _roomy_cells(build_problem(parse_mission({**spec, "fleet": probe}, base_dir=root), 1, g))
+    spare = (tuple(int(x) for x in free[i]) for i in rng.permutation(len(free)))
+    st = [c if roomy[c] else next(s for s in spare if roomy[s] and s not in st) for c in st]
     fleet = [{"profile": "wheeled", "count": 1, "start": {"cell": list(c)}, "overrides": {"max_speed_mps": 1.0}}
              for c in st]
     m = parse_mission({**spec, "fleet": fleet}, base_dir=root)
     return build_problem(m, k, g)
+
+
+def _roomy_cells(p: Problem) -> np.ndarray:
+    """(rows, cols) mask of the largest strongly connected set of cells of the robot's moves: a start
+    there can leave and come back (a cell of the largest free block may have no move out: too steep).
+    A drawn start outside it is replaced by a later draw, so the other starts stay as drawn."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    c, n = p.costs[p.robots[0].profile], p.grid.n_cells
+    moving = c.src != c.dst
+    graph = csr_matrix((np.ones(int(moving.sum())), (c.src[moving], c.dst[moving])), shape=(n, n))
+    _, comp = connected_components(graph, directed=True, connection="strong")
+    big = np.bincount(comp[p.grid.explorable.ravel()]).argmax()
+    return ((comp == big) & p.grid.explorable.ravel()).reshape(p.grid.rows, p.grid.cols)
 
 
 # stages of solve_large timed by the terrain benchmark: (label, module attribute wrapped)
