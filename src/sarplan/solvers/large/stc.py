@@ -32,6 +32,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
+from sarplan.solvers.large.factor import region_cycles, walk_path
 from sarplan.solvers.large.darp import FOUR, Launch, darp_regions, fan_out, mega_layout, stay
 from sarplan.solvers.large.graph import arc_table, grid_nbrs, has_arc, step_between, steps_between, symmetric_arcs
 from sarplan.solvers.large.polish import polish
@@ -142,22 +143,28 @@ def full_units(problem: Problem, owner: np.ndarray, robot: int) -> np.ndarray:
 
 def region_sequence(problem: Problem, owner: np.ndarray, robot: int, rng: np.random.Generator | None = None,
                     start: int | None = None) -> list[int]:
-    """The order in which ``robot`` explores its region: STC cycles of its full mega-cells, woven together.
+    """The order in which ``robot`` explores its region: cycles through its cells, woven together.
 
-    The walk grows from the start (see ``_Weaver``): the STC cycle of each 4-connected set
-    of full mega-cells and every other cell of the region (partly blocked or partly
-    targeted mega-cells, odd rows and columns) are woven in, losslessly where the grid
-    allows it, at the least extra length elsewhere. ``start``: where the
-    walk begins when not at the robot's start cell (its cell in a shared start's fan,
-    explored on the way there).
+    The cycles are the fine-grid ones of ``factor.region_cycles`` (a path from the start and
+    cycles through partly blocked mega-cells too), or, where those leave more cells off their
+    cycles than the spanning-tree ones would, the STC cycle of each 4-connected set of full
+    mega-cells. The walk grows from the start (see ``_Weaver``): the cycles and every other
+    cell of the region are woven in, losslessly where the grid allows it, at the least extra
+    length elsewhere. ``start``: where the walk begins when not at the robot's start cell (its
+    cell in a shared start's fan, explored on the way there).
     """
     grid = problem.grid
     R, C, unit_of = mega_layout(grid.rows, grid.cols)
-    full = full_units(problem, owner, robot)
-    nb = stc_cycle(grid.rows, grid.cols, full, rng)
-    lab, _ = ndimage.label(full.reshape(R, C), structure=FOUR)
-    comp = np.where(nb[:, 0] >= 0, lab.reshape(-1)[unit_of], 0)  # per fine cell: its cycle's component (0: none)
     todo = owner == robot
+    full = full_units(problem, owner, robot)
+    leftover = int(todo.sum()) - 4 * int(full.sum())  # cells the spanning-tree cycles leave to weave in
+    first = problem.robots[robot].start_cell if start is None else start
+    table = arc_table(problem.costs[problem.robots[robot].profile], grid.n_cells, grid.cols)
+    nb, comp = region_cycles(grid.rows, grid.cols, todo, table, first, rng)
+    if int((todo & (comp == 0)).sum()) >= leftover:  # the fine-grid cycles leave more: spanning-tree cycles
+        nb = stc_cycle(grid.rows, grid.cols, full, rng)
+        lab, _ = ndimage.label(full.reshape(R, C), structure=FOUR)
+        comp = np.where(nb[:, 0] >= 0, lab.reshape(-1)[unit_of], 0)  # per fine cell: its cycle's component (0: none)
     reverse = bool(rng.random() < 0.5) if rng is not None else False
     return _Weaver(problem, problem.robots[robot], nb, comp, todo, reverse, start).run()
 
@@ -165,8 +172,8 @@ def region_sequence(problem: Problem, owner: np.ndarray, robot: int, rng: np.ran
 class _Weaver:
     """Grows one robot's walk (a path from its start) over its region, one piece at a time.
 
-    Pieces are the STC cycles of the full mega-cell components and the single leftover
-    cells. Lossless moves, tried first wherever the walk changes (a work queue):
+    Pieces are the cycles (``region_sequence``) and the single leftover cells; a path from
+    the start (``factor.region_cycles``) is the walk's beginning. Lossless moves, tried first wherever the walk changes (a work queue):
 
     * **splice** a cycle next to a straight step ``c -> d`` of the walk that runs parallel
       to one of the cycle's steps ``x - y`` (``x`` beside ``c``, ``y`` beside ``d``): the
@@ -209,7 +216,9 @@ class _Weaver:
         self.left = int(self.pending.sum())
         self.frontier: set[int] = set()
         self.queue: list[int] = []
-        if comp[self.start]:  # the start's own cycle first, walked from the start
+        if comp[self.start] and (nb[self.start] < 0).any():  # the start's own path first (``factor``)
+            self._link(self.start, walk_path(nb, self.start)[1:])
+        elif comp[self.start]:  # the start's own cycle first, walked from the start
             self._link(self.start, walk_cycle(nb, self.start, reverse)[1:])
         else:
             self._touch([self.start])
