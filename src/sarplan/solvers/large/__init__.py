@@ -52,10 +52,11 @@ PATIENCE = 12  # candidates without a better plan before the multi-start stops
 # a better plan resets the patience only when it gains at least this many quickest moves
 # (one epoch in epoch timing; in continuous timing gains of a few steps do not keep it going)
 PATIENCE_GAIN_MOVES = 0.5
-# within 3 % (+1 step) of the bound: stop after 2 candidates without a better plan (measured on
+# within 3 % (+1 step) of the bound: stop after 1 candidate without a better plan (measured on
 # the 24 DARP-ground instances of benchmarks/darp_compare.py: the same makespans as at 1 %, in
-# 1.5 to 4 x less time on the obstacle instances; docs/performance.md)
-CLOSE_GAP, CLOSE_PATIENCE = 0.03, 2
+# 1.5 to 4 x less time on the obstacle instances; with 2 the third candidate, a walk, never won
+# there; docs/performance.md)
+CLOSE_GAP, CLOSE_PATIENCE = 0.03, 1
 # the DARP candidates' work (its rebalancing relabels regions over the grid for every robot) grows
 # with cells x robots, and it cannot stop at the deadline: measured (one run, cProfile) 2 s a
 # candidate at 128 x 128 cells with 25 robots, 85 s at 256 x 256 with 100 (2-core machine under

@@ -28,7 +28,7 @@ from scipy.sparse.csgraph import connected_components, maximum_flow
 
 from sarplan.solvers.large.graph import has_arc
 
-FACTOR_TRIES = 3  # factors at most, each without the cells the last left short of two edges
+FACTOR_TRIES = 4  # factors at most, each without cells the last left short of two edges (_left_off)
 MERGE_PASSES = 8  # sweeps over the 2 x 2 squares at most (a sweep that joins no cycles ends it)
 
 
@@ -44,9 +44,32 @@ def region_cycles(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, sta
     in the flow) and the order of the flips. Other paths (cells short of two edges: dead ends,
     more cells of one colour) are left off: woven in cell by cell.
     """
-    n = rows * cols
     start = start if start is not None and mask[start] else None
-    mask = mask.copy()
+    nb = np.full((rows * cols, 2), -1, dtype=np.int64)
+    comp = np.zeros(rows * cols, dtype=np.int64)
+    cells = np.flatnonzero(mask)
+    if cells.size == 0:
+        return nb, comp
+    r, c = np.divmod(cells, cols)  # the work is done within the region's bounding box
+    r0, c0 = int(r.min()), int(c.min())
+    h, w = int(r.max()) - r0 + 1, int(c.max()) - c0 + 1
+    local = np.zeros(h * w, dtype=bool)
+    local[(r - r0) * w + (c - c0)] = True
+    box = table.reshape(rows, cols, -1)[r0:r0 + h, c0:c0 + w].reshape(h * w, -1)
+    s = None if start is None else (start // cols - r0) * w + (start % cols - c0)
+    lnb, lcomp = _box_cycles(h, w, local, box, s, rng)
+    lr, lc = np.divmod(np.arange(h * w), w)
+    to_grid = (lr + r0) * cols + (lc + c0)
+    nb[to_grid] = np.where(lnb >= 0, to_grid[np.maximum(lnb, 0)], -1)
+    comp[to_grid] = lcomp
+    return nb, comp
+
+
+def _box_cycles(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, start: int | None,
+                rng) -> tuple[np.ndarray, np.ndarray]:
+    """``region_cycles`` on a grid of ``rows`` x ``cols`` cells (the region's bounding box)."""
+    n = rows * cols
+    mask = _peel(rows, cols, mask, table, start)
     for _ in range(FACTOR_TRIES):
         right, down = _edges(rows, cols, mask, table)
         nb = _two_factor(rows, cols, mask, right, down, start, rng)
@@ -56,7 +79,7 @@ def region_cycles(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, sta
         short = mask & ((nb >= 0).sum(axis=1) < 2) & (parent != home)
         if not short.any():
             break
-        mask &= ~short  # cells the factor leaves short of two edges (ends of paths): woven in one by one
+        mask &= ~_left_off(rows, cols, mask, short, start)
     _merge(rows, cols, nb, parent, cycle, right, down, home, rng)
     roots = parent.copy()
     while True:  # pointer jumping: every cell's root
@@ -76,6 +99,42 @@ def region_cycles(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, sta
 def walk_path(nb: np.ndarray, start: int) -> list[int]:
     """The cells of the path (``region_cycles`` with a start) from ``start`` to its other end."""
     return _path_from(nb, start)
+
+
+def _left_off(rows: int, cols: int, mask: np.ndarray, short: np.ndarray, start: int | None) -> np.ndarray:
+    """The cells to leave off the next factor (woven in one by one): where one colour has more
+    cells than a path from the start can take (as many of each, one more of the start's), that
+    many of its ``short`` cells (short of two edges, off the start's path); else every short cell."""
+    c = np.arange(rows * cols)
+    black = (c // cols + c % cols) % 2 == 0
+    nb_, nw = int((mask & black).sum()), int((mask & ~black).sum())
+    s_black = start is not None and bool(black[start])
+    excess = nb_ - nw - int(s_black) if nb_ >= nw else nw - nb_ - int(start is not None and not s_black)
+    colour = black if nb_ >= nw else ~black
+    pick = np.flatnonzero(short & colour)
+    out = np.zeros_like(short)
+    if excess > 0 and pick.size:
+        out[pick[:excess]] = True
+        return out
+    return short
+
+
+def _peel(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, start: int | None) -> np.ndarray:
+    """``mask`` without its dead ends: cells with fewer than two usable edges, again and again
+    (no cycle passes them; the weaver walks them, the walk's end in one of them)."""
+    mask = mask.copy()
+    for _ in range(rows * cols):
+        right, down = _edges(rows, cols, mask, table)
+        deg = right.astype(np.int64) + down
+        deg[1:] += right[:-1]
+        deg[cols:] += down[:-cols]
+        lone = mask & (deg < 2)
+        if start is not None:
+            lone[start] = False
+        if not lone.any():
+            break
+        mask &= ~lone
+    return mask
 
 
 def _edges(rows: int, cols: int, mask: np.ndarray, table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -175,6 +234,8 @@ def _path_from(nb, e: int) -> list[int]:
         nxt = b if a == prev else a
         if nxt < 0:
             return out
+        if nxt == e or len(out) >= len(nb):
+            raise ValueError("not a path: the factor's edges close on themselves")
         out.append(nxt)
         prev, here = here, nxt
 

@@ -188,7 +188,8 @@ def improve_plan(problem: Problem, plan: Plan, lb: int, budget: Budget, rng: ran
     explorable = problem.grid.explorable
     out = {key: _neighbours(c, n) for key, c in problem.costs.items()}
     _truncate(st, used)
-    checked_M = math.inf
+    # the plan itself needs no check: the first one comes when the sequences' finish gets earlier
+    checked_M = max((t[-1] for t, _ in (st.times(i) for i in range(len(st.seq))) if t), default=0.0)
     rounds = 0
     while not budget.over(rounds // ROUNDS_PER_STEP):
         rounds += 1

@@ -40,10 +40,10 @@ from sarplan.solvers.timeline import RawLeg, leading_wait
 from sarplan.types import ArcCosts, Problem
 
 RETUNE_ROUNDS = 4  # partitions per DARP candidate, each share scaled by the last walks' cells per step
-# the retuning stops after this many rounds in a row without a shorter longest walk (on the DARP-ground
-# instances of benchmarks/darp_compare.py the fourth round seldom beats the first three; with 1 the 30 x 30,
-# 4-robot obstacle instance of tests/test_large_pockets.py ends 2 moves longer)
-ROUND_PATIENCE = 2
+# the retuning stops after this many rounds in a row without a shorter longest walk (on the obstacle
+# instances of benchmarks/darp_compare.py, walked over fine-grid cycles, the second round wins now and
+# then, the third never did)
+ROUND_PATIENCE = 1
 TRADES = 12  # border trades between regions per partition, to even out the walks
 TRADE_WORK = 20_000  # cells re-woven at most by the trades of one DARP candidate
 TRADE_CANDIDATES = 8  # cell groups tried per pair of neighbouring regions
