@@ -161,19 +161,25 @@ def region_sequence(problem: Problem, owner: np.ndarray, robot: int, rng: np.ran
     first = problem.robots[robot].start_cell if start is None else start
     table = arc_table(problem.costs[problem.robots[robot].profile], grid.n_cells, grid.cols)
     nb, comp = region_cycles(grid.rows, grid.cols, todo, table, first, rng)
-    if int((todo & (comp == 0)).sum()) >= leftover:  # the fine-grid cycles leave more: spanning-tree cycles
+    pieces = [(nb, comp)] if int((todo & (comp == 0)).sum()) < leftover else []
+    reverse = bool(rng.random() < 0.5) if rng is not None else False
+    if not pieces or len({r.start_cell for r in problem.robots}) < len(problem.robots):
+        # the spanning-tree cycles where the fine-grid ones leave more cells off, and beside them where
+        # robots share a start (walks from a fan's cells: on the corner instances of benchmarks/darp_compare.py
+        # each kind is the shorter in some regions)
         nb = stc_cycle(grid.rows, grid.cols, full, rng)
         lab, _ = ndimage.label(full.reshape(R, C), structure=FOUR)
-        comp = np.where(nb[:, 0] >= 0, lab.reshape(-1)[unit_of], 0)  # per fine cell: its cycle's component (0: none)
-    reverse = bool(rng.random() < 0.5) if rng is not None else False
-    return _Weaver(problem, problem.robots[robot], nb, comp, todo, reverse, start).run()
+        pieces.append((nb, np.where(nb[:, 0] >= 0, lab.reshape(-1)[unit_of], 0)))  # per fine cell: its cycle
+    walks = [_Weaver(problem, problem.robots[robot], nb, comp, todo, reverse, start).run() for nb, comp in pieces]
+    return min(walks, key=lambda seq: walk_steps(problem, robot, seq))
 
 
 class _Weaver:
     """Grows one robot's walk (a path from its start) over its region, one piece at a time.
 
     Pieces are the cycles (``region_sequence``) and the single leftover cells; a path from
-    the start (``factor.region_cycles``) is the walk's beginning. Lossless moves, tried first wherever the walk changes (a work queue):
+    the start (``factor.region_cycles``) is the walk's beginning. Lossless moves, tried first
+    wherever the walk changes (a work queue):
 
     * **splice** a cycle next to a straight step ``c -> d`` of the walk that runs parallel
       to one of the cycle's steps ``x - y`` (``x`` beside ``c``, ``y`` beside ``d``): the
