@@ -44,6 +44,7 @@ RETUNE_ROUNDS = 4  # partitions per DARP candidate, each share scaled by the las
 # instances of benchmarks/darp_compare.py, walked over fine-grid cycles, the second round wins now and
 # then, the third never did)
 ROUND_PATIENCE = 1
+SHARED_ROUND_PATIENCE = 2  # where robots share a start (walks from a fan's cells vary more from round to round)
 TRADES = 12  # border trades between regions per partition, to even out the walks
 TRADE_WORK = 20_000  # cells re-woven at most by the trades of one DARP candidate
 TRADE_CANDIDATES = 8  # cell groups tried per pair of neighbouring regions
@@ -142,7 +143,7 @@ def full_units(problem: Problem, owner: np.ndarray, robot: int) -> np.ndarray:
 
 
 def region_sequence(problem: Problem, owner: np.ndarray, robot: int, rng: np.random.Generator | None = None,
-                    start: int | None = None) -> list[int]:
+                    start: int | None = None, fine: bool = True) -> list[int]:
     """The order in which ``robot`` explores its region: cycles through its cells, woven together.
 
     The cycles are the fine-grid ones of ``factor.region_cycles`` (a path from the start and
@@ -160,18 +161,18 @@ def region_sequence(problem: Problem, owner: np.ndarray, robot: int, rng: np.ran
     leftover = int(todo.sum()) - 4 * int(full.sum())  # cells the spanning-tree cycles leave to weave in
     first = problem.robots[robot].start_cell if start is None else start
     table = arc_table(problem.costs[problem.robots[robot].profile], grid.n_cells, grid.cols)
-    nb, comp = region_cycles(grid.rows, grid.cols, todo, table, first, rng)
-    pieces = [(nb, comp)] if int((todo & (comp == 0)).sum()) < leftover else []
-    reverse = bool(rng.random() < 0.5) if rng is not None else False
-    if not pieces or len({r.start_cell for r in problem.robots}) < len(problem.robots):
-        # the spanning-tree cycles where the fine-grid ones leave more cells off, and beside them where
-        # robots share a start (walks from a fan's cells: on the corner instances of benchmarks/darp_compare.py
-        # each kind is the shorter in some regions)
+    pieces = []
+    if fine:
+        nb, comp = region_cycles(grid.rows, grid.cols, todo, table, first, rng)
+        if int((todo & (comp == 0)).sum()) < leftover:
+            pieces.append((nb, comp))
+    if not pieces:  # the spanning-tree cycles where the fine-grid ones would leave more cells off
         nb = stc_cycle(grid.rows, grid.cols, full, rng)
         lab, _ = ndimage.label(full.reshape(R, C), structure=FOUR)
         pieces.append((nb, np.where(nb[:, 0] >= 0, lab.reshape(-1)[unit_of], 0)))  # per fine cell: its cycle
-    walks = [_Weaver(problem, problem.robots[robot], nb, comp, todo, reverse, start).run() for nb, comp in pieces]
-    return min(walks, key=lambda seq: walk_steps(problem, robot, seq))
+    reverse = bool(rng.random() < 0.5) if rng is not None else False
+    nb, comp = pieces[0]
+    return _Weaver(problem, problem.robots[robot], nb, comp, todo, reverse, start).run()
 
 
 class _Weaver:
@@ -724,7 +725,7 @@ def walk_steps(problem: Problem, robot: int, seq: list[int]) -> float:
 
 
 def trade_cells(problem: Problem, owner: np.ndarray, launches: list[Launch], seqs: list[list[int]], tries: int,
-                work: list[int] | None = None):
+                work: list[int] | None = None, fine: bool = True):
     """Even out the walks: a robot whose walk is longest hands a pair of border cells (else one)
     to a neighbouring region whose walk is shorter, when both walks, re-woven, then end sooner
     than it did (or, sideways, when only the receiver then ends as late, so that it may pass cells on
@@ -741,7 +742,7 @@ def trade_cells(problem: Problem, owner: np.ndarray, launches: list[Launch], seq
             break
         longest = [int(x) for x in np.argsort(-steps, kind="stable") if steps[x] >= steps.max() - 0.5]
         for a in longest:
-            trade = _trade_from(problem, owner, launches, seqs, steps, a, starts, gave, work)
+            trade = _trade_from(problem, owner, launches, seqs, steps, a, starts, gave, work, fine)
             if trade is not None:
                 break
         if trade is None:
@@ -752,7 +753,7 @@ def trade_cells(problem: Problem, owner: np.ndarray, launches: list[Launch], seq
 
 
 def _trade_from(problem: Problem, owner: np.ndarray, launches: list[Launch], seqs: list[list[int]], steps: np.ndarray,
-                a: int, starts: set[int], gave: set[int], work: list[int]):
+                a: int, starts: set[int], gave: set[int], work: list[int], fine: bool = True):
     """(receiver, owner, a's walk, receiver's walk, their steps) of the first trade of ``a``'s border
     cells that ``trade_cells`` accepts, or None."""
     rows, cols = problem.grid.rows, problem.grid.cols
@@ -779,7 +780,8 @@ def _trade_from(problem: Problem, owner: np.ndarray, launches: list[Launch], seq
                 return None
             trial = owner.copy()
             trial[cells] = b
-            sa, sb = launch_walk(problem, trial, a, launches[a]), launch_walk(problem, trial, b, launches[b])
+            sa = launch_walk(problem, trial, a, launches[a], fine=fine)
+            sb = launch_walk(problem, trial, b, launches[b], fine=fine)
             na, nb_ = walk_steps(problem, a, sa), walk_steps(problem, b, sb)
             # better, or sideways (the longest walk moves on to b, which may pass cells on further)
             if max(na, nb_) < steps[a] or (na < steps[a] and nb_ <= steps[a]):
@@ -788,43 +790,60 @@ def _trade_from(problem: Problem, owner: np.ndarray, launches: list[Launch], seq
 
 
 def launch_walk(problem: Problem, owner: np.ndarray, robot: int, launch: Launch,
-                rng: np.random.Generator | None = None) -> list[int]:
+                rng: np.random.Generator | None = None, fine: bool = True) -> list[int]:
     """The robot's cells in order: the way to its launch cell, then its region's walk from there."""
     start = launch.start if launch.prefix else None
-    return launch.prefix + region_sequence(problem, owner, robot, rng, start)
+    return launch.prefix + region_sequence(problem, owner, robot, rng, start, fine)
 
 
 def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.ndarray, capacity: np.ndarray,
                     seed: int = 0, rounds: int = RETUNE_ROUNDS) -> tuple[np.ndarray, list[list[RawLeg]]]:
     """A DARP partition of ``target`` by capacity, walked by STC: (owner of every cell, raw legs).
 
+    The walks go over fine-grid cycles where those leave fewer cells off (``region_sequence``).
     Where robots share a start, the first round walks the regions both from the start and
     fanned out (``fan_out``), and the better of the two goes on; the fine-grid opening
-    (``darp.open_shared``) is tried as well, in rounds of its own, and the better walks are kept.
-    The walks lose a little where
+    (``darp.open_shared``) is tried as well, in rounds of its own, and the better walks are kept;
+    these over spanning-tree cycles, and the first kind again over fine-grid cycles, in rounds of
+    its own (the shorter walks kept, each polished). The walks lose a little where
     regions are partly blocked, more in some regions than in others; so the partition is
     redone ``rounds`` times with each robot's share scaled by the cells per step its walk
     achieved, and the walks that finish first (longest robot route, in steps) are kept, then
     polished (``polish``: detour cells moved to walks that pass them).
     """
     finders = route_finders(problem)  # built once: every candidate's legs and the trim use them
-    shared = len({r.start_cell for r in problem.robots}) < len(problem.robots)
-    best = _rounds(problem, epochs_from, target, capacity, np.random.default_rng(seed), finders,
-                   ["ring", None] if shared else [None], rounds)
-    if shared:
+    if len({r.start_cell for r in problem.robots}) < len(problem.robots):
+        # robots sharing a start: the spanning-tree walks as they were (from the start or fanned out, and
+        # from the opening), and, in rounds of their own, walks over fine-grid cycles; the shorter kept
+        kw = {"fine": False, "patience": SHARED_ROUND_PATIENCE}
+        best = _rounds(problem, epochs_from, target, capacity, np.random.default_rng(seed), finders,
+                       ["ring", None], rounds, **kw)
         opened = _rounds(problem, epochs_from, target, capacity, np.random.default_rng(seed + 1), finders,
-                         ["opening"], rounds)
+                         ["opening"], rounds, **kw)
         if opened[0] < best[0]:
             best = opened
-    _, owner, raw, seqs, launches = best
-    seqs = polish(problem, seqs, [_fixed(problem, i, ln, sq) for i, (ln, sq) in enumerate(zip(launches, seqs))])
-    polished = _legs_of(problem, seqs, finders)
-    if max(sum(leg[2] for leg in legs) for legs in polished) <= best[0]:
-        owner, raw = _owners(problem, seqs, owner), polished
+        finer = _rounds(problem, epochs_from, target, capacity, np.random.default_rng(seed + 2), finders,
+                        ["ring", None], rounds, patience=SHARED_ROUND_PATIENCE)
+        kinds = [best, finer]
+    else:
+        kinds = [_rounds(problem, epochs_from, target, capacity, np.random.default_rng(seed), finders, [None], rounds)]
+    steps, owner, raw = min((_polished(problem, k, finders) for k in kinds), key=lambda t: t[0])
     return owner, battery_trim(problem, raw, finders)
 
 
-def _rounds(problem: Problem, epochs_from, target, capacity, rng, finders, fans: list, rounds: int):
+def _polished(problem: Problem, best, finders) -> tuple[float, np.ndarray, list[list[RawLeg]]]:
+    """(longest route in steps, owner, raw legs) of a ``_rounds`` result after ``polish`` (when not longer)."""
+    _, owner, raw, seqs, launches = best
+    seqs = polish(problem, seqs, [_fixed(problem, i, ln, sq) for i, (ln, sq) in enumerate(zip(launches, seqs))])
+    polished = _legs_of(problem, seqs, finders)
+    steps = max(sum(leg[2] for leg in legs) for legs in polished)
+    if steps <= best[0]:
+        return steps, _owners(problem, seqs, owner), polished
+    return best[0], owner, raw
+
+
+def _rounds(problem: Problem, epochs_from, target, capacity, rng, finders, fans: list, rounds: int,
+            fine: bool = True, patience: int = ROUND_PATIENCE):
     """The partition and its walks, redone ``rounds`` times (``darp_stc_routes``); ``fans``: the ways
     out of shared starts the first round tries (``fan_out`` modes; None: from the start). The best
     walks: (longest route in steps, owner, raw legs, cell sequences, launches)."""
@@ -833,7 +852,7 @@ def _rounds(problem: Problem, epochs_from, target, capacity, rng, finders, fans:
     work = [TRADE_WORK]  # shared by the rounds' trades
     worse = 0  # rounds in a row that did not beat the best
     for _ in range(max(1, rounds)):
-        if worse >= ROUND_PATIENCE:
+        if worse >= patience:
             break
         regions = darp_regions(problem, epochs_from, target, cap)
         tried = []
@@ -841,8 +860,8 @@ def _rounds(problem: Problem, epochs_from, target, capacity, rng, finders, fans:
         for fan in fans:
             launches, owner = fan_out(problem, epochs_from, regions.owner, fan) if fan else \
                 (stay(problem), regions.owner)
-            seqs = [launch_walk(problem, owner, i, ln, rng) for i, ln in enumerate(launches)]
-            owner, seqs = trade_cells(problem, owner, launches, seqs, TRADES, work)
+            seqs = [launch_walk(problem, owner, i, ln, rng, fine) for i, ln in enumerate(launches)]
+            owner, seqs = trade_cells(problem, owner, launches, seqs, TRADES, work, fine)
             raw = _legs_of(problem, seqs, finders)
             steps = np.array([sum(leg[2] for leg in legs) for legs in raw], dtype=float)
             tried.append((steps.max(), fan, steps, owner))
