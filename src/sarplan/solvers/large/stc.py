@@ -827,8 +827,17 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
         kinds = [best, finer]
     else:
         kinds = [_rounds(problem, epochs_from, target, capacity, np.random.default_rng(seed), finders, [None], rounds)]
-    steps, owner, raw = min((_polished(problem, k, finders) for k in kinds), key=lambda t: t[0])
-    return owner, battery_trim(problem, raw, finders)
+    return min((_trimmed(problem, k, finders) for k in kinds), key=lambda t: t[0])[1:]
+
+
+def _trimmed(problem: Problem, best, finders) -> tuple[tuple[int, float], np.ndarray, list[list[RawLeg]]]:
+    """((cells short of ERR, longest route in steps), owner, raw legs) of a ``_rounds`` result, polished
+    and cut where the batteries run out (``battery_trim``)."""
+    _, owner, raw = _polished(problem, best, finders)
+    raw = battery_trim(problem, raw, finders)
+    seen = {d for legs in raw for _, d, _ in legs} | set(np.flatnonzero(problem.explored_at_start).tolist())
+    steps = max((sum(leg[2] for leg in legs) for legs in raw), default=0)
+    return (max(0, problem.required_cells - len(seen)), steps), owner, raw
 
 
 def _polished(problem: Problem, best, finders) -> tuple[float, np.ndarray, list[list[RawLeg]]]:
