@@ -316,13 +316,13 @@ def run_terrain(n: int, k: int, time_limit: float) -> None:
 
 def previous(problem: Problem, options: SolverOptions):
     """``solve_large`` as it was before the DARP-method candidate (and its early stop)."""
-    configs, patience = large._configs, large.CLOSE_PATIENCE
+    configs, patience = large._configs, (large.CLOSE_PATIENCE, large.CLOSE_PATIENCE_ALL)
     large._configs = lambda: [c for c in configs() if c[0] != "darp"]
-    large.CLOSE_PATIENCE = 10 ** 9
+    large.CLOSE_PATIENCE = large.CLOSE_PATIENCE_ALL = 10 ** 9
     try:
         return large.solve_large(problem, options)
     finally:
-        large._configs, large.CLOSE_PATIENCE = configs, patience
+        large._configs, (large.CLOSE_PATIENCE, large.CLOSE_PATIENCE_ALL) = configs, patience
 
 
 def published(n: int, starts, blocked) -> int | None:

@@ -52,11 +52,12 @@ PATIENCE = 12  # candidates without a better plan before the multi-start stops
 # a better plan resets the patience only when it gains at least this many quickest moves
 # (one epoch in epoch timing; in continuous timing gains of a few steps do not keep it going)
 PATIENCE_GAIN_MOVES = 0.5
-# within 3 % (+1 step) of the bound: stop after 1 candidate without a better plan (measured on
+# within 3 % (+1 step) of the bound: stop after 2 candidates without a better plan (measured on
 # the 24 DARP-ground instances of benchmarks/darp_compare.py: the same makespans as at 1 %, in
-# 1.5 to 4 x less time on the obstacle instances; with 2 the third candidate, a walk, never won
-# there; docs/performance.md)
-CLOSE_GAP, CLOSE_PATIENCE = 0.03, 1
+# 1.5 to 4 x less time on the obstacle instances; docs/performance.md), after 1 where every cell
+# must be explored (there the third candidate, a walk, never won; where ERR leaves cells out the
+# walks choose which and may: tests/test_deterministic.py's 30 x 30 cells, ERR 50 %, one move)
+CLOSE_GAP, CLOSE_PATIENCE, CLOSE_PATIENCE_ALL = 0.03, 2, 1
 # the DARP candidates' work (its rebalancing relabels regions over the grid for every robot) grows
 # with cells x robots, and it cannot stop at the deadline: measured (one run, cProfile) 2 s a
 # candidate at 128 x 128 cells with 25 robots, 85 s at 256 x 256 with 100 (2-core machine under
@@ -104,6 +105,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     weights_adj = np.ones(len(problem.robots))
     runs = stale = 0
     max_runs, patience = budget.loop_steps(MAX_CANDIDATES), PATIENCE
+    close = CLOSE_PATIENCE_ALL if problem.required_cells >= problem.n_explorable else CLOSE_PATIENCE
     configs = [c for c in _configs() if c[0] != "darp" or darp_practical(problem)]
     fails = _Failures(problem.required_cells, problem.span)
     sloped = bool(problem.robots) and climb_terms(problem, problem.costs[problem.robots[0].profile])[1] > 0
@@ -112,7 +114,7 @@ def solve_large(problem: Problem, options=None, horizon: int | None = None, prog
     while not budget.over(runs, margin_s=0.05):
         if best is not None and (best.mission_epochs <= stop or stale >= patience or runs >= max_runs):
             break
-        if best is not None and stale >= CLOSE_PATIENCE and best.mission_epochs <= stop * (1 + CLOSE_GAP) + 1:
+        if best is not None and stale >= close and best.mission_epochs <= stop * (1 + CLOSE_GAP) + 1:
             break
         if runs < len(configs):
             mode, slack, noise, order, diag_w = configs[runs]
