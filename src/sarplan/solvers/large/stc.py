@@ -36,8 +36,8 @@ from sarplan.solvers.large.factor import region_cycles, walk_path
 from sarplan.solvers.large.darp import FOUR, Launch, darp_regions, fan_out, mega_layout, stay
 from sarplan.solvers.large.graph import arc_table, grid_nbrs, has_arc, step_between, steps_between, symmetric_arcs
 from sarplan.solvers.large.polish import polish
-from sarplan.solvers.timeline import RawLeg, leading_wait
-from sarplan.types import ArcCosts, Problem
+from sarplan.solvers.timeline import RawLeg, assemble_plan, leading_wait
+from sarplan.types import ArcCosts, Problem, SolveInfo, Status
 
 RETUNE_ROUNDS = 4  # partitions per DARP candidate, each share scaled by the last walks' cells per step
 # the retuning stops after this many rounds in a row without a shorter longest walk (on the obstacle
@@ -831,13 +831,16 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
 
 
 def _trimmed(problem: Problem, best, finders) -> tuple[tuple[int, float], np.ndarray, list[list[RawLeg]]]:
-    """((cells short of ERR, longest route in steps), owner, raw legs) of a ``_rounds`` result, polished
-    and cut where the batteries run out (``battery_trim``)."""
+    """((cells short of ERR, mission steps of the assembled plan), owner, raw legs) of a ``_rounds``
+    result, polished and cut where the batteries run out (``battery_trim``). The kinds are compared
+    on the plan the solver will assemble: its timeline ends at ERR, which the longest raw route
+    does not tell (an opening's walks 52 steps long gave a 48-step plan where another kind's 50
+    gave 50: tests/test_corner_starts.py)."""
     _, owner, raw = _polished(problem, best, finders)
     raw = battery_trim(problem, raw, finders)
     seen = {d for legs in raw for _, d, _ in legs} | set(np.flatnonzero(problem.explored_at_start).tolist())
-    steps = max((sum(leg[2] for leg in legs) for legs in raw), default=0)
-    return (max(0, problem.required_cells - len(seen)), steps), owner, raw
+    plan = assemble_plan(problem, raw, SolveInfo(Status.FEASIBLE, "large:partition+walks", 0, 0.0))
+    return (max(0, problem.required_cells - len(seen)), plan.mission_epochs), owner, raw
 
 
 def _polished(problem: Problem, best, finders) -> tuple[float, np.ndarray, list[list[RawLeg]]]:
