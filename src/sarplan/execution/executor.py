@@ -388,7 +388,11 @@ class Executor:
                 if r.swap_end_s >= 0 and self._resting(r, dt):
                     return
         self._pose(r, dt)
-        grade, cross = self._move(r, dt) if r.leg is not None and r.leg.src != r.leg.dst else (0.0, 0.0)
+        if r.leg is not None and r.leg.src != r.leg.dst:
+            grade, cross, share = self._move(r, dt)
+        else:  # standing at its cell (held: sensing, a pose, a wait): it has stopped, no motion power
+            grade, cross, share = 0.0, 0.0, 0.0
+            r.v = 0.0
         p = r.model.power_factor * r.drain
         prof = r.model.profile.power_W
         sensing = r.sensing >= 0 and (r.leg is None or r.leg.src == r.leg.dst or self._in_window(r))
@@ -398,7 +402,7 @@ class Executor:
         tx = prof.transmission * float(self.tx[here]) * p * (r.sense_scale if sensing else 1.0) if uploading else 0.0
         sense = prof.sensing * p * r.sense_scale if sensing else 0.0
         idle = self._idle_W(r) * p
-        motion = r.model.motion_W(grade, r.v, cross) * r.drain
+        motion = r.model.motion_W(grade, r.v, cross) * r.drain * share
         total = rx + tx + sense + idle + motion
         if self.record:
             self._rows.append((self.t, r.rid, r.x, r.y, r.v, r.cell, self._state_name(r), rx, tx, sense, idle, motion,
@@ -533,20 +537,28 @@ class Executor:
         """Moving into a cell it explores: sensors on for the last ``sense_s`` of the move at cruise speed."""
         return (r.length_m - r.along_m) / max(r.v_cmd, EPS) <= r.sense_left_s + EPS
 
-    def _move(self, r: Robot, dt: float) -> tuple[float, float]:
-        """Advance along the leg; returns the grade and the side slope (rad) under the robot."""
+    def _move(self, r: Robot, dt: float) -> tuple[float, float, float]:
+        """Advance along the leg; returns the grade and the side slope (rad) under the robot and the
+        share of ``dt`` it moved (less than 1 in the tick it arrives: it is charged for that share).
+
+        Behind schedule it runs faster (``CATCH_UP_LIMIT``), but never to arrive before the sensing
+        of its destination ends (it could not leave before then: it would stand at the centre), and
+        never faster than planned where that costs more per metre (``RobotModel.thrifty``)."""
         leg = r.leg
         grade, cross = (0.0, 0.0) if self._level else self._slope(r)
         left = r.length_m - r.along_m
         due = leg.depart_s + leg.planned_s - self.t  # time left to arrive as planned
+        if r.sensing == leg.dst:
+            due = max(due, r.sense_left_s)
         v_want = min(max(r.v_cmd, left / due) if due > EPS else math.inf, M.CATCH_UP_LIMIT * r.v_cmd)
-        v_max = r.model.speed_limit(grade, v_want, cross)
+        v_max = r.model.thrifty(grade, r.model.speed_limit(grade, v_want, cross), r.v_cmd, cross)
         nxt = r.tasks[0] if r.tasks else None
         arrive = self.t + left / max(r.v, r.v_cmd)
         goes_on = nxt is not None and nxt.src != nxt.dst and nxt.depart_s <= arrive + r.v_cmd / M.ACCEL_MPS2 + EPS
         if not goes_on:
             v_max = min(v_max, math.sqrt(2 * M.ACCEL_MPS2 * max(left, 0.0)))
         r.v = max(min(v_max, r.v + M.ACCEL_MPS2 * dt), r.v - M.ACCEL_MPS2 * dt, M.MIN_CREEP_MPS)
+        share = min(1.0, max(left, 0.0) / (r.v * dt))
         r.along_m += r.v * dt
         if r.along_m >= r.length_m - EPS:
             r.x, r.y = (float(c) for c in self.centres[leg.dst])
@@ -557,7 +569,7 @@ class Executor:
         else:
             sx, sy = self.centres[leg.src]
             r.x, r.y = float(sx + r.ux * r.along_m), float(sy + r.uy * r.along_m)
-        return grade, cross
+        return grade, cross, share
 
     def _slope(self, r: Robot) -> tuple[float, float]:
         """Grade (rad) under the robot, the DEM's rise over ``GRADE_LOOKAHEAD_M`` ahead along its

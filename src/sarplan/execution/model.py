@@ -61,6 +61,7 @@ def pose_of(profile: RobotProfile) -> Pose | None:
     return Pose(c["idle_up"], c["idle_down"], c["flexing_down"], c["flexing_up"], float(profile.pose_transition_s))
 
 
+THRIFT_TOLERANCE_J_PER_M = 1e-9  # rounding: a speed costing this much more per metre still counts as no more
 MEMO_ENTRIES = 4096  # (grade, speed) results a robot model keeps (cruising repeats the same arguments)
 
 
@@ -101,6 +102,22 @@ class RobotModel:
         if grade_rad >= 0:
             return float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd, np.array([cross_rad]))[0])
         return min(v_cmd * (1.0 + DOWNHILL_GAIN * np.sin(-grade_rad)), DOWNHILL_SPEED_LIMIT * v_cmd)
+
+    def thrifty(self, grade_rad: float, v: float, v_cmd: float, cross_rad: float = 0.0) -> float:
+        """``v``, or the planned speed on this grade (``speed_on_grade`` of ``v_cmd``, what the
+        planner's energy assumes) where running at ``v`` would cost more per metre than it: a robot
+        goes faster than planned (catching up, downhill) only where that spends no more than
+        planned. Wheeled motion costs the same per metre at any speed (always ``v``); the GO1's
+        table makes 0.7 -> 0.875 m/s cost 8 % more per metre (the planned speed) and 1.0 -> 1.11
+        m/s 5 % less (``v``)."""
+        return self._remember(("T", grade_rad, v, v_cmd, cross_rad), lambda: self._thrifty(grade_rad, v, v_cmd, cross_rad))
+
+    def _thrifty(self, grade_rad: float, v: float, v_cmd: float, cross_rad: float) -> float:
+        planned = float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd, np.array([cross_rad]))[0])
+        if v <= planned:
+            return v
+        per_metre = lambda s: self.motion_W(grade_rad, s, cross_rad) / s  # noqa: E731
+        return v if per_metre(v) <= per_metre(planned) + THRIFT_TOLERANCE_J_PER_M else planned
 
     def motion_W(self, grade_rad: float, v: float, cross_rad: float = 0.0) -> float:
         """Motion power at speed ``v`` on ``grade_rad`` across a side slope of ``cross_rad`` (no

@@ -241,12 +241,18 @@ class RobotProfile(_Strict):
         return np.where(over, np.clip(capped, L.MIN_SPEED_MPS, v), v)  # never 0: travel times stay finite
 
     def _speed_factor(self, speed_mps) -> np.ndarray | float:
-        """Walking power at ``speed_mps`` relative to the slope table's speed (1 if no table)."""
+        """Walking power at ``speed_mps`` relative to the slope table's speed (1 if no table).
+
+        Below the table's slowest speed the power falls linearly to 0 at rest, the same line
+        ``speed_on_grade`` inverts (holding the slowest row's power down to rest would make a
+        robot speeding up from rest pay that power at a creep: far more per metre than at speed)."""
         m = self.motion
         assert isinstance(m, SlopeRegression)
         if m.speed_table_mps_W is None:
             return np.ones_like(np.asarray(speed_mps, dtype=float))
         table = np.asarray(sorted(m.speed_table_mps_W), dtype=float)
+        if table[0, 0] > 0:
+            table = np.vstack([[0.0, 0.0], table])
         at = np.interp(speed_mps, table[:, 0], table[:, 1])
         ref = np.interp(m.table_speed_mps, table[:, 0], table[:, 1])
         return at / ref
