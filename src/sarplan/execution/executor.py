@@ -93,6 +93,7 @@ class Robot:
     link_down_until: float = -1.0
     link_was_down: bool = False
     sense_scale: float = 1.0  # sensing power factor of a sense-in-place shorter than the sensing time
+    sense_from_start: bool = False  # a late move's sensing, fitted to the time left (sensors on from its start)
     back_online_s: float = -1.0  # when it came back (robot_online), -1: never lost and back
     cells_after_online: int = 0  # cells whose data it delivered after coming back
     off_s: float = math.inf  # the plan's power-down time (off_epoch): once done, it pays nothing
@@ -398,9 +399,11 @@ class Executor:
         sensing = r.sensing >= 0 and (r.leg is None or r.leg.src == r.leg.dst or self._in_window(r))
         uploading = (sensing or r.upload_left_s > 0) and self.link_up(r)
         here = r.sensing if r.sensing >= 0 else r.cell
+        # the tick its sensing ends is charged for the share of it still sensed (as a move's arrival tick)
+        s_share = r.sense_scale * min(1.0, max(r.sense_left_s, 0.0) / dt) if sensing else 1.0
         rx = prof.reception * p
-        tx = prof.transmission * float(self.tx[here]) * p * (r.sense_scale if sensing else 1.0) if uploading else 0.0
-        sense = prof.sensing * p * r.sense_scale if sensing else 0.0
+        tx = prof.transmission * float(self.tx[here]) * p * s_share if uploading else 0.0
+        sense = prof.sensing * p * s_share if sensing else 0.0
         idle = self._idle_W(r) * p
         motion = r.model.motion_W(grade, r.v, cross) * r.drain * share
         total = rx + tx + sense + idle + motion
@@ -493,7 +496,7 @@ class Executor:
         r.leg = task
         target = task.dst
         fresh, edge = self._explores(target)
-        r.sense_scale = 1.0
+        r.sense_scale, r.sense_from_start = 1.0, False
         senses = fresh or bool(edge)  # the robot senses on this arrival
         if senses:
             cells = ((target,) if fresh else ()) + edge
@@ -507,6 +510,8 @@ class Executor:
                 r.sense_scale, r.sense_left_s = r.sense_left_s / task.planned_s, task.planned_s
             r.leg = None if not senses else task
             return
+        if senses:
+            self._fit_sensing(r, task)
         delta = self.centres[task.dst] - self.centres[task.src]
         r.length_m = float(np.hypot(*delta))
         r.ux, r.uy = (float(c) for c in delta / max(r.length_m, EPS))
@@ -534,8 +539,23 @@ class Executor:
         return float(self.problem.costs[r.key].explore_J[cell] / (p.sensing + p.transmission * self.tx[cell]))
 
     def _in_window(self, r: Robot) -> bool:
-        """Moving into a cell it explores: sensors on for the last ``sense_s`` of the move at cruise speed."""
-        return (r.length_m - r.along_m) / max(r.v_cmd, EPS) <= r.sense_left_s + EPS
+        """Moving into a cell it explores: sensors on for the last ``sense_s`` of the move at cruise speed
+        (from the start of a late move whose sensing was fitted to the time left, ``_fit_sensing``)."""
+        return r.sense_from_start or (r.length_m - r.along_m) / max(r.v_cmd, EPS) <= r.sense_left_s + EPS
+
+    def _fit_sensing(self, r: Robot, task: Task) -> None:
+        """A move that departs late (a ramp from rest: an epoch-timed plan leaves no slack for it) with
+        less time left to its planned arrival than its sensing takes senses from its start, in the time
+        left (at least the move at ``CATCH_UP_LIMIT``), with the planned sensing energy: the sensors'
+        power scaled to fit, as a sense-in-place shorter than its sensing time. Otherwise a chain of
+        exploring moves would stay as late as its first ramp (each cell's sensing holding the robot)."""
+        left = task.depart_s + task.planned_s - self.t
+        if left >= r.sense_left_s - EPS:
+            return
+        length = float(np.hypot(*(self.centres[task.dst] - self.centres[task.src])))
+        fit = max(left, length / (M.CATCH_UP_LIMIT * r.model.speed_mps), self.dt)
+        if fit < r.sense_left_s:
+            r.sense_scale, r.sense_left_s, r.sense_from_start = r.sense_left_s / fit, fit, True
 
     def _move(self, r: Robot, dt: float) -> tuple[float, float, float]:
         """Advance along the leg; returns the grade and the side slope (rad) under the robot and the

@@ -105,18 +105,21 @@ class RobotModel:
 
     def thrifty(self, grade_rad: float, v: float, v_cmd: float, cross_rad: float = 0.0) -> float:
         """``v``, or the planned speed on this grade (``speed_on_grade`` of ``v_cmd``, what the
-        planner's energy assumes) where running at ``v`` would cost more per metre than it: a robot
-        goes faster than planned (catching up, downhill) only where that spends no more than
-        planned. Wheeled motion costs the same per metre at any speed (always ``v``); the GO1's
-        table makes 0.7 -> 0.875 m/s cost 8 % more per metre (the planned speed) and 1.0 -> 1.11
-        m/s 5 % less (``v``)."""
+        planner's energy assumes) where running at ``v`` would cost more per metre than it, counting
+        the power the robot pays every second anyway (reception and idle): a robot goes faster than
+        planned (catching up, downhill) only where that spends no more per metre than planned, so
+        that it reaches its next wait or swap on time with no more spent than the plan. Wheeled
+        motion costs the same per metre at any speed (always ``v``); so does the GO1 between 0.7 and
+        1.25 m/s once its 96 W of reception and idle are counted."""
         return self._remember(("T", grade_rad, v, v_cmd, cross_rad), lambda: self._thrifty(grade_rad, v, v_cmd, cross_rad))
 
     def _thrifty(self, grade_rad: float, v: float, v_cmd: float, cross_rad: float) -> float:
         planned = float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd, np.array([cross_rad]))[0])
         if v <= planned:
             return v
-        per_metre = lambda s: self.motion_W(grade_rad, s, cross_rad) / s  # noqa: E731
+        p = self.profile.power_W
+        base_W = (p.reception + p.idle) * self.power_factor
+        per_metre = lambda s: (self.motion_W(grade_rad, s, cross_rad) + base_W) / s  # noqa: E731
         return v if per_metre(v) <= per_metre(planned) + THRIFT_TOLERANCE_J_PER_M else planned
 
     def motion_W(self, grade_rad: float, v: float, cross_rad: float = 0.0) -> float:
