@@ -14,7 +14,8 @@ import yaml
 
 from sarplan.execution import Executor
 from sarplan.execution.batch import SimJob, load_inputs
-from sarplan.execution.model import ACCEL_MPS2
+from sarplan.execution.model import ACCEL_MPS2, RobotModel
+from sarplan.profiles import load_profile
 
 from conftest import EXAMPLES, plan_file
 
@@ -101,3 +102,54 @@ def _check(problem, plan, summary, ex) -> None:
 def test_a_feasible_plan_flies_as_planned_when_nothing_goes_wrong(case, tmp_path):
     name, changes = CASES[case]
     _check(*_fly_nominal(_mission_file(name, changes, tmp_path), tmp_path))
+
+
+BUNDLED = ("wheeled", "wheeled-calibrated", "quadruped")
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_a_robot_goes_faster_than_planned_only_where_it_costs_no_more_per_metre(name):
+    profile = load_profile(name)
+    p = profile.power_W
+    for v_cmd in (0.4, 0.7, 1.0):
+        model = RobotModel(profile, v_cmd)
+        for grade in np.radians([-10.0, -3.0, 0.0, 3.0, 10.0]):
+            planned = float(profile.speed_on_grade(np.array([grade]), v_cmd)[0])
+            per_metre = lambda s: (model.motion_W(grade, s) + p.reception + p.idle) / s  # noqa: E731
+            for v in (planned, 1.1 * planned, 1.25 * planned):
+                got = model.thrifty(grade, v, v_cmd)
+                assert got in (v, planned)
+                assert per_metre(got) <= per_metre(planned) + 1e-9
+
+
+def test_a_faster_gait_that_costs_more_per_metre_is_not_taken():
+    go1 = load_profile("quadruped")
+    steep = go1.model_copy(update={"motion": go1.motion.model_copy(
+        update={"speed_table_mps_W": [(0.5, 53.26), (1.0, 142.95), (2.0, 900.0)]})})
+    model = RobotModel(steep, 1.0)
+    assert model.thrifty(0.0, 1.25, 1.0) == 1.0
+    assert RobotModel(go1, 1.0).thrifty(0.0, 1.25, 1.0) == 1.25  # the GO1's own table: cheaper per metre
+
+
+def test_walking_power_falls_to_zero_at_rest_below_the_speed_table():
+    go1 = load_profile("quadruped")
+    slowest = min(v for v, _ in go1.motion.speed_table_mps_W)
+    v = np.array([0.05, 0.2, slowest])
+    per_metre = go1.motion_power_W(np.zeros(3), v) / v
+    assert np.allclose(per_metre, per_metre[-1])  # speeding up from rest costs no more per metre
+    assert float(go1.motion_power_W(np.zeros(1), np.array([1e-6]))[0]) < 1e-3
+
+
+def test_a_robot_standing_at_its_cell_pays_no_motion_power():
+    from conftest import make_problem
+    from sarplan.solvers import SolverOptions, solve
+
+    mission, problem = make_problem(3, conventions={"moves": "physical", "start_explored": False})
+    plan = solve(problem, SolverOptions(work_limit=2000, energy_tiebreak=False)).plan
+    ex = Executor(problem, plan, mission, {}, 0)
+    r = ex.robots[0]
+    r.tasks.clear()
+    r.v = 1.0  # as a robot that arrived rolling on and is held at the centre
+    ex.advance(ex.dt)
+    mine = [p for p, who in zip(ex.trace["P_motion_W"], ex.trace["robot"]) if who == r.rid]
+    assert mine == [0.0] and r.v == 0.0
