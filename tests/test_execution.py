@@ -97,9 +97,11 @@ def test_lost_robot_cells_are_reassigned_or_reported_and_err_met_when_the_bound_
 
 
 def test_err_out_of_reach_is_said_at_once_with_the_bound():
-    _, problem, plan, ex = _fly(k=3, events=[{"time_s": 25, "kind": "robot_lost", "robot": "wheeled-2"}])
+    # at 15 s: with the robots on schedule (no longer late from their first ramp), two of them can
+    # still meet ERR by TRT from 20 s on
+    _, problem, plan, ex = _fly(k=3, events=[{"time_s": 15, "kind": "robot_lost", "robot": "wheeled-2"}])
     rp = ex.replans[0]
-    assert rp["time_s"] == 25.0 and "can no longer be met within TRT" in rp["message"]
+    assert rp["time_s"] == 15.0 and "can no longer be met within TRT" in rp["message"]
     assert rp["bound_s"] > problem.trt_epochs * problem.epoch_s or rp.get("best_effort")
 
 

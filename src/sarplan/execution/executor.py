@@ -397,12 +397,13 @@ class Executor:
         p = r.model.power_factor * r.drain
         prof = r.model.profile.power_W
         sensing = r.sensing >= 0 and (r.leg is None or r.leg.src == r.leg.dst or self._in_window(r))
-        uploading = (sensing or r.upload_left_s > 0) and self.link_up(r)
+        link = self.link_up(r)
+        uploading = r.upload_left_s > 0 and link  # held data goes up alongside any streaming
         here = r.sensing if r.sensing >= 0 else r.cell
         # the tick its sensing ends is charged for the share of it still sensed (as a move's arrival tick)
-        s_share = r.sense_scale * min(1.0, max(r.sense_left_s, 0.0) / dt) if sensing else 1.0
+        s_share = r.sense_scale * min(1.0, max(r.sense_left_s, 0.0) / dt) if sensing else 0.0
         rx = prof.reception * p
-        tx = prof.transmission * float(self.tx[here]) * p * s_share if uploading else 0.0
+        tx = prof.transmission * p * (float(self.tx[here]) * s_share * link + float(self.tx[r.cell]) * uploading)
         sense = prof.sensing * p * s_share if sensing else 0.0
         idle = self._idle_W(r) * p
         motion = r.model.motion_W(grade, r.v, cross) * r.drain * share
@@ -411,12 +412,12 @@ class Executor:
             self._rows.append((self.t, r.rid, r.x, r.y, r.v, r.cell, self._state_name(r), rx, tx, sense, idle, motion,
                                total, r.battery_J))
         r.battery_J -= total * dt
+        if uploading:
+            self._upload(r, dt)
         if sensing:
-            if not self.link_up(r):
+            if not link:
                 r.offline_s += dt
             self._sense(r, dt)
-        elif r.upload_left_s > 0 and self.link_up(r):
-            self._upload(r, dt)
         if r.battery_J <= 0.0:
             r.battery_J = max(r.battery_J, 0.0)
             self.events.append({"time_s": self.t + dt, "kind": "battery_depleted", "robot": r.rid, "cell": None})
