@@ -4,7 +4,8 @@ Every tuning figure of execution is named here, with where it comes from. Motion
 the speed on the ground under the robot is the commanded speed, less uphill where the
 profile's motor power cannot carry it (``RobotProfile.speed_on_grade``, the planner's own
 rule), more downhill up to ``DOWNHILL_SPEED_LIMIT`` times the commanded speed (the paper's
-wheeled robot passes its 0.4 m/s when descending); it changes at most ``ACCEL_MPS2``.
+wheeled robot passes its 0.4 m/s when descending), but faster than planned only where that costs
+no more per metre (``RobotModel.thrifty``); it changes at most ``ACCEL_MPS2``.
 Power: reception always, idle always (a legged robot lying down pays ``idle_down``
 instead, and ``flexing_*`` while changing pose), motion power of the profile's model at the
 actual speed and grade, sensing and transmission only while a cell not yet explored is
