@@ -93,6 +93,7 @@ class Robot:
     link_down_until: float = -1.0
     link_was_down: bool = False
     sense_scale: float = 1.0  # sensing power factor of a sense-in-place shorter than the sensing time
+    sense_from_start: bool = False  # a late move's sensing, fitted to the time left (sensors on from its start)
     back_online_s: float = -1.0  # when it came back (robot_online), -1: never lost and back
     cells_after_online: int = 0  # cells whose data it delivered after coming back
     off_s: float = math.inf  # the plan's power-down time (off_epoch): once done, it pays nothing
@@ -388,28 +389,35 @@ class Executor:
                 if r.swap_end_s >= 0 and self._resting(r, dt):
                     return
         self._pose(r, dt)
-        grade, cross = self._move(r, dt) if r.leg is not None and r.leg.src != r.leg.dst else (0.0, 0.0)
+        if r.leg is not None and r.leg.src != r.leg.dst:
+            grade, cross, share = self._move(r, dt)
+        else:  # standing at its cell (held: sensing, a pose, a wait): it has stopped, no motion power
+            grade, cross, share = 0.0, 0.0, 0.0
+            r.v = 0.0
         p = r.model.power_factor * r.drain
         prof = r.model.profile.power_W
         sensing = r.sensing >= 0 and (r.leg is None or r.leg.src == r.leg.dst or self._in_window(r))
-        uploading = (sensing or r.upload_left_s > 0) and self.link_up(r)
+        link = self.link_up(r)
+        uploading = r.upload_left_s > 0 and link  # held data goes up alongside any streaming
         here = r.sensing if r.sensing >= 0 else r.cell
+        # the tick its sensing ends is charged for the share of it still sensed (as a move's arrival tick)
+        s_share = r.sense_scale * min(1.0, max(r.sense_left_s, 0.0) / dt) if sensing else 0.0
         rx = prof.reception * p
-        tx = prof.transmission * float(self.tx[here]) * p * (r.sense_scale if sensing else 1.0) if uploading else 0.0
-        sense = prof.sensing * p * r.sense_scale if sensing else 0.0
+        tx = prof.transmission * p * (float(self.tx[here]) * s_share * link + float(self.tx[r.cell]) * uploading)
+        sense = prof.sensing * p * s_share if sensing else 0.0
         idle = self._idle_W(r) * p
-        motion = r.model.motion_W(grade, r.v, cross) * r.drain
+        motion = r.model.motion_W(grade, r.v, cross) * r.drain * share
         total = rx + tx + sense + idle + motion
         if self.record:
             self._rows.append((self.t, r.rid, r.x, r.y, r.v, r.cell, self._state_name(r), rx, tx, sense, idle, motion,
                                total, r.battery_J))
         r.battery_J -= total * dt
+        if uploading:
+            self._upload(r, dt)
         if sensing:
-            if not self.link_up(r):
+            if not link:
                 r.offline_s += dt
             self._sense(r, dt)
-        elif r.upload_left_s > 0 and self.link_up(r):
-            self._upload(r, dt)
         if r.battery_J <= 0.0:
             r.battery_J = max(r.battery_J, 0.0)
             self.events.append({"time_s": self.t + dt, "kind": "battery_depleted", "robot": r.rid, "cell": None})
@@ -489,7 +497,7 @@ class Executor:
         r.leg = task
         target = task.dst
         fresh, edge = self._explores(target)
-        r.sense_scale = 1.0
+        r.sense_scale, r.sense_from_start = 1.0, False
         senses = fresh or bool(edge)  # the robot senses on this arrival
         if senses:
             cells = ((target,) if fresh else ()) + edge
@@ -503,6 +511,8 @@ class Executor:
                 r.sense_scale, r.sense_left_s = r.sense_left_s / task.planned_s, task.planned_s
             r.leg = None if not senses else task
             return
+        if senses:
+            self._fit_sensing(r, task)
         delta = self.centres[task.dst] - self.centres[task.src]
         r.length_m = float(np.hypot(*delta))
         r.ux, r.uy = (float(c) for c in delta / max(r.length_m, EPS))
@@ -530,23 +540,46 @@ class Executor:
         return float(self.problem.costs[r.key].explore_J[cell] / (p.sensing + p.transmission * self.tx[cell]))
 
     def _in_window(self, r: Robot) -> bool:
-        """Moving into a cell it explores: sensors on for the last ``sense_s`` of the move at cruise speed."""
-        return (r.length_m - r.along_m) / max(r.v_cmd, EPS) <= r.sense_left_s + EPS
+        """Moving into a cell it explores: sensors on for the last ``sense_s`` of the move at cruise speed
+        (from the start of a late move whose sensing was fitted to the time left, ``_fit_sensing``)."""
+        return r.sense_from_start or (r.length_m - r.along_m) / max(r.v_cmd, EPS) <= r.sense_left_s + EPS
 
-    def _move(self, r: Robot, dt: float) -> tuple[float, float]:
-        """Advance along the leg; returns the grade and the side slope (rad) under the robot."""
+    def _fit_sensing(self, r: Robot, task: Task) -> None:
+        """A move that departs late (a ramp from rest: an epoch-timed plan leaves no slack for it) with
+        less time left to its planned arrival than its sensing takes senses from its start, in the time
+        left (at least the move at ``CATCH_UP_LIMIT``), with the planned sensing energy: the sensors'
+        power scaled to fit, as a sense-in-place shorter than its sensing time. Otherwise a chain of
+        exploring moves would stay as late as its first ramp (each cell's sensing holding the robot)."""
+        left = task.depart_s + task.planned_s - self.t
+        if left >= r.sense_left_s - EPS:
+            return
+        length = float(np.hypot(*(self.centres[task.dst] - self.centres[task.src])))
+        fit = max(left, length / (M.CATCH_UP_LIMIT * r.model.speed_mps), self.dt)
+        if fit < r.sense_left_s:
+            r.sense_scale, r.sense_left_s, r.sense_from_start = r.sense_left_s / fit, fit, True
+
+    def _move(self, r: Robot, dt: float) -> tuple[float, float, float]:
+        """Advance along the leg; returns the grade and the side slope (rad) under the robot and the
+        share of ``dt`` it moved (less than 1 in the tick it arrives: it is charged for that share).
+
+        Behind schedule it runs faster (``CATCH_UP_LIMIT``), but never to arrive before the sensing
+        of its destination ends (it could not leave before then: it would stand at the centre), and
+        never faster than planned where that costs more per metre (``RobotModel.thrifty``)."""
         leg = r.leg
         grade, cross = (0.0, 0.0) if self._level else self._slope(r)
         left = r.length_m - r.along_m
         due = leg.depart_s + leg.planned_s - self.t  # time left to arrive as planned
+        if r.sensing == leg.dst:
+            due = max(due, r.sense_left_s)
         v_want = min(max(r.v_cmd, left / due) if due > EPS else math.inf, M.CATCH_UP_LIMIT * r.v_cmd)
-        v_max = r.model.speed_limit(grade, v_want, cross)
+        v_max = r.model.thrifty(grade, r.model.speed_limit(grade, v_want, cross), r.v_cmd, cross)
         nxt = r.tasks[0] if r.tasks else None
         arrive = self.t + left / max(r.v, r.v_cmd)
         goes_on = nxt is not None and nxt.src != nxt.dst and nxt.depart_s <= arrive + r.v_cmd / M.ACCEL_MPS2 + EPS
         if not goes_on:
             v_max = min(v_max, math.sqrt(2 * M.ACCEL_MPS2 * max(left, 0.0)))
         r.v = max(min(v_max, r.v + M.ACCEL_MPS2 * dt), r.v - M.ACCEL_MPS2 * dt, M.MIN_CREEP_MPS)
+        share = min(1.0, max(left, 0.0) / (r.v * dt))
         r.along_m += r.v * dt
         if r.along_m >= r.length_m - EPS:
             r.x, r.y = (float(c) for c in self.centres[leg.dst])
@@ -557,7 +590,7 @@ class Executor:
         else:
             sx, sy = self.centres[leg.src]
             r.x, r.y = float(sx + r.ux * r.along_m), float(sy + r.uy * r.along_m)
-        return grade, cross
+        return grade, cross, share
 
     def _slope(self, r: Robot) -> tuple[float, float]:
         """Grade (rad) under the robot, the DEM's rise over ``GRADE_LOOKAHEAD_M`` ahead along its

@@ -4,7 +4,8 @@ Every tuning figure of execution is named here, with where it comes from. Motion
 the speed on the ground under the robot is the commanded speed, less uphill where the
 profile's motor power cannot carry it (``RobotProfile.speed_on_grade``, the planner's own
 rule), more downhill up to ``DOWNHILL_SPEED_LIMIT`` times the commanded speed (the paper's
-wheeled robot passes its 0.4 m/s when descending); it changes at most ``ACCEL_MPS2``.
+wheeled robot passes its 0.4 m/s when descending), but faster than planned only where that costs
+no more per metre (``RobotModel.thrifty``); it changes at most ``ACCEL_MPS2``.
 Power: reception always, idle always (a legged robot lying down pays ``idle_down``
 instead, and ``flexing_*`` while changing pose), motion power of the profile's model at the
 actual speed and grade, sensing and transmission only while a cell not yet explored is
@@ -61,6 +62,7 @@ def pose_of(profile: RobotProfile) -> Pose | None:
     return Pose(c["idle_up"], c["idle_down"], c["flexing_down"], c["flexing_up"], float(profile.pose_transition_s))
 
 
+THRIFT_TOLERANCE_J_PER_M = 1e-9  # rounding: a speed costing this much more per metre still counts as no more
 MEMO_ENTRIES = 4096  # (grade, speed) results a robot model keeps (cruising repeats the same arguments)
 
 
@@ -101,6 +103,25 @@ class RobotModel:
         if grade_rad >= 0:
             return float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd, np.array([cross_rad]))[0])
         return min(v_cmd * (1.0 + DOWNHILL_GAIN * np.sin(-grade_rad)), DOWNHILL_SPEED_LIMIT * v_cmd)
+
+    def thrifty(self, grade_rad: float, v: float, v_cmd: float, cross_rad: float = 0.0) -> float:
+        """``v``, or the planned speed on this grade (``speed_on_grade`` of ``v_cmd``, what the
+        planner's energy assumes) where running at ``v`` would cost more per metre than it, counting
+        the power the robot pays every second anyway (reception and idle): a robot goes faster than
+        planned (catching up, downhill) only where that spends no more per metre than planned, so
+        that it reaches its next wait or swap on time with no more spent than the plan. Wheeled
+        motion costs the same per metre at any speed (always ``v``); so does the GO1 between 0.7 and
+        1.25 m/s once its 96 W of reception and idle are counted."""
+        return self._remember(("T", grade_rad, v, v_cmd, cross_rad), lambda: self._thrifty(grade_rad, v, v_cmd, cross_rad))
+
+    def _thrifty(self, grade_rad: float, v: float, v_cmd: float, cross_rad: float) -> float:
+        planned = float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd, np.array([cross_rad]))[0])
+        if v <= planned:
+            return v
+        p = self.profile.power_W
+        base_W = (p.reception + p.idle) * self.power_factor
+        per_metre = lambda s: (self.motion_W(grade_rad, s, cross_rad) + base_W) / s  # noqa: E731
+        return v if per_metre(v) <= per_metre(planned) + THRIFT_TOLERANCE_J_PER_M else planned
 
     def motion_W(self, grade_rad: float, v: float, cross_rad: float = 0.0) -> float:
         """Motion power at speed ``v`` on ``grade_rad`` across a side slope of ``cross_rad`` (no
