@@ -824,10 +824,11 @@ def darp_stc_routes(problem: Problem, epochs_from: list[np.ndarray], target: np.
             best = opened
         finer = _rounds(problem, epochs_from, target, capacity, np.random.default_rng(seed + 2), finders,
                         ["ring", None], rounds, patience=SHARED_ROUND_PATIENCE)
-        kinds = [best, finer]
-    else:
-        kinds = [_rounds(problem, epochs_from, target, capacity, np.random.default_rng(seed), finders, [None], rounds)]
-    return min((_trimmed(problem, k, finders) for k in kinds), key=lambda t: t[0])[1:]
+        return min((_trimmed(problem, k, finders) for k in (best, finer)), key=lambda t: t[0])[1:]
+    # one kind of walk: nothing to compare, so no plan is assembled here (the caller assembles it)
+    best = _rounds(problem, epochs_from, target, capacity, np.random.default_rng(seed), finders, [None], rounds)
+    _, owner, raw = _polished(problem, best, finders)
+    return owner, battery_trim(problem, raw, finders)
 
 
 def _trimmed(problem: Problem, best, finders) -> tuple[tuple[int, float], np.ndarray, list[list[RawLeg]]]:
