@@ -69,9 +69,10 @@ def _box_cycles(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, start
                 rng) -> tuple[np.ndarray, np.ndarray]:
     """``region_cycles`` on a grid of ``rows`` x ``cols`` cells (the region's bounding box)."""
     n = rows * cols
-    mask = _peel(rows, cols, mask, table, start)
+    arcs = _edges(rows, cols, mask, table)  # the arcs never change, only the mask: looked up once
+    mask = _peel(rows, cols, mask, arcs, start)
     for _ in range(FACTOR_TRIES):
-        right, down = _edges(rows, cols, mask, table)
+        right, down = _within(cols, mask, arcs)
         nb = _two_factor(rows, cols, mask, right, down, start, rng)
         _close_paths(nb, cols, right, down, start)
         parent, cycle = _components(nb, n)
@@ -119,12 +120,13 @@ def _left_off(rows: int, cols: int, mask: np.ndarray, short: np.ndarray, start: 
     return short
 
 
-def _peel(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, start: int | None) -> np.ndarray:
+def _peel(rows: int, cols: int, mask: np.ndarray, arcs: tuple[np.ndarray, np.ndarray], start: int | None) -> np.ndarray:
     """``mask`` without its dead ends: cells with fewer than two usable edges, again and again
-    (no cycle passes them; the weaver walks them, the walk's end in one of them)."""
+    (no cycle passes them; the weaver walks them, the walk's end in one of them). ``arcs``: the
+    ``_edges`` of a mask holding ``mask``."""
     mask = mask.copy()
     for _ in range(rows * cols):
-        right, down = _edges(rows, cols, mask, table)
+        right, down = _within(cols, mask, arcs)
         deg = right.astype(np.int64) + down
         deg[1:] += right[:-1]
         deg[cols:] += down[:-cols]
@@ -149,6 +151,13 @@ def _edges(rows: int, cols: int, mask: np.ndarray, table: np.ndarray) -> tuple[n
         ok[ok] = has_arc(table, cols, a, a + step) & has_arc(table, cols, a + step, a)
         out.append(ok)
     return out[0], out[1]
+
+
+def _within(cols: int, mask: np.ndarray, arcs: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``_edges`` of ``mask`` from ``arcs``, the ``_edges`` of a mask holding it (no edge there leaves
+    the grid's last column or row, so the wrap-around of ``np.roll`` is never used)."""
+    right0, down0 = arcs
+    return right0 & mask & np.roll(mask, -1), down0 & mask & np.roll(mask, -cols)
 
 
 def _two_factor(rows: int, cols: int, mask: np.ndarray, right: np.ndarray, down: np.ndarray, start: int | None,
