@@ -76,7 +76,7 @@ def _box_cycles(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, start
         nb = _two_factor(rows, cols, mask, right, down, start, rng)
         _close_paths(nb, cols, right, down, start)
         parent, cycle = _components(nb, n)
-        home = _find(parent, start) if start is not None else -1
+        home = int(parent[start]) if start is not None else -1  # every cell points at its root
         short = mask & ((nb >= 0).sum(axis=1) < 2) & (parent != home)
         if not short.any():
             break
@@ -289,15 +289,6 @@ def _components(nb: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     cycle = np.zeros(n, dtype=bool)
     cycle[first] = ~short
     return parent, cycle
-
-
-def _find(parent: np.ndarray, c: int) -> int:
-    root = c
-    while parent[root] != root:
-        root = int(parent[root])
-    while parent[c] != root:
-        parent[c], c = root, int(parent[c])
-    return root
 
 
 def _merge(rows: int, cols: int, nb: np.ndarray, parent: np.ndarray, cycle: np.ndarray, right: np.ndarray,
