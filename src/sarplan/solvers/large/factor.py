@@ -97,11 +97,6 @@ def _box_cycles(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, start
     return nb, comp
 
 
-def walk_path(nb: np.ndarray, start: int) -> list[int]:
-    """The cells of the path (``region_cycles`` with a start) from ``start`` to its other end."""
-    return _path_from(nb, start)
-
-
 def _left_off(rows: int, cols: int, mask: np.ndarray, short: np.ndarray, start: int | None) -> np.ndarray:
     """The cells to leave off the next factor (woven in one by one): where one colour has more
     cells than a path from the start can take (as many of each, one more of the start's), that
@@ -215,7 +210,7 @@ def _close_paths(nb: np.ndarray, cols: int, right: np.ndarray, down: np.ndarray,
             continue
         if e in done or (nbl[e][0] >= 0) + (nbl[e][1] >= 0) != 1:  # already seen, or since closed into a cycle
             continue
-        path = _path_from(nbl, e)
+        path = walk_path(nbl, e)
         while len(path) >= 4:
             cut = _cut(path, cols, usable, path[-1] == start)
             if cut is None:
@@ -235,8 +230,9 @@ def _close_paths(nb: np.ndarray, cols: int, right: np.ndarray, down: np.ndarray,
     nb[:] = np.asarray(nbl, dtype=np.int64)
 
 
-def _path_from(nb, e: int) -> list[int]:
-    """The cells of the path that ends at ``e``, from ``e`` (``nb``: rows of two neighbours, -1 for none)."""
+def walk_path(nb, e: int) -> list[int]:
+    """The cells of the path that ends at ``e``, from ``e`` to its other end (``nb``: rows of two
+    neighbours, -1 for none; e.g. ``region_cycles`` with a start, from the start)."""
     out, prev, here = [e], -1, e
     while True:
         a, b = int(nb[here][0]), int(nb[here][1])
