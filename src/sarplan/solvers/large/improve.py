@@ -188,14 +188,17 @@ def improve_plan(problem: Problem, plan: Plan, lb: int, budget: Budget, rng: ran
     explorable = problem.grid.explorable
     out = {key: _neighbours(c, n) for key, c in problem.costs.items()}
     _truncate(st, used)
-    # the plan itself needs no check: the first one comes when the sequences' finish gets earlier
-    checked_M = max((t[-1] for t, _ in (st.times(i) for i in range(len(st.seq))) if t), default=0.0)
+    # the plan itself needs no check: the first one comes when the sequences' finish gets earlier than
+    # the first round's (arrival times are never negative, so that is the sequences' latest finish)
+    checked_M = None
     rounds = 0
     while not budget.over(rounds // ROUNDS_PER_STEP):
         rounds += 1
         T = [st.times(i) for i in range(len(st.seq))]
         F = [t[-1] if t else 0.0 for t, _ in T]
         M = max(F)
+        if checked_M is None:
+            checked_M = M
         if M < checked_M - 0.5 or M <= lb:
             cand = assemble_plan(problem, st.raw(), plan.info)
             if cand.meets_err and battery_ok(problem, cand):
