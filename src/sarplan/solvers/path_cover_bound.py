@@ -84,13 +84,15 @@ def path_cover_capacity(problem: Problem, T: np.ndarray, arrive: np.ndarray,
     (module docstring); ``arrive``: per cell the earliest step any robot can explore it (inf: out of
     reach); tightest near ``need`` cells (default: the required cells less those explored at 0).
     None where the assumptions do not hold."""
+    from sarplan.solvers.bounds import _counted, _lag  # here: bounds imports this module
+
     if not applies(problem):
         return None
     T = np.asarray(T, dtype=np.int64)
     if need is None:
         need = problem.required_cells - int(problem.explored_at_start.sum())
-    counted = problem.grid.explorable & ~problem.explored_at_start
-    lags = np.array([max(0, r.free_from - 1) for r in problem.robots], dtype=float)
+    counted = _counted(problem)
+    lags = np.array([_lag(r) for r in problem.robots], dtype=float)
     busy = np.maximum(T[:, None] - lags[None, :], 0.0).sum(axis=1)  # sum_r max(0, T - L_r)
     arcs = _union_arcs(problem, problem.grid.n_cells)
     arcs = (arcs, arc_prices(arcs, problem.grid.n_cells))
