@@ -78,19 +78,17 @@ RESTRICT_ROUNDS = 8  # most curves on the cells reachable by a candidate T1 (sma
 RESTRICT_MIN_CUT = 0.02  # tried only when that leaves out at least this share of the cells
 
 
-def path_cover_capacity(problem: Problem, T: np.ndarray, arrive: np.ndarray,
-                        need: int | None = None) -> np.ndarray | None:
+def path_cover_capacity(problem: Problem, T: np.ndarray, arrive: np.ndarray) -> np.ndarray | None:
     """Upper bound on the counted cells (not explored at step 0) explored by each step of ``T``
     (module docstring); ``arrive``: per cell the earliest step any robot can explore it (inf: out of
-    reach); tightest near ``need`` cells (default: the required cells less those explored at 0).
-    None where the assumptions do not hold."""
+    reach); tightest near the required cells less those explored at 0. None where the assumptions
+    do not hold."""
     from sarplan.solvers.bounds import _counted, _lag  # here: bounds imports this module
 
     if not applies(problem):
         return None
     T = np.asarray(T, dtype=np.int64)
-    if need is None:
-        need = problem.required_cells - int(problem.explored_at_start.sum())
+    need = problem.required_cells - int(problem.explored_at_start.sum())
     counted = _counted(problem)
     lags = np.array([_lag(r) for r in problem.robots], dtype=float)
     busy = np.maximum(T[:, None] - lags[None, :], 0.0).sum(axis=1)  # sum_r max(0, T - L_r)
@@ -110,7 +108,8 @@ def path_cover_capacity(problem: Problem, T: np.ndarray, arrive: np.ndarray,
             break
         part = _curve(problem, arcs, sub, need, busy)
         upto = T <= t1
-        ub[upto] = np.minimum(ub[upto], part[upto]) if part is not None else ub[upto]
+        if part is not None:
+            ub[upto] = np.minimum(ub[upto], part[upto])
         if part is not None and not np.any(part[upto] >= need):  # ruled out up to t1
             first = np.flatnonzero(part >= need)
             lo, hi = t1, (int(T[first[0]]) if first.size else int(T[-1])) if hi is None else hi
