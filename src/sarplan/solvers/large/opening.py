@@ -61,7 +61,7 @@ def opening(problem: Problem, group: list[int], field: np.ndarray, todo: np.ndar
     for last in range(1, len(layers)):
         if len(layers[last]) < len(group):
             continue
-        flow = _front_flow(grid, costs, field, layers[: last + 1], len(group), todo, s)
+        flow = _front_flow(grid, costs, field, layers[: last + 1], len(group), todo)
         if stepwise is not None and len(stepwise[0]) <= last and \
                 (flow is None or _covered(stepwise, todo) >= _covered(flow, todo)):
             return stepwise
@@ -89,13 +89,13 @@ def _layers(grid, costs, field: np.ndarray, s: int, reach: float) -> list[list[i
     return layers
 
 
-def _front_flow(grid, costs, field: np.ndarray, layers: list[list[int]], k: int, todo: np.ndarray,
-                centre: int) -> list[list[int]] | None:
+def _front_flow(grid, costs, field: np.ndarray, layers: list[list[int]], k: int,
+                todo: np.ndarray) -> list[list[int]] | None:
     """``k`` outward paths from the start that end on distinct cells of the last front (or in a dead end
     before it: a cell with no outward move) and cover the most cells to explore of the fronts they
     cross, the ends spread evenly along the last front: an integer flow in the fronts' DAG (one unit
-    per robot; ``scipy.optimize.milp``), the paths in angular order of their ends. None when no such
-    paths exist."""
+    per robot; ``scipy.optimize.milp``), the paths in angular order of their ends around the start. None
+    when no such paths exist."""
     from scipy.optimize import Bounds, LinearConstraint, milp
     from scipy.sparse import coo_matrix
 
@@ -115,21 +115,22 @@ def _front_flow(grid, costs, field: np.ndarray, layers: list[list[int]], k: int,
         rows.append(node[c]); cols.append(a + j); vals.append(-1.0)
     for c, i in node.items():
         rows.append(n + i); cols.append(a + e + i); vals.append(1.0)
-    src = [j for j, (u, _) in enumerate(arcs) if u == layers[0][0]]
+    s = layers[0][0]  # the start
+    src = [j for j, (u, _) in enumerate(arcs) if u == s]
     rows += [2 * n] * len(src); cols += src; vals += [1.0] * len(src)
     A = coo_matrix((vals, (rows, cols)), shape=(2 * n + 1, a + e + n)).tocsr()
     lo = np.concatenate([np.zeros(n), np.full(n, -np.inf), [k]])
     hi = np.concatenate([np.zeros(n), np.zeros(n), [k]])
     fresh = np.array([float(todo[c]) for c in node])
     # a covered cell outweighs every end's spread cost (each below one)
-    cost = np.concatenate([np.zeros(a), _end_costs(grid, ends, layers[-1], k, centre), -(k + 1.0) * fresh])
+    cost = np.concatenate([np.zeros(a), _end_costs(grid, ends, layers[-1], k, s), -(k + 1.0) * fresh])
     upper = np.concatenate([np.full(a, float(k)), np.ones(e), np.ones(n)])
     res = milp(cost, constraints=LinearConstraint(A, lo, hi), integrality=np.ones(a + e + n),
                bounds=Bounds(np.zeros(a + e + n), upper), options={"mip_rel_gap": 0.0})
     if res.x is None:
         return None
     flow = np.rint(res.x).astype(np.int64)
-    return _paths(layers[0][0], arcs, flow[:a], dict(zip(ends, flow[a:a + e].tolist())), grid, centre)
+    return _paths(s, arcs, flow[:a], dict(zip(ends, flow[a:a + e].tolist())), grid)
 
 
 def _end_costs(grid, ends: list[int], front: list[int], k: int, centre: int) -> np.ndarray:
@@ -154,10 +155,9 @@ def _angular_order(grid, cells: np.ndarray, centre: int) -> np.ndarray:
     return np.argsort(_unwrap(np.arctan2(r - cr, c - cc)), kind="stable")
 
 
-def _paths(s: int, arcs: list[tuple[int, int]], flow: np.ndarray, ends: dict[int, int], grid,
-           centre: int) -> list[list[int]]:
+def _paths(s: int, arcs: list[tuple[int, int]], flow: np.ndarray, ends: dict[int, int], grid) -> list[list[int]]:
     """The flow's unit paths from ``s`` (each robot's cells, ``s`` left out), in angular order of their
-    ends around ``centre``."""
+    ends around ``s``."""
     left: dict[int, list[int]] = {}
     for (u, v), f in zip(arcs, flow.tolist()):
         if f > 0:
@@ -172,7 +172,7 @@ def _paths(s: int, arcs: list[tuple[int, int]], flow: np.ndarray, ends: dict[int
             u = left[u].pop()
             path.append(u)
         paths.append(path)
-    order = _angular_order(grid, np.array([p[-1] for p in paths]), centre)
+    order = _angular_order(grid, np.array([p[-1] for p in paths]), s)
     return [paths[i] for i in order]
 
 
@@ -235,11 +235,7 @@ def _assign(grid, costs, field: np.ndarray, pos: list[int], front: np.ndarray, u
             todo: np.ndarray) -> list[int] | None:
     """Robots (in angular order) to front cells (in angular order), order kept, each one quickest move
     on: the most cells to explore covered, then the most robots apart in mega-cells, then spread evenly."""
-    from sarplan.solvers.large.partition import _unwrap
-
-    r, c = np.divmod(front, grid.cols)
-    cr, cc = divmod(int(centre), grid.cols)
-    front = front[np.argsort(_unwrap(np.arctan2(r - cr, c - cc)), kind="stable")]
+    front = front[_angular_order(grid, front, centre)]
     g, m = len(pos), front.size
     fresh = todo[front].astype(float)
     step = {p: set(_outward(costs, field, p, grid)) for p in set(pos)}
