@@ -159,19 +159,18 @@ def region_sequence(problem: Problem, owner: np.ndarray, robot: int, rng: np.ran
     todo = owner == robot
     full = full_units(problem, owner, robot)
     leftover = int(todo.sum()) - 4 * int(full.sum())  # cells the spanning-tree cycles leave to weave in
-    first = problem.robots[robot].start_cell if start is None else start
-    table = arc_table(problem.costs[problem.robots[robot].profile], grid.n_cells, grid.cols)
-    pieces = []
+    nb = None  # the cycles, once chosen
     if fine:
+        first = problem.robots[robot].start_cell if start is None else start
+        table = arc_table(problem.costs[problem.robots[robot].profile], grid.n_cells, grid.cols)
         nb, comp = region_cycles(grid.rows, grid.cols, todo, table, first, rng)
-        if int((todo & (comp == 0)).sum()) < leftover:
-            pieces.append((nb, comp))
-    if not pieces:  # the spanning-tree cycles where the fine-grid ones would leave more cells off
+        if int((todo & (comp == 0)).sum()) >= leftover:
+            nb = None
+    if nb is None:  # the spanning-tree cycles where the fine-grid ones would leave more cells off
         nb = stc_cycle(grid.rows, grid.cols, full, rng)
         lab, _ = ndimage.label(full.reshape(R, C), structure=FOUR)
-        pieces.append((nb, np.where(nb[:, 0] >= 0, lab.reshape(-1)[unit_of], 0)))  # per fine cell: its cycle
+        comp = np.where(nb[:, 0] >= 0, lab.reshape(-1)[unit_of], 0)  # per fine cell: its cycle
     reverse = bool(rng.random() < 0.5) if rng is not None else False
-    nb, comp = pieces[0]
     return _Weaver(problem, problem.robots[robot], nb, comp, todo, reverse, start).run()
 
 
