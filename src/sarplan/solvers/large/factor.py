@@ -168,8 +168,9 @@ def _two_factor(rows: int, cols: int, mask: np.ndarray, right: np.ndarray, down:
     m = cells.size
     node = np.full(n, -1, dtype=np.int64)
     node[cells] = np.arange(m)
-    a = np.concatenate([np.flatnonzero(right), np.flatnonzero(down)])
-    b = np.concatenate([np.flatnonzero(right) + 1, np.flatnonzero(down) + cols])
+    ra, da = np.flatnonzero(right), np.flatnonzero(down)
+    a = np.concatenate([ra, da])
+    b = np.concatenate([ra + 1, da + cols])
     black_a = (a // cols + a % cols) % 2 == 0
     blk, wht = np.where(black_a, a, b), np.where(black_a, b, a)
     is_black = (cells // cols + cells % cols) % 2 == 0
