@@ -69,13 +69,14 @@ def _box_cycles(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, start
                 rng) -> tuple[np.ndarray, np.ndarray]:
     """``region_cycles`` on a grid of ``rows`` x ``cols`` cells (the region's bounding box)."""
     n = rows * cols
-    mask = _peel(rows, cols, mask, table, start)
+    arcs = _edges(rows, cols, mask, table)  # the arcs never change, only the mask: looked up once
+    mask = _peel(rows, cols, mask, arcs, start)
     for _ in range(FACTOR_TRIES):
-        right, down = _edges(rows, cols, mask, table)
+        right, down = _within(cols, mask, arcs)
         nb = _two_factor(rows, cols, mask, right, down, start, rng)
         _close_paths(nb, cols, right, down, start)
         parent, cycle = _components(nb, n)
-        home = _find(parent, start) if start is not None else -1
+        home = int(parent[start]) if start is not None else -1  # every cell points at its root
         short = mask & ((nb >= 0).sum(axis=1) < 2) & (parent != home)
         if not short.any():
             break
@@ -96,11 +97,6 @@ def _box_cycles(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, start
     return nb, comp
 
 
-def walk_path(nb: np.ndarray, start: int) -> list[int]:
-    """The cells of the path (``region_cycles`` with a start) from ``start`` to its other end."""
-    return _path_from(nb, start)
-
-
 def _left_off(rows: int, cols: int, mask: np.ndarray, short: np.ndarray, start: int | None) -> np.ndarray:
     """The cells to leave off the next factor (woven in one by one): where one colour has more
     cells than a path from the start can take (as many of each, one more of the start's), that
@@ -119,12 +115,13 @@ def _left_off(rows: int, cols: int, mask: np.ndarray, short: np.ndarray, start: 
     return short
 
 
-def _peel(rows: int, cols: int, mask: np.ndarray, table: np.ndarray, start: int | None) -> np.ndarray:
+def _peel(rows: int, cols: int, mask: np.ndarray, arcs: tuple[np.ndarray, np.ndarray], start: int | None) -> np.ndarray:
     """``mask`` without its dead ends: cells with fewer than two usable edges, again and again
-    (no cycle passes them; the weaver walks them, the walk's end in one of them)."""
+    (no cycle passes them; the weaver walks them, the walk's end in one of them). ``arcs``: the
+    ``_edges`` of a mask holding ``mask``."""
     mask = mask.copy()
     for _ in range(rows * cols):
-        right, down = _edges(rows, cols, mask, table)
+        right, down = _within(cols, mask, arcs)
         deg = right.astype(np.int64) + down
         deg[1:] += right[:-1]
         deg[cols:] += down[:-cols]
@@ -151,6 +148,13 @@ def _edges(rows: int, cols: int, mask: np.ndarray, table: np.ndarray) -> tuple[n
     return out[0], out[1]
 
 
+def _within(cols: int, mask: np.ndarray, arcs: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``_edges`` of ``mask`` from ``arcs``, the ``_edges`` of a mask holding it (no edge there leaves
+    the grid's last column or row, so the wrap-around of ``np.roll`` is never used)."""
+    right0, down0 = arcs
+    return right0 & mask & np.roll(mask, -1), down0 & mask & np.roll(mask, -cols)
+
+
 def _two_factor(rows: int, cols: int, mask: np.ndarray, right: np.ndarray, down: np.ndarray, start: int | None,
                 rng) -> np.ndarray:
     """(n, 2) neighbours of each cell in a maximum subgraph of degree at most 2 (1 at ``start``)."""
@@ -164,8 +168,9 @@ def _two_factor(rows: int, cols: int, mask: np.ndarray, right: np.ndarray, down:
     m = cells.size
     node = np.full(n, -1, dtype=np.int64)
     node[cells] = np.arange(m)
-    a = np.concatenate([np.flatnonzero(right), np.flatnonzero(down)])
-    b = np.concatenate([np.flatnonzero(right) + 1, np.flatnonzero(down) + cols])
+    ra, da = np.flatnonzero(right), np.flatnonzero(down)
+    a = np.concatenate([ra, da])
+    b = np.concatenate([ra + 1, da + cols])
     black_a = (a // cols + a % cols) % 2 == 0
     blk, wht = np.where(black_a, a, b), np.where(black_a, b, a)
     is_black = (cells // cols + cells % cols) % 2 == 0
@@ -206,7 +211,7 @@ def _close_paths(nb: np.ndarray, cols: int, right: np.ndarray, down: np.ndarray,
             continue
         if e in done or (nbl[e][0] >= 0) + (nbl[e][1] >= 0) != 1:  # already seen, or since closed into a cycle
             continue
-        path = _path_from(nbl, e)
+        path = walk_path(nbl, e)
         while len(path) >= 4:
             cut = _cut(path, cols, usable, path[-1] == start)
             if cut is None:
@@ -226,8 +231,9 @@ def _close_paths(nb: np.ndarray, cols: int, right: np.ndarray, down: np.ndarray,
     nb[:] = np.asarray(nbl, dtype=np.int64)
 
 
-def _path_from(nb, e: int) -> list[int]:
-    """The cells of the path that ends at ``e``, from ``e`` (``nb``: rows of two neighbours, -1 for none)."""
+def walk_path(nb, e: int) -> list[int]:
+    """The cells of the path that ends at ``e``, from ``e`` to its other end (``nb``: rows of two
+    neighbours, -1 for none; e.g. ``region_cycles`` with a start, from the start)."""
     out, prev, here = [e], -1, e
     while True:
         a, b = int(nb[here][0]), int(nb[here][1])
@@ -280,15 +286,6 @@ def _components(nb: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     cycle = np.zeros(n, dtype=bool)
     cycle[first] = ~short
     return parent, cycle
-
-
-def _find(parent: np.ndarray, c: int) -> int:
-    root = c
-    while parent[root] != root:
-        root = int(parent[root])
-    while parent[c] != root:
-        parent[c], c = root, int(parent[c])
-    return root
 
 
 def _merge(rows: int, cols: int, nb: np.ndarray, parent: np.ndarray, cycle: np.ndarray, right: np.ndarray,
