@@ -440,11 +440,12 @@ def test_return_lines_are_printed_for_a_best_effort_too(capsys):
 
     from sarplan.cli import _print_return
     from sarplan.fleet import FleetSizeResult
+    from sarplan.report import return_facts
 
     m, p, out = _solve(ret="base", trt_s=400)
     entry = FleetSizeResult(1, p, out)
     result = SimpleNamespace(answer=None, chosen=entry, mission=m)
-    _print_return(result)
+    _print_return(result, return_facts(result))
     text = capsys.readouterr().out
     assert "Back at a depot by" in text and "wheeled-1: turns for home at" in text
 

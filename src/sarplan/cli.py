@@ -145,7 +145,7 @@ def plan(
         sys.stdout.write(json.dumps(s) + "\n")
     else:
         _print_summary(s, written)
-        _print_return(result)
+        _print_return(result, facts)
         if robust_result is not None:
             _print_robust(s["robust"], s)
     if not result.feasible or (robust_result is not None and robust_result.fleet_size is None):
@@ -166,12 +166,9 @@ def _clock(t0, seconds: float) -> str:
 TOO_LATE = "(too late to be back by TRT with the reserve)"  # a point of no return past its latest departure
 
 
-def _print_return(result) -> None:
+def _print_return(result, facts: dict | None) -> None:
     """Return plans: when the robots are back, the charge they keep, and where each turns for home
-    (the lines of ``report.return_facts``, which ``--json`` prints as its ``return`` object)."""
-    from sarplan.report import return_facts
-
-    facts = return_facts(result)
+    (``facts`` from ``report.return_facts``, which ``--json`` prints as its ``return`` object)."""
     if facts is None:
         return
     p = result.chosen.problem
