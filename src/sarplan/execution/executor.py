@@ -272,10 +272,9 @@ class Executor:
         r.failsafe = False  # (on its way home it is never here between tasks; after its swap it holds again)
         depots = open_depots(self)
         costs = current_costs(self)[1][r.key]
-        table = home_table(costs, self.grid.n_cells, depots) if depots else None
-        if table is None or not np.isfinite(table.steps[r.cell]):
-            self._note_stranded(r, "every depot is blocked by an obstacle" if table is None else
-                                "no open depot can be reached from its cell")
+        table, why = self._way_home(costs, depots, r.cell, "no open depot can be reached from its cell")
+        if why:
+            self._note_stranded(r, why)
             return
         now = int(math.floor(self.t / self.step_s + EPS))
         lead = int(math.ceil(FAILSAFE_LEAD_S / self.step_s))
@@ -285,10 +284,7 @@ class Executor:
             return  # it may still hold FAILSAFE_LEAD_S and then go (the need only grows with the departure)
         arrive = now + way
         swap_at = bays.first_free(depot, arrive, p.swap_steps)
-        tasks, depart = [], self.t
-        for src, dst, steps in home_legs(costs, table, r.cell):
-            tasks.append(Task(src, dst, depart, steps * self.step_s))
-            depart += steps * self.step_s
+        tasks, depart = self._home_tasks(costs, table, r.cell, self.t)
         depart += (swap_at - arrive) * self.step_s
         tasks.append(Task(depot, depot, depart, p.swap_steps * self.step_s, True))
         r.tasks, r.failsafe = deque(tasks), True
@@ -772,15 +768,29 @@ class Executor:
             last = r.tasks[-1] if r.tasks else r.leg
             here = last.dst if last is not None else r.cell
             depart = max(self.t, last.depart_s + last.planned_s) if last is not None else self.t
-            table = home_table(costs[r.key], self.grid.n_cells, depots) if depots else None
-            if table is None or not np.isfinite(table.steps[here]):
-                why = "every depot is blocked by an obstacle" if table is None else "no open depot can be reached"
+            table, why = self._way_home(costs[r.key], depots, here, "no open depot can be reached")
+            if why:
                 self.events.append({"time_s": self.t, "kind": "no_way_home", "robot": r.rid,
                                     "cell": list(self.grid.row_col(here)), "reason": why})
                 continue
-            for src, dst, steps in home_legs(costs[r.key], table, here):
-                r.tasks.append(Task(src, dst, depart, steps * self.step_s))
-                depart += steps * self.step_s
+            r.tasks.extend(self._home_tasks(costs[r.key], table, here, depart)[0])
+
+    def _way_home(self, costs, depots, here: int, unreachable: str):
+        """The home table on the open ``depots`` and why ``here`` has no way home ('' when it has one;
+        ``unreachable`` is the caller's wording when no open depot can be reached)."""
+        table = home_table(costs, self.grid.n_cells, depots) if depots else None
+        if table is None:
+            return None, "every depot is blocked by an obstacle"
+        return table, "" if np.isfinite(table.steps[here]) else unreachable
+
+    def _home_tasks(self, costs, table, here: int, depart: float) -> tuple[list[Task], float]:
+        """The moves home from ``here`` on ``table`` as tasks, the first departing at ``depart``,
+        and when the last one ends."""
+        tasks = []
+        for src, dst, steps in home_legs(costs, table, here):
+            tasks.append(Task(src, dst, depart, steps * self.step_s))
+            depart += steps * self.step_s
+        return tasks, depart
 
     def _pending_cells(self) -> set[int]:
         """Cells some plan still means to explore (lost robots' included) and nobody has yet."""
