@@ -46,7 +46,7 @@ def _low_battery(ex, r) -> None:
     depots = open_depots(ex)
     table = home_table(current_costs(ex)[1][r.key], ex.grid.n_cells, depots)
     now = int(np.floor(ex.t / ex.step_s + 1e-9))
-    need = ex._failsafe_need_J(r, table, booked_bays(ex, depots, skip=r), int(table.depot[r.cell]), now, now)
+    need = ex._failsafe_need_J(r, table, booked_bays(ex, skip=r), int(table.depot[r.cell]), now, now)
     r.battery_J = need + 5.0
 
 

@@ -279,7 +279,7 @@ class Executor:
         now = int(math.floor(self.t / self.step_s + EPS))
         lead = int(math.ceil(FAILSAFE_LEAD_S / self.step_s))
         depot, way = int(table.depot[r.cell]), int(table.steps[r.cell])
-        bays = booked_bays(self, depots, skip=r)
+        bays = booked_bays(self, skip=r)
         if r.battery_J >= self._failsafe_need_J(r, table, bays, depot, now, now + lead):
             return  # it may still hold FAILSAFE_LEAD_S and then go (the need only grows with the departure)
         arrive = now + way

@@ -74,12 +74,12 @@ def current_costs(ex):
     return grid, costs
 
 
-def booked_bays(ex, depots: tuple[int, ...], skip=None) -> Bays:
-    """The swap bays of ``depots`` (``Problem.bays``) booked, in planning steps, by the swaps the
-    executor knows will happen: those under way and those queued by robots that follow their tasks
-    (commandable, or on a failsafe's way home), ``skip`` apart. The replan's rule (``homing.Bays``)."""
-    p, step = ex.problem, ex.step_s
-    bays = Bays(replace(p, bays={d: n for d, n in p.bays.items() if d in depots}))
+def booked_bays(ex, skip=None) -> Bays:
+    """The swap bays (``Problem.bays``) booked, in planning steps, by the swaps the executor knows
+    will happen: those under way and those queued by robots that follow their tasks (commandable,
+    or on a failsafe's way home), ``skip`` apart. The replan's rule (``homing.Bays``). Ask it about
+    open depots (``open_depots``): a blocked one's bookings are kept but mean nothing."""
+    bays, step = Bays(ex.problem), ex.step_s
     if not bays.capacity:  # no depot with a limit: nothing to book
         return bays
     for r in ex.robots:
