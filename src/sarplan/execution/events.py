@@ -112,19 +112,25 @@ def check_against(events: EventFile, robot_ids, rows: int, cols: int, source: st
     """InputError for an event naming a robot the fleet does not have or a cell outside the grid, and
     for an ``obstacle_cleared`` with no obstacle listed at that cell before it, or at a cell the
     terrain itself blocks (``blocked``: the grid's (rows, cols) mask; a building is not cleared)."""
-    ids = set(robot_ids)
+    fleet = sorted(set(robot_ids))
     found: dict[tuple[int, int], float] = {}  # cell -> earliest obstacle listed there
     for e in events.events:
         if e.kind == "obstacle":
             found[tuple(e.cell)] = min(found.get(tuple(e.cell), e.time_s), e.time_s)
     for i, e in enumerate(events.events):
-        if e.robot is not None and e.robot not in ids:
-            raise InputError(f"{source}: field 'events.{i}.robot': robot {e.robot!r} is not in the plan's fleet "
-                             f"({', '.join(sorted(ids))})")
-        if e.cell is not None and not (0 <= e.cell[0] < rows and 0 <= e.cell[1] < cols):
-            raise InputError(f"{source}: field 'events.{i}.cell': cell {list(e.cell)} is outside the {rows} x {cols} grid")
+        check_event(e, fleet, rows, cols, source, f"events.{i}.")
         if e.kind == "obstacle_cleared":
             _check_cleared(e, i, found, blocked, source)
+
+
+def check_event(e: Event, fleet, rows: int, cols: int, source: str, at: str = "") -> None:
+    """InputError for one event naming a robot not in ``fleet`` (the ids, listed in that order in
+    the message) or a cell outside the ``rows`` x ``cols`` grid; ``at`` goes before the field's name."""
+    if e.robot is not None and e.robot not in fleet:
+        raise InputError(f"{source}: field '{at}robot': robot {e.robot!r} is not in the plan's fleet "
+                         f"({', '.join(fleet)})")
+    if e.cell is not None and not (0 <= e.cell[0] < rows and 0 <= e.cell[1] < cols):
+        raise InputError(f"{source}: field '{at}cell': cell {list(e.cell)} is outside the {rows} x {cols} grid")
 
 
 def _check_cleared(e: Event, i: int, found: dict, blocked, source: str) -> None:

@@ -18,7 +18,7 @@ import numpy as np
 
 from sarplan.costs import roll_angle, sample_elevation, transmit_factor
 from sarplan.execution import model as M
-from sarplan.execution.events import Event
+from sarplan.execution.events import Event, check_event
 from sarplan.execution.state import open_depots
 from sarplan.problem import arrival_explores, base_station_xy, member_cost_keys
 from sarplan.solvers.homing import home_legs, home_table
@@ -205,7 +205,7 @@ class Executor:
         """Apply a field event at the current time; replan when it makes the plan wrong. InputError
         (field named) for an event naming a robot the fleet does not have or a cell off the grid."""
         robot = next((r for r in self.robots if r.rid == e.robot), None) if e.robot else None
-        self._check_live(e, robot)
+        check_event(e, [r.rid for r in self.robots], self.grid.rows, self.grid.cols, "event")  # as a file's are
         self.events.append({"time_s": self.t, "kind": e.kind, "robot": e.robot or "",
                             "cell": list(e.cell) if e.cell else None})
         if e.kind in ("robot_lost", "battery_depleted"):
@@ -232,17 +232,6 @@ class Executor:
                 self.replan(f"obstacle at cell {list(e.cell)}")
         elif e.kind == "obstacle_cleared":
             self._clear(self.grid.cell_of(*e.cell), list(e.cell))
-
-    def _check_live(self, e: Event, robot: Robot | None) -> None:
-        """An event fed to ``on_event`` (a fleet manager's, not a checked file's) is checked as a file's is."""
-        from sarplan.errors import InputError
-
-        if e.robot is not None and robot is None:
-            raise InputError(f"event: field 'robot': robot {e.robot!r} is not in the plan's fleet "
-                             f"({', '.join(r.rid for r in self.robots)})")
-        rows, cols = self.grid.rows, self.grid.cols
-        if e.cell is not None and not (0 <= e.cell[0] < rows and 0 <= e.cell[1] < cols):
-            raise InputError(f"event: field 'cell': cell {list(e.cell)} is outside the {rows} x {cols} grid")
 
     def _clear(self, cell: int, rc: list) -> None:
         """An obstacle is gone: the cell is crossed at full speed, and one that blocked it is free again
