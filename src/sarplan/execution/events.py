@@ -49,7 +49,7 @@ Percent = Real(ge=0, le=100)
 NEEDS = {"robot_lost": ("robot",), "battery_depleted": ("robot",), "battery_drain": ("robot", "percent"),
          "link_lost": ("robot", "until_s"), "obstacle": ("cell", "size_m"), "obstacle_cleared": ("cell",),
          "robot_online": ("robot",)}  # the fields each kind takes (and needs)
-NEEDS_ANY = ("robot", "until_s", "cell", "size_m", "percent")
+NEEDS_ANY = frozenset().union(*NEEDS.values())  # every kind's fields
 
 
 class Event(_Strict):
@@ -70,7 +70,7 @@ class Event(_Strict):
         for name in need:
             if getattr(self, name) is None:
                 raise ValueError(f"a {self.kind} event needs '{name}'")
-        for name in sorted(set(NEEDS_ANY) - set(need)):  # a field of another kind would be silently ignored
+        for name in sorted(NEEDS_ANY - set(need)):  # a field of another kind would be silently ignored
             if getattr(self, name) is not None:
                 hint = " (an obstacle_cleared event at a later time_s clears it)" if self.kind == "obstacle" else ""
                 article = "an" if self.kind[0] in "aeiou" else "a"
