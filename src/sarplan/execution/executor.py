@@ -496,8 +496,6 @@ class Executor:
                 r.sense_scale, r.sense_left_s = r.sense_left_s / task.planned_s, task.planned_s
             r.leg = None if not senses else task
             return
-        if senses:
-            self._fit_sensing(r, task)
         delta = self.centres[task.dst] - self.centres[task.src]
         r.length_m = float(np.hypot(*delta))
         r.ux, r.uy = (float(c) for c in delta / max(r.length_m, EPS))
@@ -506,6 +504,8 @@ class Executor:
                       / self._nominal_speed(r)) if not self.problem.continuous else r.model.speed_mps
         if self.slow[task.dst]:
             r.v_cmd *= M.SMALL_OBSTACLE_SLOWDOWN
+        if senses:
+            self._fit_sensing(r, task)
 
     def _nominal_speed(self, r: Robot) -> float:
         member = next(m for m in self.mission.fleet if m.robot_id == r.rid)
@@ -534,12 +534,12 @@ class Executor:
         less time left to its planned arrival than its sensing takes senses from its start, in the time
         left (at least the move at ``CATCH_UP_LIMIT``), with the planned sensing energy: the sensors'
         power scaled to fit, as a sense-in-place shorter than its sensing time. Otherwise a chain of
-        exploring moves would stay as late as its first ramp (each cell's sensing holding the robot)."""
+        exploring moves would stay as late as its first ramp (each cell's sensing holding the robot).
+        Called once ``_start`` has set the move's ``length_m``."""
         left = task.depart_s + task.planned_s - self.t
         if left >= r.sense_left_s - EPS:
             return
-        length = float(np.hypot(*(self.centres[task.dst] - self.centres[task.src])))
-        fit = max(left, length / (M.CATCH_UP_LIMIT * r.model.speed_mps), self.dt)
+        fit = max(left, r.length_m / (M.CATCH_UP_LIMIT * r.model.speed_mps), self.dt)
         if fit < r.sense_left_s:
             r.sense_scale, r.sense_left_s, r.sense_from_start = r.sense_left_s / fit, fit, True
 
