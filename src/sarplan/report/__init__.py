@@ -165,11 +165,12 @@ def return_facts(result: MissionResult) -> dict | None:
                   if getattr(result, name, None) is chosen), "answer")
     capacity = {mm.robot_id: mm.profile.battery_J for mm in m.fleet}
     robots = [_return_of_route(r, p, capacity[r.robot_id], m.spec.start_time) for r in plan.routes]
+    end_s = plan.end * p.epoch_s
     return {
         "plan": which,
         "end_epochs": int(plan.end),
-        "end_s": plan.end * p.epoch_s,
-        "end_clock": _clock_iso(m.spec.start_time, plan.end * p.epoch_s),
+        "end_s": end_s,
+        "end_clock": _clock_iso(m.spec.start_time, end_s),
         "trt_clock": _clock_iso(m.spec.start_time, p.trt_epochs * p.epoch_s),
         "back_by_trt": plan.end <= p.trt_epochs,
         "min_charge_percent": min(r["end_charge_percent"] for r in robots),
@@ -180,18 +181,17 @@ def return_facts(result: MissionResult) -> dict | None:
 
 def _return_of_route(r: RobotRoute, p, capacity_J: float, t0) -> dict:
     """One robot's way home: its end charge, power-down step, swaps and points of no return."""
-    swaps = [i for i, g in enumerate(r.legs) if g.swap]
     return {
         "robot_id": r.robot_id,
         "end_battery_J": float(r.battery_J[-1]),
         "end_charge_percent": 100 * float(r.battery_J[-1]) / capacity_J,
         "off_epoch": r.off_epoch,
         "off_s": seconds(r.off_epoch, p.epoch_s),
-        "swap_legs": swaps,
-        "swaps": [{"epoch": int(r.legs[i].start_epoch), "time_s": r.legs[i].start_epoch * p.epoch_s,
-                   "clock": _clock_iso(t0, r.legs[i].start_epoch * p.epoch_s),
-                   "duration_s": r.legs[i].epochs * p.epoch_s, "cell": int(r.legs[i].src),
-                   "cell_rc": list(p.grid.row_col(r.legs[i].src))} for i in swaps],
+        "swap_legs": [i for i, g in enumerate(r.legs) if g.swap],
+        "swaps": [{"epoch": int(g.start_epoch), "time_s": g.start_epoch * p.epoch_s,
+                   "clock": _clock_iso(t0, g.start_epoch * p.epoch_s),
+                   "duration_s": g.epochs * p.epoch_s, "cell": int(g.src),
+                   "cell_rc": list(p.grid.row_col(g.src))} for g in r.legs if g.swap],
         "no_return": [{"epoch": int(t), "time_s": t * p.epoch_s, "cell": int(c), "cell_rc": list(p.grid.row_col(c)),
                        "latest_epoch": int(late), "latest_s": late * p.epoch_s if late >= t else None,
                        "latest_clock": _clock_iso(t0, late * p.epoch_s) if late >= t else None,
