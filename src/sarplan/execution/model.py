@@ -70,8 +70,9 @@ MEMO_ENTRIES = 4096  # (grade, speed) results a robot model keeps (cruising repe
 class RobotModel:
     """One robot as flown: its (possibly varied) profile, commanded speed and power factor.
 
-    ``speed_limit`` and ``motion_W`` remember their results for the exact arguments (a robot
-    cruising on even ground asks the same question every tick): the same numbers, faster."""
+    ``speed_limit``, ``motion_W`` and ``thrifty``'s planned speed remember their results for the
+    exact arguments (a robot cruising on even ground asks the same question every tick): the same
+    numbers, faster."""
 
     profile: RobotProfile
     speed_mps: float  # commanded cruise speed
@@ -112,16 +113,16 @@ class RobotModel:
         that it reaches its next wait or swap on time with no more spent than the plan. Wheeled
         motion costs the same per metre at any speed (always ``v``); so does the GO1 between 0.7 and
         1.25 m/s once its 96 W of reception and idle are counted."""
-        return self._remember(("T", grade_rad, v, v_cmd, cross_rad), lambda: self._thrifty(grade_rad, v, v_cmd, cross_rad))
-
-    def _thrifty(self, grade_rad: float, v: float, v_cmd: float, cross_rad: float) -> float:
-        planned = float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd, np.array([cross_rad]))[0])
+        planned = self._remember(("S", grade_rad, v_cmd, cross_rad), lambda: self._planned(grade_rad, v_cmd, cross_rad))
         if v <= planned:
             return v
         p = self.profile.power_W
         base_W = (p.reception + p.idle) * self.power_factor
         per_metre = lambda s: (self.motion_W(grade_rad, s, cross_rad) + base_W) / s  # noqa: E731
         return v if per_metre(v) <= per_metre(planned) + THRIFT_TOLERANCE_J_PER_M else planned
+
+    def _planned(self, grade_rad: float, v_cmd: float, cross_rad: float) -> float:
+        return float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd, np.array([cross_rad]))[0])
 
     def motion_W(self, grade_rad: float, v: float, cross_rad: float = 0.0) -> float:
         """Motion power at speed ``v`` on ``grade_rad`` across a side slope of ``cross_rad`` (no
