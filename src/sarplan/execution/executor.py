@@ -18,7 +18,7 @@ import numpy as np
 
 from sarplan.costs import roll_angle, sample_elevation, transmit_factor
 from sarplan.execution import model as M
-from sarplan.execution.events import Event
+from sarplan.execution.events import Event, check_event
 from sarplan.execution.state import open_depots
 from sarplan.problem import arrival_explores, base_station_xy, member_cost_keys
 from sarplan.solvers.homing import home_legs, home_table
@@ -205,7 +205,7 @@ class Executor:
         """Apply a field event at the current time; replan when it makes the plan wrong. InputError
         (field named) for an event naming a robot the fleet does not have or a cell off the grid."""
         robot = next((r for r in self.robots if r.rid == e.robot), None) if e.robot else None
-        self._check_live(e, robot)
+        check_event(e, [r.rid for r in self.robots], self.grid.rows, self.grid.cols, "event")  # as a file's are
         self.events.append({"time_s": self.t, "kind": e.kind, "robot": e.robot or "",
                             "cell": list(e.cell) if e.cell else None})
         if e.kind in ("robot_lost", "battery_depleted"):
@@ -232,17 +232,6 @@ class Executor:
                 self.replan(f"obstacle at cell {list(e.cell)}")
         elif e.kind == "obstacle_cleared":
             self._clear(self.grid.cell_of(*e.cell), list(e.cell))
-
-    def _check_live(self, e: Event, robot: Robot | None) -> None:
-        """An event fed to ``on_event`` (a fleet manager's, not a checked file's) is checked as a file's is."""
-        from sarplan.errors import InputError
-
-        if e.robot is not None and robot is None:
-            raise InputError(f"event: field 'robot': robot {e.robot!r} is not in the plan's fleet "
-                             f"({', '.join(r.rid for r in self.robots)})")
-        rows, cols = self.grid.rows, self.grid.cols
-        if e.cell is not None and not (0 <= e.cell[0] < rows and 0 <= e.cell[1] < cols):
-            raise InputError(f"event: field 'cell': cell {list(e.cell)} is outside the {rows} x {cols} grid")
 
     def _clear(self, cell: int, rc: list) -> None:
         """An obstacle is gone: the cell is crossed at full speed, and one that blocked it is free again
@@ -272,23 +261,19 @@ class Executor:
         r.failsafe = False  # (on its way home it is never here between tasks; after its swap it holds again)
         depots = open_depots(self)
         costs = current_costs(self)[1][r.key]
-        table = home_table(costs, self.grid.n_cells, depots) if depots else None
-        if table is None or not np.isfinite(table.steps[r.cell]):
-            self._note_stranded(r, "every depot is blocked by an obstacle" if table is None else
-                                "no open depot can be reached from its cell")
+        table, why = self._way_home(costs, depots, r.cell, "no open depot can be reached from its cell")
+        if why:
+            self._note_stranded(r, why)
             return
         now = int(math.floor(self.t / self.step_s + EPS))
         lead = int(math.ceil(FAILSAFE_LEAD_S / self.step_s))
         depot, way = int(table.depot[r.cell]), int(table.steps[r.cell])
-        bays = booked_bays(self, depots, skip=r)
+        bays = booked_bays(self, skip=r)
         if r.battery_J >= self._failsafe_need_J(r, table, bays, depot, now, now + lead):
             return  # it may still hold FAILSAFE_LEAD_S and then go (the need only grows with the departure)
         arrive = now + way
         swap_at = bays.first_free(depot, arrive, p.swap_steps)
-        tasks, depart = [], self.t
-        for src, dst, steps in home_legs(costs, table, r.cell):
-            tasks.append(Task(src, dst, depart, steps * self.step_s))
-            depart += steps * self.step_s
+        tasks, depart = self._home_tasks(costs, table, r.cell, self.t)
         depart += (swap_at - arrive) * self.step_s
         tasks.append(Task(depot, depot, depart, p.swap_steps * self.step_s, True))
         r.tasks, r.failsafe = deque(tasks), True
@@ -511,8 +496,6 @@ class Executor:
                 r.sense_scale, r.sense_left_s = r.sense_left_s / task.planned_s, task.planned_s
             r.leg = None if not senses else task
             return
-        if senses:
-            self._fit_sensing(r, task)
         delta = self.centres[task.dst] - self.centres[task.src]
         r.length_m = float(np.hypot(*delta))
         r.ux, r.uy = (float(c) for c in delta / max(r.length_m, EPS))
@@ -521,6 +504,8 @@ class Executor:
                       / self._nominal_speed(r)) if not self.problem.continuous else r.model.speed_mps
         if self.slow[task.dst]:
             r.v_cmd *= M.SMALL_OBSTACLE_SLOWDOWN
+        if senses:
+            self._fit_sensing(r, task)
 
     def _nominal_speed(self, r: Robot) -> float:
         member = next(m for m in self.mission.fleet if m.robot_id == r.rid)
@@ -549,12 +534,12 @@ class Executor:
         less time left to its planned arrival than its sensing takes senses from its start, in the time
         left (at least the move at ``CATCH_UP_LIMIT``), with the planned sensing energy: the sensors'
         power scaled to fit, as a sense-in-place shorter than its sensing time. Otherwise a chain of
-        exploring moves would stay as late as its first ramp (each cell's sensing holding the robot)."""
+        exploring moves would stay as late as its first ramp (each cell's sensing holding the robot).
+        Called once ``_start`` has set the move's ``length_m``."""
         left = task.depart_s + task.planned_s - self.t
         if left >= r.sense_left_s - EPS:
             return
-        length = float(np.hypot(*(self.centres[task.dst] - self.centres[task.src])))
-        fit = max(left, length / (M.CATCH_UP_LIMIT * r.model.speed_mps), self.dt)
+        fit = max(left, r.length_m / (M.CATCH_UP_LIMIT * r.model.speed_mps), self.dt)
         if fit < r.sense_left_s:
             r.sense_scale, r.sense_left_s, r.sense_from_start = r.sense_left_s / fit, fit, True
 
@@ -772,15 +757,29 @@ class Executor:
             last = r.tasks[-1] if r.tasks else r.leg
             here = last.dst if last is not None else r.cell
             depart = max(self.t, last.depart_s + last.planned_s) if last is not None else self.t
-            table = home_table(costs[r.key], self.grid.n_cells, depots) if depots else None
-            if table is None or not np.isfinite(table.steps[here]):
-                why = "every depot is blocked by an obstacle" if table is None else "no open depot can be reached"
+            table, why = self._way_home(costs[r.key], depots, here, "no open depot can be reached")
+            if why:
                 self.events.append({"time_s": self.t, "kind": "no_way_home", "robot": r.rid,
                                     "cell": list(self.grid.row_col(here)), "reason": why})
                 continue
-            for src, dst, steps in home_legs(costs[r.key], table, here):
-                r.tasks.append(Task(src, dst, depart, steps * self.step_s))
-                depart += steps * self.step_s
+            r.tasks.extend(self._home_tasks(costs[r.key], table, here, depart)[0])
+
+    def _way_home(self, costs, depots, here: int, unreachable: str):
+        """The home table on the open ``depots`` and why ``here`` has no way home ('' when it has one;
+        ``unreachable`` is the caller's wording when no open depot can be reached)."""
+        table = home_table(costs, self.grid.n_cells, depots) if depots else None
+        if table is None:
+            return None, "every depot is blocked by an obstacle"
+        return table, "" if np.isfinite(table.steps[here]) else unreachable
+
+    def _home_tasks(self, costs, table, here: int, depart: float) -> tuple[list[Task], float]:
+        """The moves home from ``here`` on ``table`` as tasks, the first departing at ``depart``,
+        and when the last one ends."""
+        tasks = []
+        for src, dst, steps in home_legs(costs, table, here):
+            tasks.append(Task(src, dst, depart, steps * self.step_s))
+            depart += steps * self.step_s
+        return tasks, depart
 
     def _pending_cells(self) -> set[int]:
         """Cells some plan still means to explore (lost robots' included) and nobody has yet."""
