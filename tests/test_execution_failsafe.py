@@ -109,15 +109,21 @@ def test_a_swap_waits_for_a_busy_bay_whoever_booked_it():
     assert _swapping(ex, depot).max() <= 1
 
 
-def test_the_failsafe_way_home_avoids_a_cell_an_obstacle_blocked():
-    """The way home reads the tables rebuilt after the obstacle: the robot goes round the blocked
-    cell that the mission's tables would drive it through."""
+def _out_of_link_far_from_home():
+    """(mission, problem, plan, executor, robot): one robot far from home, its link lost until FAR_S."""
     m, p, plan = _mission(1, 3500.0)
-    (depot,) = p.depots
     ex = Executor(p, plan, m, replan_options=OPTIONS)
     r = ex.robots[0]
     _far_from_home(ex, p, plan)
     ex.on_event(Event(time_s=ex.t, kind="link_lost", robot=r.rid, until_s=FAR_S))
+    return m, p, plan, ex, r
+
+
+def test_the_failsafe_way_home_avoids_a_cell_an_obstacle_blocked():
+    """The way home reads the tables rebuilt after the obstacle: the robot goes round the blocked
+    cell that the mission's tables would drive it through."""
+    m, p, plan, ex, r = _out_of_link_far_from_home()
+    (depot,) = p.depots
     way = home_table(p.costs[r.key], p.grid.n_cells, p.depots).path(r.cell)
     assert len(way) >= 2, way
     blocked = way[0]
@@ -132,11 +138,7 @@ def test_the_failsafe_way_home_avoids_a_cell_an_obstacle_blocked():
 
 
 def test_a_robot_no_open_depot_can_be_reached_from_says_so_once():
-    m, p, plan = _mission(1, 3500.0)
-    ex = Executor(p, plan, m, replan_options=OPTIONS)
-    r = ex.robots[0]
-    _far_from_home(ex, p, plan)
-    ex.on_event(Event(time_s=ex.t, kind="link_lost", robot=r.rid, until_s=FAR_S))
+    m, p, plan, ex, r = _out_of_link_far_from_home()
     row, col = p.grid.row_col(r.cell)
     for dr in (-1, 0, 1):
         for dc in (-1, 0, 1):
@@ -151,12 +153,8 @@ def test_a_robot_no_open_depot_can_be_reached_from_says_so_once():
 
 
 def test_every_depot_blocked_is_said_in_the_failsafes_event():
-    m, p, plan = _mission(1, 3500.0)
+    m, p, plan, ex, r = _out_of_link_far_from_home()
     (depot,) = p.depots
-    ex = Executor(p, plan, m, replan_options=OPTIONS)
-    r = ex.robots[0]
-    _far_from_home(ex, p, plan)
-    ex.on_event(Event(time_s=ex.t, kind="link_lost", robot=r.rid, until_s=FAR_S))
     ex.on_event(Event(time_s=ex.t, kind="obstacle", cell=p.grid.row_col(depot), size_m=1.0))
     ex.advance(ex.t + 30.0)
     notes = [e for e in ex.events if e["kind"] == "failsafe_no_depot"]
