@@ -102,7 +102,7 @@ class RobotModel:
 
     def _speed_limit(self, grade_rad: float, v_cmd: float, cross_rad: float) -> float:
         if grade_rad >= 0:
-            return float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd, np.array([cross_rad]))[0])
+            return self._planned(grade_rad, v_cmd, cross_rad)
         return min(v_cmd * (1.0 + DOWNHILL_GAIN * np.sin(-grade_rad)), DOWNHILL_SPEED_LIMIT * v_cmd)
 
     def thrifty(self, grade_rad: float, v: float, v_cmd: float, cross_rad: float = 0.0) -> float:
@@ -122,6 +122,7 @@ class RobotModel:
         return v if per_metre(v) <= per_metre(planned) + THRIFT_TOLERANCE_J_PER_M else planned
 
     def _planned(self, grade_rad: float, v_cmd: float, cross_rad: float) -> float:
+        """The planner's speed on this grade (``RobotProfile.speed_on_grade`` of ``v_cmd``)."""
         return float(self.profile.speed_on_grade(np.array([grade_rad]), v_cmd, np.array([cross_rad]))[0])
 
     def motion_W(self, grade_rad: float, v: float, cross_rad: float = 0.0) -> float:
