@@ -67,13 +67,13 @@ class Event(_Strict):
     @model_validator(mode="after")
     def _fields_of_kind(self) -> "Event":
         need = NEEDS[self.kind]
+        article = "an" if self.kind[0] in "aeiou" else "a"
         for name in need:
             if getattr(self, name) is None:
-                raise ValueError(f"a {self.kind} event needs '{name}'")
+                raise ValueError(f"{article} {self.kind} event needs '{name}'")
         for name in sorted(NEEDS_ANY - set(need)):  # a field of another kind would be silently ignored
             if getattr(self, name) is not None:
                 hint = " (an obstacle_cleared event at a later time_s clears it)" if self.kind == "obstacle" else ""
-                article = "an" if self.kind[0] in "aeiou" else "a"
                 raise ValueError(f"'{name}' is not a field of {article} {self.kind} event (it takes "
                                  f"{', '.join(repr(n) for n in need)}){hint}")
         if self.kind == "link_lost" and self.until_s <= self.time_s:
